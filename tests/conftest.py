@@ -1,0 +1,26 @@
+"""Shared fixtures. Data from ``../shared`` (next to the repository) is never copied here.
+
+A test that needs it takes the ``shared_dir`` fixture: it skips with a clear reason in a
+user's fresh clone without ``../shared``, and fails instead when
+``QUADRETARGET_REQUIRE_SHARED=1`` (set by ``.ci/run``).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+SHARED_DIR = Path(os.environ.get("QUADRETARGET_SHARED", REPO_ROOT.parent / "shared"))
+
+
+@pytest.fixture(scope="session")
+def shared_dir() -> Path:
+    if (SHARED_DIR / "data").is_dir():
+        return SHARED_DIR
+    reason = f"needs the shared data folder {SHARED_DIR} (policies, oracle roll-outs)"
+    if os.environ.get("QUADRETARGET_REQUIRE_SHARED") == "1":
+        pytest.fail(f"QUADRETARGET_REQUIRE_SHARED=1 but missing: {reason}")
+    pytest.skip(reason)
