@@ -1,0 +1,308 @@
+"""The target-simulator interface shared by every physics back end.
+
+Notation (fixed for the whole ``quadretarget.sim`` package):
+
+- World frame: z up, ground plane at z = 0. Body frame = the URDF base link frame.
+- ``eul`` = [yaw, pitch, roll] (ZYX), ``R = Rz(yaw) Ry(pitch) Rx(roll)`` maps body to world.
+- Quaternions are scalar first, ``[w, x, y, z]``.
+- Joint vectors ``q``, ``qd``, ``tau`` are (12,) in the project ("canonical") convention:
+  legs FR, FL, HR, HL, per leg (abad, hip, knee); mapped to each simulator's own joint
+  order and signs only through ``robot.joint_names`` and ``robot.to_project/to_urdf``.
+
+A simulator is made by :func:`make_simulator`, then driven by the closed loop as::
+
+    sim = make_simulator("mujoco", robot, control_dt=0.002)
+    sim.reset(base_pos, eul, q)          # zero velocities
+    for k in range(n):
+        s = sim.state()                  # SimState, frozen
+        sim.step(tau)                    # clipped to robot.torque_limits, held control_dt
+    sim.close()
+
+``step`` holds the torque for ``n_substeps = control_dt / physics_dt`` physics steps (an
+integer, checked once at construction) and raises :class:`SimulationError` if the state
+becomes NaN/inf or the simulator reports an instability.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
+
+SimKind = Literal["mujoco", "pybullet"]
+SIM_KINDS: tuple[str, ...] = ("mujoco", "pybullet")
+
+
+class SimulationError(QuadretargetError):
+    """The simulated state became invalid (NaN/inf or a simulator instability warning)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class SimState:
+    """Ground-truth state read from a simulator after a step (all arrays float64 copies).
+
+    Attributes:
+      time: simulated time, s.
+      base_pos: (3,) world position of the base-link origin, m.
+      base_quat: (4,) base orientation, body->world, [w, x, y, z].
+      eul: (3,) [yaw, pitch, roll] ZYX Euler angles of ``R``, rad.
+      R: (3, 3) rotation matrix body->world.
+      base_vel: (3,) world-frame linear velocity of the base-link origin, m/s.
+      omega: (3,) body-frame angular velocity of the base, rad/s.
+      q: (12,) joint angles, project convention, rad.
+      qd: (12,) joint velocities, project convention, rad/s.
+      foot_pos: (4, 3) world positions of the foot-sphere centres (FR, FL, HR, HL), m.
+      foot_contact: (4,) bool, the foot touches the ground.
+      body_contact: bool, some non-foot body touches the ground (a fall).
+      tau: (12,) torque applied during the last step after clipping, project
+        convention, N m (zeros after reset).
+    """
+
+    time: float
+    base_pos: np.ndarray
+    base_quat: np.ndarray
+    eul: np.ndarray
+    R: np.ndarray
+    base_vel: np.ndarray
+    omega: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    foot_pos: np.ndarray
+    foot_contact: np.ndarray
+    body_contact: bool
+    tau: np.ndarray
+
+
+# --------------------------------------------------------------------------- rotations
+
+
+def quat_from_eul(eul: np.ndarray) -> np.ndarray:
+    """(3,) [yaw, pitch, roll] ZYX -> (4,) quaternion [w, x, y, z] of Rz Ry Rx."""
+    y, p, r = (0.5 * float(a) for a in eul)
+    cy, sy, cp, sp, cr, sr = (
+        math.cos(y), math.sin(y), math.cos(p), math.sin(p), math.cos(r), math.sin(r)
+    )
+    return np.array(
+        [
+            cr * cp * cy + sr * sp * sy,
+            sr * cp * cy - cr * sp * sy,
+            cr * sp * cy + sr * cp * sy,
+            cr * cp * sy - sr * sp * cy,
+        ]
+    )
+
+
+def rot_from_quat(quat: np.ndarray) -> np.ndarray:
+    """(4,) [w, x, y, z] (normalized here) -> (3, 3) rotation matrix."""
+    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def eul_from_rot(R: np.ndarray) -> np.ndarray:
+    """(3, 3) body->world rotation -> (3,) [yaw, pitch, roll] with R = Rz Ry Rx."""
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
+    roll = math.atan2(R[2, 1], R[2, 2])
+    return np.array([yaw, pitch, roll])
+
+
+# --------------------------------------------------------------------------- rates
+
+
+def compute_n_substeps(control_dt: float, physics_dt: float) -> int:
+    """Number of physics steps per control step; ``control_dt`` must be an integer multiple."""
+    if not (control_dt > 0 and physics_dt > 0):
+        raise QuadretargetError(
+            f"control_dt and physics_dt must be positive (got {control_dt}, {physics_dt})"
+        )
+    n = round(control_dt / physics_dt)
+    if n < 1 or abs(n * physics_dt - control_dt) > 1e-9 * max(1.0, control_dt):
+        raise QuadretargetError(
+            f"control_dt {control_dt} s is not an integer multiple of physics_dt {physics_dt} s"
+        )
+    return int(n)
+
+
+# --------------------------------------------------------------------------- interface
+
+
+class Simulator(abc.ABC):
+    """One robot on a flat floor in one physics engine, driven by joint torques.
+
+    Attributes:
+      robot: the :class:`quadretarget.robots.Robot` simulated.
+      kind: "mujoco" or "pybullet".
+      control_dt: duration one :meth:`step` holds its torque, s.
+      physics_dt: the physics engine's own step, s.
+      n_substeps: control_dt / physics_dt (integer).
+      time: simulated time since the last reset, s.
+    """
+
+    kind: str = ""
+
+    def __init__(self, robot: Robot, control_dt: float, physics_dt: float) -> None:
+        self.robot = robot
+        self.control_dt = float(control_dt)
+        self.physics_dt = float(physics_dt)
+        self.n_substeps = compute_n_substeps(self.control_dt, self.physics_dt)
+        self.torque_limits = np.asarray(robot.torque_limits, dtype=float).reshape(12)
+        self._tau = np.zeros(12)
+        self._n_steps = 0
+        self._closed = False
+
+    @property
+    def time(self) -> float:
+        """Simulated time since the last reset, s (control steps times control_dt)."""
+        return self._n_steps * self.control_dt
+
+    # -- public API, shared checks ------------------------------------------------------
+
+    def reset(self, base_pos: np.ndarray, eul: np.ndarray, q: np.ndarray) -> None:
+        """Place the robot: base-link origin ``base_pos`` (3,) world m, orientation ``eul``
+        (3,) [yaw, pitch, roll] rad, joints ``q`` (12,) project convention rad; all velocities
+        zero, time 0."""
+        base_pos = _vector(base_pos, 3, "base_pos")
+        eul = _vector(eul, 3, "eul")
+        q = _vector(q, 12, "q")
+        self._check_open()
+        self._tau = np.zeros(12)
+        self._n_steps = 0
+        self._reset(base_pos, quat_from_eul(eul), np.asarray(self.robot.to_urdf(q), float))
+
+    def step(self, tau: np.ndarray) -> None:
+        """Apply joint torques ``tau`` (12,) N m, project convention, clipped to
+        ``robot.torque_limits``, for ``control_dt`` (``n_substeps`` physics steps)."""
+        tau = _vector(tau, 12, "tau")
+        self._check_open()
+        tau = np.clip(tau, -self.torque_limits, self.torque_limits)
+        self._tau = tau
+        # project -> URDF convention: torques map with the joint sign, like velocities
+        tau_urdf = np.asarray(self.robot.joint_sign, dtype=float) * tau
+        self._step(tau_urdf)
+        self._n_steps += 1
+        problem = self._invalid_state()
+        if problem:
+            raise SimulationError(
+                f"{self.kind} simulation became invalid at t = {self.time:.4f} s: {problem}"
+            )
+
+    def state(self) -> SimState:
+        """The current ground-truth :class:`SimState`."""
+        self._check_open()
+        pos, quat, vel, omega, q_urdf, qd_urdf, feet, fc, bc = self._read()
+        R = rot_from_quat(quat)
+        sign = np.asarray(self.robot.joint_sign, dtype=float)
+        return SimState(
+            time=self.time,
+            base_pos=np.array(pos, dtype=float),
+            base_quat=np.array(quat, dtype=float),
+            eul=eul_from_rot(R),
+            R=R,
+            base_vel=np.array(vel, dtype=float),
+            omega=np.array(omega, dtype=float),
+            q=np.asarray(self.robot.to_project(np.asarray(q_urdf, float)), dtype=float),
+            qd=sign * np.asarray(qd_urdf, dtype=float),
+            foot_pos=np.array(feet, dtype=float).reshape(4, 3),
+            foot_contact=np.array(fc, dtype=bool).reshape(4),
+            body_contact=bool(bc),
+            tau=self._tau.copy(),
+        )
+
+    @abc.abstractmethod
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        """(height, width, 3) uint8 RGB image from the engine's offscreen renderer, the
+        camera tracking the base."""
+
+    def close(self) -> None:
+        """Release the engine's resources; the simulator cannot be used afterwards."""
+        if not self._closed:
+            self._close()
+            self._closed = True
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:  # pragma: no cover - best effort
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- back-end hooks (URDF joint order = robot.joint_names, URDF signs) --------------
+
+    @abc.abstractmethod
+    def _reset(self, base_pos: np.ndarray, quat: np.ndarray, q_urdf: np.ndarray) -> None:
+        """Set base pose (origin, [w,x,y,z]) and URDF joint angles; zero velocities."""
+
+    @abc.abstractmethod
+    def _step(self, tau_urdf: np.ndarray) -> None:
+        """Hold URDF-convention torques for n_substeps physics steps."""
+
+    @abc.abstractmethod
+    def _read(self) -> tuple:
+        """(base_pos, base_quat wxyz, base_vel world, omega body, q_urdf, qd_urdf,
+        foot_pos (4,3), foot_contact (4,), body_contact)."""
+
+    @abc.abstractmethod
+    def _invalid_state(self) -> str:
+        """Empty string when the state is valid, else a short description of the problem."""
+
+    @abc.abstractmethod
+    def _close(self) -> None:
+        """Free engine resources."""
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise QuadretargetError(f"{self.kind} simulator is closed")
+
+
+def _vector(x: np.ndarray, n: int, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (n,):
+        raise QuadretargetError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise QuadretargetError(f"{name} contains NaN or inf")
+    return a
+
+
+def make_simulator(
+    kind: str,
+    robot: Robot,
+    control_dt: float = 0.002,
+    physics_dt: float | None = None,
+) -> Simulator:
+    """Build a simulator of ``robot`` on flat ground.
+
+    Args:
+      kind: "mujoco" (default target simulator) or "pybullet".
+      robot: a :class:`quadretarget.robots.Robot` from ``get_robot``.
+      control_dt: seconds one ``step`` holds its torque (0.002 = 500 Hz).
+      physics_dt: engine step, s; None takes the back end's default (MuJoCo 0.001,
+        PyBullet 0.001). ``control_dt`` must be an integer multiple of it.
+    """
+    if kind == "mujoco":
+        from quadretarget.sim.mujoco_sim import MujocoSimulator
+
+        return MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
+    if kind == "pybullet":
+        from quadretarget.sim.pybullet_sim import PybulletSimulator
+
+        return PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
+    raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")
