@@ -1,0 +1,5 @@
+"""The 500 Hz low level: stand-up, Bezier swing under Cartesian PD, stance J^T f, falls.
+
+Modules: :mod:`.settings` (presets ``control_*.yaml``), :mod:`.swing` (swing curves),
+:mod:`.lowlevel` (torques), :mod:`.fall` (fall detector).
+"""

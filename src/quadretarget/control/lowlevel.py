@@ -1,0 +1,165 @@
+"""The 500 Hz low-level controller: stand-up, swing legs, stance legs.
+
+Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project convention;
+``R`` body->world; foot position ``r_l`` (3,) body frame (``foot_position``), its Jacobian
+``J_l = d r_l / d q_l`` (3, 3). Per leg the torque is
+
+- swing:  ``tau_l = J_l^T (Kp (r_des - r) + Kd (rdot_des - J_l qd_l)) - b_sw qd_l``, with
+  ``r_des = R^T (p_des - p_base)``, ``rdot_des = R^T (v_des - v_base) - omega x r`` from the
+  Bezier swing curve (world) between lift-off and the MPC foothold (40 ms moving average);
+- stance: ``tau_l = J_l^T (-R^T f_l + Kd (rdot_st - J_l qd_l)) - b_st qd_l``, with ``f_l`` the
+  MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
+  body-frame velocity of a foot that stays put on the ground;
+- stand-up: joint PD toward a pose interpolated from the start pose to ``robot.nominal_q``.
+
+Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol
+
+import numpy as np
+
+from quadretarget.control.settings import ControlSettings
+from quadretarget.control.swing import swing_point
+from quadretarget.robots.kinematics import foot_jacobian, foot_position
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.reference import ContactSchedule
+    from quadretarget.robots import Robot
+    from quadretarget.sim import SimState
+
+
+class PlanLike(Protocol):
+    """What the low level reads from an MPC plan (``quadretarget.mpc.Plan``)."""
+
+    forces: np.ndarray  # (N, 4, 3) world ground reaction forces, N
+    footholds: np.ndarray  # (4, 3) world next-touchdown foot positions, m
+
+    def at(self, t: float) -> int: ...
+
+
+def swing_intervals(schedule: ContactSchedule) -> list[np.ndarray]:
+    """Per leg the (K, 2) [lift-off, touchdown] times, s, of its swing phases."""
+    contacts = np.asarray(schedule.contacts, dtype=bool)
+    start = np.asarray(schedule.start, dtype=float)
+    end = np.asarray(schedule.end, dtype=float)
+    out = []
+    for leg in range(4):
+        rows: list[list[float]] = []
+        for p in range(len(start)):
+            if contacts[p, leg]:
+                continue
+            if rows and abs(rows[-1][1] - start[p]) < 1e-9:
+                rows[-1][1] = end[p]
+            else:
+                rows.append([start[p], end[p]])
+        out.append(np.array(rows, dtype=float).reshape(-1, 2))
+    return out
+
+
+class LowLevelController:
+    """Joint torques at 500 Hz from the simulator state, the schedule and the MPC plan."""
+
+    def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
+        self.robot = robot
+        self.settings = settings
+        scale = float(robot.total_mass) / settings.reference_mass
+        self.stand_kp = np.tile(settings.stand.kp, 4) * scale
+        self.stand_kd = np.tile(settings.stand.kd, 4) * scale
+        self.swing_kp = np.array(settings.swing.kp) * scale
+        self.swing_kd = np.array(settings.swing.kd) * scale
+        self.stance_kd = np.array(settings.stance.kd) * scale
+        self.swing_damping = settings.swing.joint_damping * scale
+        self.stance_damping = settings.stance.joint_damping * scale
+        self.nominal_q = np.asarray(robot.nominal_q, dtype=float).reshape(12)
+        self.touchdown_z = float(robot.foot_radius) - settings.swing.touchdown_depth
+        self.intervals = swing_intervals(schedule)
+        n_avg = max(1, round(settings.swing.foothold_window / settings.control_dt))
+        self._fh_buf = np.zeros((4, n_avg, 3))
+        self._fh_n = np.zeros(4, dtype=int)
+        self._swinging = np.zeros(4, dtype=bool)
+        self._p0 = np.zeros((4, 3))
+        self._t0 = np.zeros(4)
+        self._t1 = np.zeros(4)
+        self.last_swing_target = np.full((4, 3), np.nan)
+
+    # ------------------------------------------------------------------ stand-up
+
+    def stand_target(self, t: float, q_start: np.ndarray) -> np.ndarray:
+        """(12,) joint target ``t`` s into the stand-up: cubic blend start -> nominal."""
+        s = min(max(t / self.settings.stand.duration, 0.0), 1.0)
+        b = 3.0 * s * s - 2.0 * s**3
+        return q_start + (self.nominal_q - q_start) * b
+
+    def stand_torque(self, t: float, state: SimState, q_start: np.ndarray) -> np.ndarray:
+        """(12,) N m joint-PD torque ``t`` s into the stand-up from ``q_start`` (12,)."""
+        q_des = self.stand_target(t, q_start)
+        return self.stand_kp * (q_des - state.q) - self.stand_kd * state.qd
+
+    # ------------------------------------------------------------------ walking
+
+    def _swing_window(self, leg: int, t: float) -> tuple[float, float] | None:
+        iv = self.intervals[leg]
+        if len(iv) == 0:
+            return None
+        k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
+        if k >= 0 and t < iv[k, 1]:
+            return float(iv[k, 0]), float(iv[k, 1])
+        return None
+
+    def _foothold(self, leg: int, target: np.ndarray, restart: bool) -> np.ndarray:
+        buf = self._fh_buf[leg]
+        if restart or self._fh_n[leg] == 0:
+            buf[:] = target
+            self._fh_n[leg] = 1
+        else:
+            buf[self._fh_n[leg] % len(buf)] = target
+            self._fh_n[leg] += 1
+        return buf.mean(axis=0)
+
+    def track_torque(
+        self, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
+    ) -> np.ndarray:
+        """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance."""
+        R = state.R
+        Rt = R.T
+        v_body = Rt @ state.base_vel
+        idx = min(max(plan.at(t), 0), len(plan.forces) - 1)
+        tau = np.zeros(12)
+        for leg in range(4):
+            j = slice(3 * leg, 3 * leg + 3)
+            q3, qd3 = state.q[j], state.qd[j]
+            r = foot_position(self.robot, leg, q3)
+            J = foot_jacobian(self.robot, leg, q3)
+            rdot = J @ qd3
+            window = None if stance[leg] else self._swing_window(leg, t)
+            if window is None:
+                self._swinging[leg] = False
+                f = np.asarray(plan.forces[idx, leg], dtype=float)
+                rdot_des = -v_body - np.cross(state.omega, r)
+                force = -Rt @ f + self.stance_kd * (rdot_des - rdot)
+                tau[j] = J.T @ force - self.stance_damping * qd3
+                continue
+            restart = not self._swinging[leg]
+            if restart:
+                self._swinging[leg] = True
+                self._p0[leg] = state.base_pos + R @ r
+                self._t0[leg] = t
+                self._t1[leg] = window[1]
+            target = np.array(plan.footholds[leg], dtype=float)
+            if not np.all(np.isfinite(target)):
+                target = self._p0[leg].copy()
+            target[2] = self.touchdown_z
+            p1 = self._foothold(leg, target, restart)
+            self.last_swing_target[leg] = p1
+            duration = max(self._t1[leg] - self._t0[leg], self.settings.control_dt)
+            p_des, v_des = swing_point(
+                self._p0[leg], p1, self.settings.swing.height, duration, t - self._t0[leg]
+            )
+            r_des = Rt @ (p_des - state.base_pos)
+            rdot_des = Rt @ (v_des - state.base_vel) - np.cross(state.omega, r)
+            force = self.swing_kp * (r_des - r) + self.swing_kd * (rdot_des - rdot)
+            tau[j] = J.T @ force - self.swing_damping * qd3
+        return tau

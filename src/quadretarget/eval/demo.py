@@ -1,0 +1,40 @@
+"""``quadretarget demo``: the built-in trot (0.5 m/s, 20 s) on the Mini Cheetah in MuJoCo.
+
+Needs no files: the reference comes from the gait generator. Writes the same files as
+``quadretarget retarget`` into ``./quadretarget-demo/`` (or ``--out DIR``).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from quadretarget.eval.commands import _common_arguments, _print_summary
+
+DEMO_ROBOT = "mini_cheetah"
+DEMO_GAIT = "trot"
+DEMO_SPEED = 0.5  # m/s
+DEMO_DURATION = 20.0  # s
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--out", default="quadretarget-demo", metavar="DIR",
+                        help="output directory (default: ./%(default)s)")
+    _common_arguments(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.commands import _check_out, execute, validate_reference
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    robot = get_robot(DEMO_ROBOT)
+    settings = load_control_settings(args.preset)
+    _check_out(args.out)
+    reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION)
+    validate_reference(reference, robot, f"built-in {DEMO_GAIT}")
+    metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
+                      settings=settings, latency=args.latency, video=args.video,
+                      title=f"demo: {DEMO_GAIT} {DEMO_SPEED} m/s, {robot.name} ({args.sim})")
+    _print_summary(metrics, args.out)
+    return 0

@@ -1,0 +1,27 @@
+# Low-level controller (500 Hz) and receding-horizon loop for HKD-MPC closed loop.
+# Numbers from shared/facts/hkd-mpc.md, "Low-level controller" and "MPC timing"; gains are
+# stated for the Mini Cheetah (reference_mass) and scaled by mass for other robots.
+control_dt: 0.002        # s, 500 Hz
+replan_ticks: 11         # MPC request every 11 ticks = 22 ms (~50 Hz)
+reference_mass: 8.9      # kg
+mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
+stand:
+  start_q: [0.0, -1.3, 2.6]   # crouched start, rad (abad, hip, knee)
+  duration: 1.0               # s, joint-PD interpolation to the nominal pose
+  hold: 0.3                   # s, hold before the MPC takes over
+  kp: [100.0, 50.0, 50.0]     # N m/rad
+  kd: [2.0, 2.0, 2.0]         # N m s/rad
+swing:
+  height: 0.07                # m, h of the swing curve (0.06-0.08)
+  kp: [700.0, 700.0, 100.0]   # N/m, Cartesian PD, body axes
+  kd: [7.0, 7.0, 7.0]         # N s/m
+  joint_damping: 0.15         # N m s/rad (0.1-0.2)
+  foothold_window: 0.04       # s, moving average of the MPC foothold
+  touchdown_depth: 0.0        # m below the foot-on-ground height
+stance:
+  kd: [7.0, 7.0, 7.0]         # N s/m
+  joint_damping: 0.0          # N m s/rad
+fall:
+  max_tilt_deg: 40.0
+  min_height_ratio: 0.5
+  body_contact: true

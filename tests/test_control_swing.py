@@ -1,0 +1,63 @@
+"""Swing curve math, the schedule's swing windows, the fall detector, the control preset."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadretarget.control.settings import ControlSettings, load_control_settings
+from quadretarget.control.swing import swing_point
+from quadretarget.errors import QuadretargetError
+
+P0 = np.array([0.1, -0.1, 0.015])
+P1 = np.array([0.25, -0.05, 0.015])
+
+
+def test_swing_endpoints_and_apex():
+    T, h = 0.2, 0.07
+    p, v = swing_point(P0, P1, h, T, 0.0)
+    assert np.allclose(p, P0) and np.allclose(v, 0.0)
+    p, v = swing_point(P0, P1, h, T, T)
+    assert np.allclose(p, P1) and np.allclose(v, 0.0)
+    p, v = swing_point(P0, P1, h, T, T / 2)
+    assert p[2] == pytest.approx(P0[2] + h)
+    assert v[2] == pytest.approx(0.0, abs=1e-12)
+    assert np.allclose(p[:2], (P0[:2] + P1[:2]) / 2)  # the cubic is symmetric about s = 1/2
+
+
+def test_swing_velocity_is_the_derivative():
+    T, h, eps = 0.25, 0.06, 1e-6
+    for t in np.linspace(0.01, T - 0.01, 17):
+        p_plus, _ = swing_point(P0, P1, h, T, t + eps)
+        p_minus, _ = swing_point(P0, P1, h, T, t - eps)
+        _, v = swing_point(P0, P1, h, T, t)
+        assert np.allclose((p_plus - p_minus) / (2 * eps), v, atol=1e-6)
+
+
+def test_swing_clips_outside_the_window():
+    p, v = swing_point(P0, P1, 0.07, 0.2, 0.5)
+    assert np.allclose(p, P1) and np.allclose(v, 0.0)
+    with pytest.raises(ValueError):
+        swing_point(P0, P1, 0.07, 0.0, 0.1)
+
+
+def test_default_preset_matches_the_facts():
+    s = load_control_settings("control_default")
+    assert s == dataclasses.replace(s)  # frozen, comparable
+    assert s.control_dt == 0.002 and s.replan_ticks == 11
+    assert s.swing.kp == (700.0, 700.0, 100.0) and s.swing.kd == (7.0, 7.0, 7.0)
+    assert s.stand.kp == (100.0, 50.0, 50.0)
+    assert 0.06 <= s.swing.height <= 0.08
+
+
+def test_preset_rejects_unknown_and_bad_values(tmp_path):
+    bad = tmp_path / "control_bad.yaml"
+    bad.write_text("swing:\n  hieght: 0.07\n")
+    with pytest.raises(QuadretargetError, match="hieght"):
+        load_control_settings(str(bad))
+    bad.write_text("swing:\n  kp: [1, 2]\n")
+    with pytest.raises(QuadretargetError, match="3 numbers"):
+        load_control_settings(str(bad))
+    assert isinstance(ControlSettings(), ControlSettings)
