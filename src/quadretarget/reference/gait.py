@@ -1,0 +1,121 @@
+"""Built-in gait references (trot, pace, bound, turn) for any robot of the registry.
+
+The embedded default that needs no files: a stand phase, then alternating pairs of stance
+legs at a fixed period; forward speed (and yaw rate) ramp up after the stand; stance
+footholds placed under the hips, shifted by half a stance length along the velocity.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+from quadretarget.reference.types import ContactSchedule, Reference
+from quadretarget.robots.kinematics import foot_positions
+from quadretarget.robots.model import Robot
+
+# two alternating stance patterns per gait, legs FR, FL, HR, HL
+PATTERNS: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
+    "trot": ((1, 0, 0, 1), (0, 1, 1, 0)),
+    "turn": ((1, 0, 0, 1), (0, 1, 1, 0)),
+    "pace": ((1, 0, 1, 0), (0, 1, 0, 1)),
+    "bound": ((1, 1, 0, 0), (0, 0, 1, 1)),
+}
+DEFAULT_TURN_RATE = 0.5  # rad/s, the "turn" gait when no yaw rate is given
+
+
+def make_gait(
+    robot: Robot,
+    gait: str = "trot",
+    speed: float = 0.5,
+    height: float | None = None,
+    duration: float = 20.0,
+    yaw_rate: float = 0.0,
+    lateral_speed: float = 0.0,
+    half_period: float = 0.176,
+    stand_time: float = 0.5,
+    ramp_time: float = 1.0,
+    dt: float = 0.011,
+) -> Reference:
+    """A gait reference for ``robot``.
+
+    speed, lateral_speed: m/s in the heading frame; height: CoM height, m (default: the
+    robot's nominal stance); yaw_rate rad/s (``gait="turn"`` defaults to 0.5); half_period:
+    duration of each stance pair, s; all times are rounded to multiples of ``dt``.
+    """
+    if gait not in PATTERNS:
+        raise QuadretargetError(f"unknown gait {gait!r} (known: {', '.join(PATTERNS)})")
+    if not (duration > 0 and half_period > 0 and dt > 0 and stand_time >= 0 and ramp_time >= 0):
+        raise QuadretargetError("gait durations must be positive")
+    values = np.array([speed, height or 0.0, yaw_rate, lateral_speed], dtype=float)
+    if not np.all(np.isfinite(values)):
+        raise QuadretargetError("gait parameters must be finite")
+    if gait == "turn" and yaw_rate == 0.0:
+        yaw_rate = DEFAULT_TURN_RATE
+    feet_base = foot_positions(robot, robot.nominal_q) - robot.com_offset  # [4,3] rel. CoM
+    z_com = float(-feet_base[:, 2].min() + robot.foot_radius) if height is None else float(height)
+
+    n = int(np.ceil(duration / dt - 1e-9)) + 1
+    time = np.arange(n) * dt
+    n_stand, n_half = int(round(stand_time / dt)), max(1, int(round(half_period / dt)))
+    ramp = np.clip((time - n_stand * dt) / ramp_time, 0.0, 1.0) if ramp_time > 0 else \
+        (time >= n_stand * dt).astype(float)
+
+    # schedule
+    bounds = [0] + list(range(n_stand, n, n_half)) if n_stand > 0 else list(range(0, n, n_half))
+    bounds = sorted(set(bounds)) + [n - 1]
+    contacts = []
+    for i, b in enumerate(bounds[:-1]):
+        if b < n_stand:
+            contacts.append((1, 1, 1, 1))
+        else:
+            contacts.append(PATTERNS[gait][(i - (1 if n_stand > 0 else 0)) % 2])
+    edges = np.array(bounds, dtype=float) * dt
+    keep = edges[1:] > edges[:-1]
+    schedule = ContactSchedule(np.array(contacts, bool)[keep], edges[:-1][keep], edges[1:][keep])
+    contact = schedule.contact_at(time)
+
+    # body
+    wz = yaw_rate * ramp
+    yaw = np.concatenate([[0.0], np.cumsum(0.5 * (wz[1:] + wz[:-1]) * dt)])
+    v_head = np.stack([speed * ramp, lateral_speed * ramp], axis=1)
+    c, s = np.cos(yaw), np.sin(yaw)
+    vel = np.zeros((n, 3))
+    vel[:, 0] = c * v_head[:, 0] - s * v_head[:, 1]
+    vel[:, 1] = s * v_head[:, 0] + c * v_head[:, 1]
+    pos = np.zeros((n, 3))
+    pos[1:, :2] = np.cumsum(0.5 * (vel[1:, :2] + vel[:-1, :2]) * dt, axis=0)
+    pos[:, 2] = z_com
+    eul = np.stack([yaw, np.zeros(n), np.zeros(n)], axis=1)
+    omega = np.stack([np.zeros(n), np.zeros(n), wz], axis=1)
+
+    # stance footholds: under the hip at touchdown, half a stance length ahead
+    rot = np.stack([_rot_z(y) for y in yaw])  # [n,3,3]
+    foot_rel = np.einsum("kij,lj->kli", rot, feet_base)  # nominal placement (while swinging)
+    foot_rel[:, :, 2] = robot.foot_radius - z_com
+    for i in range(schedule.n_phases):
+        k0 = int(round(schedule.start[i] / dt))
+        k1 = min(n, int(round(schedule.end[i] / dt)) + 1)
+        for leg in np.flatnonzero(schedule.contacts[i]):
+            if i > 0 and schedule.contacts[i - 1][leg]:
+                continue  # stance continues from the previous phase: same foothold
+            k_end = k1
+            j = i + 1
+            while j < schedule.n_phases and schedule.contacts[j][leg]:
+                k_end = min(n, int(round(schedule.end[j] / dt)) + 1)
+                j += 1
+            t_stance = (k_end - 1 - k0) * dt
+            hold = pos[k0] + _rot_z(yaw[k0]) @ feet_base[leg] + 0.5 * vel[k0] * t_stance
+            hold[2] = robot.foot_radius
+            foot_rel[k0:k_end, leg] = hold - pos[k0:k_end]
+    joint = np.tile(robot.nominal_q, (n, 1))
+    return Reference(
+        robot=robot.name, time=time, eul=eul, pos=pos, omega=omega, vel=vel, joint=joint,
+        foot_rel=foot_rel, contact=contact, schedule=schedule,
+        source=f"gait:{gait} speed={speed:g} yaw_rate={yaw_rate:g} height={z_com:.3f}",
+    )
+
+
+def _rot_z(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -1,0 +1,121 @@
+"""Reference type, the original CSV format and the built-in gaits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadretarget.errors import QuadretargetError
+from quadretarget.reference import ContactSchedule, Reference
+from quadretarget.reference.gait import make_gait
+from quadretarget.robots import get_robot
+from quadretarget.robots.kinematics import foot_position
+
+
+@pytest.fixture(scope="module")
+def trot():
+    return make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=3.0)
+
+
+def test_schedule_from_samples_round_trip():
+    t = np.arange(10) * 0.1
+    c = np.array([[1, 1, 1, 1]] * 3 + [[1, 0, 0, 1]] * 4 + [[0, 1, 1, 0]] * 3, bool)
+    s = ContactSchedule.from_samples(t, c)
+    assert s.n_phases == 3
+    np.testing.assert_allclose(s.start, [0, 0.3, 0.7])
+    np.testing.assert_allclose(s.end, [0.3, 0.7, 1.0])
+    np.testing.assert_array_equal(s.contact_at(t), c)
+
+
+def test_schedule_rejects_no_stance_and_gaps():
+    with pytest.raises(QuadretargetError, match="no stance"):
+        ContactSchedule(np.zeros((2, 4), bool), np.array([0, 1.0]), np.array([1.0, 2.0]))
+    with pytest.raises(QuadretargetError, match="contiguous"):
+        ContactSchedule(np.ones((2, 4), bool), np.array([0, 1.5]), np.array([1.0, 2.0]))
+
+
+@pytest.mark.parametrize("gait, pairs", [("trot", [(0, 3), (1, 2)]), ("pace", [(0, 2), (1, 3)]),
+                                          ("bound", [(0, 1), (2, 3)])])
+def test_gait_patterns(gait, pairs):
+    ref = make_gait(get_robot("a1"), gait, speed=0.4, duration=2.0)
+    walking = ref.schedule.contacts[1:]
+    for a, b in pairs:
+        np.testing.assert_array_equal(walking[:, a], walking[:, b])
+    assert np.all(walking.sum(axis=1) == 2)
+
+
+def test_gait_kinematics_consistent(trot):
+    # stance footholds fixed in the world and on the ground; CoM moves at the reference velocity
+    feet = trot.pos[:, None, :] + trot.foot_rel
+    for leg in range(4):
+        st = trot.contact[:, leg]
+        runs = np.split(np.flatnonzero(st), np.flatnonzero(np.diff(np.flatnonzero(st)) > 1) + 1)
+        for run in runs:
+            assert np.ptp(feet[run, leg], axis=0).max() < 1e-9
+    np.testing.assert_allclose(feet[trot.contact][:, 2], get_robot("mini_cheetah").foot_radius)
+    np.testing.assert_allclose(np.diff(trot.pos[:, 0]) / trot.dt,
+                               0.5 * (trot.vel[1:, 0] + trot.vel[:-1, 0]), atol=1e-9)
+    assert trot.vel[-1, 0] == pytest.approx(0.5)
+
+
+def test_state24_uses_feet_in_stance_and_joints_in_swing(trot):
+    t = 1.0
+    x = trot.state24_at(t)
+    c = trot.contact_at(t)
+    r = trot.interp(t)
+    for leg in range(4):
+        expect = r["pos"][0] + r["foot_rel"][0, leg] if c[leg] else r["joint"][0, 3 * leg:3 * leg + 3]
+        np.testing.assert_allclose(x[12 + 3 * leg: 15 + 3 * leg], expect)
+    assert trot.state24_at(np.array([0.5, 1.0])).shape == (2, 24)
+
+
+def test_npz_round_trip_and_errors(tmp_path, trot):
+    path = trot.save_npz(tmp_path / "ref.npz")
+    back = Reference.load_npz(path)
+    for name in ("time", "eul", "pos", "omega", "vel", "joint", "foot_rel", "contact"):
+        np.testing.assert_array_equal(getattr(back, name), getattr(trot, name))
+    with pytest.raises(QuadretargetError, match="not found"):
+        Reference.load_npz(tmp_path / "missing.npz")
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(QuadretargetError, match="cannot read"):
+        Reference.load_npz(tmp_path / "bad.npz")
+
+
+def test_nan_and_short_reference_rejected(trot):
+    pos = trot.pos.copy()
+    pos[3, 2] = np.nan
+    with pytest.raises(QuadretargetError, match="NaN"):
+        Reference(trot.robot, trot.time, trot.eul, pos, trot.omega, trot.vel, trot.joint,
+                  trot.foot_rel, trot.contact, trot.schedule)
+    with pytest.raises(QuadretargetError, match="shorter than one MPC horizon"):
+        trot.require_duration(42 * 0.011 * 10)
+
+
+def test_authors_csv_reference(shared_dir, tmp_path):
+    ref = Reference.from_csv(shared_dir / "data/references/hkd_csv/trot_a1")
+    # facts: 148 phases, 19.6 s, vx up to 0.5 (mean 0.37), z 0.264-0.28
+    assert ref.schedule.n_phases == 148
+    assert ref.duration == pytest.approx(19.602, abs=1e-6)
+    assert ref.vel[:, 0].max() == pytest.approx(0.5, abs=1e-6)
+    assert ref.vel[:, 0].mean() == pytest.approx(0.37, abs=0.01)
+    assert 0.26 < ref.pos[:, 2].min() < ref.pos[:, 2].max() <= 0.2800001
+    # swing legs: foot_rel is the FK of the joint angles
+    robot = get_robot("mini_cheetah")
+    k, leg = np.argwhere(~ref.contact)[50]
+    from scipy.spatial.transform import Rotation
+    rot = Rotation.from_euler("ZYX", ref.eul[k]).as_matrix()
+    np.testing.assert_allclose(
+        ref.foot_rel[k, leg],
+        rot @ (foot_position(robot, leg, ref.joint[k, 3 * leg:3 * leg + 3]) - robot.com_offset))
+    back = Reference.from_csv(ref.to_csv(tmp_path / "csv"))
+    np.testing.assert_allclose(back.pos, ref.pos, atol=1e-12)
+    np.testing.assert_array_equal(back.contact, ref.contact)
+
+
+def test_corrupt_csv(tmp_path):
+    (tmp_path / "contact_post.csv").write_text("FR,RL,HR,HL,startTime,endTime,horizon,\n1,1,1,1,0,0.1,x\n")
+    (tmp_path / "state_post.csv").write_text("0,1,2\n")
+    with pytest.raises(QuadretargetError):
+        Reference.from_csv(tmp_path)
+    with pytest.raises(QuadretargetError, match="not found"):
+        Reference.from_csv(tmp_path / "nowhere")
