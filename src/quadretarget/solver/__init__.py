@@ -1,0 +1,12 @@
+"""Generic multi-phase DDP (Gauss-Newton iLQR, single shooting) with reset maps.
+
+The solver knows nothing of legs: it sees a :class:`~quadretarget.solver.problem.Problem`
+(dimensions, which nodes start a new phase, a roll-out and a derivative evaluation) and
+returns a :class:`~quadretarget.solver.result.SolveResult`.
+"""
+
+from quadretarget.solver.ddp import DDPSettings, solve
+from quadretarget.solver.problem import Derivatives, Problem
+from quadretarget.solver.result import SolveResult, SolveStatus
+
+__all__ = ["DDPSettings", "Derivatives", "Problem", "SolveResult", "SolveStatus", "solve"]
