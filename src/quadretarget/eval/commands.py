@@ -116,6 +116,11 @@ def _check_out(out: str | Path) -> Path:
     return p
 
 
+def _check_duration(duration: float | None) -> None:
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise QuadretargetError(f"--duration must be a positive number of seconds, got {duration}")
+
+
 def _json_safe(v: Any) -> Any:
     if isinstance(v, dict):
         return {k: _json_safe(x) for k, x in v.items()}
@@ -154,9 +159,8 @@ def execute(
 
     settings = settings or load_control_settings()
     out = _check_out(out)
+    _check_duration(duration)
     if duration is not None:
-        if not duration > 0:
-            raise QuadretargetError(f"--duration must be positive, got {duration}")
         duration = min(float(duration), float(reference.duration))
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt)
@@ -215,6 +219,7 @@ def run(args: argparse.Namespace) -> int:
     reference = load_reference(args.reference, robot)
     settings = load_control_settings(args.preset)
     _check_out(args.out)
+    _check_duration(args.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
                       settings=settings, latency=args.latency, video=args.video)
     _print_summary(metrics, args.out)
