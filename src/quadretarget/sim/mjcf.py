@@ -1,0 +1,214 @@
+"""Build a MuJoCo model of a registry robot from its URDF at load time.
+
+The URDF (from ``pybullet_data``) is parsed by MuJoCo's own URDF importer into an
+``MjSpec`` and then completed, all numbers from the robot registry or the robot's sim preset
+(``presets/robot_<name>.yaml``):
+
+- a free joint on the base link; a floor plane at z = 0 with a checker texture and a light;
+- one torque actuator (``motor``, gear 1) per joint in project order, ``ctrlrange`` =
+  +- ``robot.torque_limits``;
+- per joint: ``armature`` (reflected rotor inertia), ``damping``, ``frictionloss`` (dry
+  friction) from the registry;
+- contacts only between robot geoms and the floor (robot geoms ``contype=1,
+  conaffinity=0``, floor ``contype=0, conaffinity=1``): no self-collision, as in the paper;
+  every contact uses the preset's friction coefficient;
+- ``fusestatic`` off, so the URDF's fixed toe links stay bodies and their collision spheres
+  are the feet; visual-only URDF elements are discarded (rendering shows collision shapes);
+- ``inertiafromgeom`` off: masses and inertias exactly as in the URDF, except where a
+  link's inertia tensor is not physically valid (principal moments violate the triangle
+  inequality A + B >= C; the Mini Cheetah's four thighs: principal moments 0.000408,
+  0.001791, 0.002295 kg m^2). There the products of inertia are dropped and the URDF's
+  own diagonal kept (0.001983, 0.002103, 0.000408: valid, same trace, the moments about the
+  link axes unchanged). PyBullet gets the same tensor (its importer would zero it).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING
+
+import mujoco
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
+    from quadretarget.sim.params import SimParams
+
+
+@dataclasses.dataclass(frozen=True)
+class MujocoModelInfo:
+    """Indices into a compiled model built by :func:`build_mujoco_model`.
+
+    Attributes:
+      qpos_adr: (12,) qpos address of each joint, project order.
+      dof_adr: (12,) qvel address of each joint, project order.
+      actuator_ids: (12,) actuator of each joint, project order.
+      base_body: body id of the base link.
+      foot_geoms: (4,) geom id of each foot sphere, FR FL HR HL.
+      floor_geom: geom id of the floor.
+      fixed_inertia: names of the links whose inertia tensor was made valid.
+    """
+
+    qpos_adr: np.ndarray
+    dof_adr: np.ndarray
+    actuator_ids: np.ndarray
+    base_body: int
+    foot_geoms: np.ndarray
+    floor_geom: int
+    fixed_inertia: tuple[str, ...]
+
+
+FLOOR_NAME = "floor"
+
+
+def valid_inertia(full: np.ndarray) -> bool:
+    """Whether a symmetric inertia (ixx iyy izz ixy ixz iyz) is positive with principal
+    moments satisfying the triangle inequality (tolerance 1e-12 kg m^2)."""
+    inertia = _full_matrix(full)
+    w = np.linalg.eigvalsh(inertia)
+    return bool(w[0] > 0 and w[0] + w[1] >= w[2] - 1e-12)
+
+
+def physical_inertia(full: np.ndarray) -> np.ndarray:
+    """The URDF tensor (ixx iyy izz ixy ixz iyz) when valid, else its diagonal (products
+    dropped) when that is valid; raises otherwise."""
+    full = np.asarray(full, dtype=float)
+    if valid_inertia(full):
+        return full
+    diag = np.concatenate([full[:3], np.zeros(3)])
+    if not valid_inertia(diag):
+        raise QuadretargetError(f"URDF inertia {full.tolist()} cannot be made physically valid")
+    return diag
+
+
+def _full_matrix(full: np.ndarray) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = np.asarray(full, dtype=float)
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def build_mujoco_model(
+    robot: Robot, physics_dt: float, params: SimParams
+) -> tuple[mujoco.MjModel, MujocoModelInfo]:
+    """Compile the MuJoCo model of ``robot`` (see the module docstring)."""
+    try:
+        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+    except Exception as exc:  # mujoco raises ValueError with a multi-line text
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise QuadretargetError(f"MuJoCo cannot load {robot.urdf_path}: {msg}") from None
+    spec.compiler.fusestatic = False
+    spec.compiler.discardvisual = True
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.option.timestep = physics_dt
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if params.elliptic_cone else (
+        mujoco.mjtCone.mjCONE_PYRAMIDAL
+    )
+
+    fixed: list[str] = []
+    for body in spec.bodies:
+        if body.name == "world" or not body.explicitinertial:
+            continue
+        full = np.array(body.fullinertia, dtype=float)
+        if not np.any(full):  # given as principal moments + iquat
+            continue
+        good = physical_inertia(full)
+        if not np.array_equal(good, full):
+            body.fullinertia = good
+            fixed.append(body.name)
+
+    base = spec.body(robot.base_link)
+    if base is None:
+        raise QuadretargetError(f"base link {robot.base_link!r} not in {robot.urdf_path.name}")
+    base.add_freejoint(name="base_free")
+
+    mu = params.foot_friction
+    for geom in spec.geoms:
+        geom.contype = 1
+        geom.conaffinity = 0
+        geom.friction = [mu, params.torsional_friction, params.rolling_friction]
+        geom.solref = [params.contact_timeconst, params.contact_dampratio]
+
+    for i, jname in enumerate(robot.joint_names):
+        joint = spec.joint(jname)
+        if joint is None:
+            raise QuadretargetError(f"joint {jname!r} not in {robot.urdf_path.name}")
+        joint.armature = float(robot.armature[i])
+        joint.damping = [float(robot.joint_damping[i]), 0.0, 0.0]  # linear coefficient
+        joint.frictionloss = float(robot.joint_friction[i])
+        act = spec.add_actuator(name=f"motor_{jname}", target=jname)
+        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
+        act.set_to_motor()
+        act.gear = [1, 0, 0, 0, 0, 0]
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.ctrlrange = [-float(robot.torque_limits[i]), float(robot.torque_limits[i])]
+
+    _add_scene(spec, mu, params)
+    try:
+        model = spec.compile()
+    except Exception as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise QuadretargetError(f"MuJoCo cannot compile {robot.urdf_path.name}: {msg}") from None
+    return model, _model_info(model, robot, fixed)
+
+
+def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams) -> None:
+    spec.add_texture(
+        name="grid",
+        type=mujoco.mjtTexture.mjTEXTURE_2D,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+        rgb1=[0.35, 0.4, 0.45],
+        rgb2=[0.55, 0.6, 0.65],
+        width=256,
+        height=256,
+    )
+    mat = spec.add_material(name="grid", texrepeat=[8, 8], reflectance=0.0)
+    mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
+    spec.worldbody.add_geom(
+        name=FLOOR_NAME,
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        material="grid",
+        contype=0,
+        conaffinity=1,
+        friction=[mu, params.torsional_friction, params.rolling_friction],
+        solref=[params.contact_timeconst, params.contact_dampratio],
+    )
+    spec.worldbody.add_light(
+        pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL
+    )
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1088
+
+
+def _model_info(model: mujoco.MjModel, robot: Robot, fixed: list[str]) -> MujocoModelInfo:
+    qpos_adr, dof_adr, act_ids = [], [], []
+    for jname in robot.joint_names:
+        j = model.joint(jname)
+        qpos_adr.append(int(j.qposadr[0]))
+        dof_adr.append(int(j.dofadr[0]))
+        act_ids.append(model.actuator(f"motor_{jname}").id)
+    foot_geoms = []
+    for link in robot.foot_links:
+        body = model.body(link).id
+        spheres = [
+            g
+            for g in range(model.ngeom)
+            if model.geom_bodyid[g] == body and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_SPHERE
+        ]
+        if len(spheres) != 1:
+            raise QuadretargetError(
+                f"foot link {link!r} of {robot.name} needs exactly one collision sphere"
+                f" (found {len(spheres)})"
+            )
+        foot_geoms.append(spheres[0])
+    return MujocoModelInfo(
+        qpos_adr=np.array(qpos_adr),
+        dof_adr=np.array(dof_adr),
+        actuator_ids=np.array(act_ids),
+        base_body=model.body(robot.base_link).id,
+        foot_geoms=np.array(foot_geoms),
+        floor_geom=model.geom(FLOOR_NAME).id,
+        fixed_inertia=tuple(fixed),
+    )

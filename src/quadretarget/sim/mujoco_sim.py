@@ -1,0 +1,173 @@
+"""MuJoCo target simulator (the default): the robot's URDF compiled by :mod:`.mjcf`.
+
+Rendering uses ``mujoco.Renderer``; headless it needs an OpenGL back end chosen by the
+``MUJOCO_GL`` environment variable before mujoco is imported (``egl`` or ``osmesa``;
+Debian packages ``libegl1`` / ``libosmesa6``). When it is unset and there is no display,
+this module sets ``MUJOCO_GL=egl`` if an EGL library is found, else ``osmesa``.
+"""
+
+from __future__ import annotations
+
+import ctypes.util
+import os
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
+    # must happen before mujoco is imported anywhere in the process
+    os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "osmesa"
+
+import mujoco  # noqa: E402
+
+from quadretarget.errors import QuadretargetError  # noqa: E402
+from quadretarget.sim.base import Simulator  # noqa: E402
+from quadretarget.sim.mjcf import build_mujoco_model  # noqa: E402
+from quadretarget.sim.params import SimParams, sim_params  # noqa: E402
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
+
+# a calf contact within this many foot radii of the foot centre is the foot's contact
+FOOT_ZONE = 2.0
+
+# MuJoCo warnings that mean the simulation can no longer be trusted
+_BAD_WARNINGS = (
+    (mujoco.mjtWarning.mjWARN_BADQPOS, "bad qpos"),
+    (mujoco.mjtWarning.mjWARN_BADQVEL, "bad qvel"),
+    (mujoco.mjtWarning.mjWARN_BADQACC, "bad qacc (instability)"),
+)
+
+
+class MujocoSimulator(Simulator):
+    """See :class:`quadretarget.sim.base.Simulator`. ``params`` defaults to the robot's
+    ``robot_<name>.yaml`` preset."""
+
+    kind = "mujoco"
+
+    def __init__(
+        self,
+        robot: Robot,
+        control_dt: float = 0.002,
+        physics_dt: float | None = None,
+        params: SimParams | None = None,
+    ) -> None:
+        self.params = params if params is not None else sim_params(robot.name)
+        dt = self.params.mujoco_dt if physics_dt is None else float(physics_dt)
+        super().__init__(robot, control_dt, dt)
+        self.model, self.info = build_mujoco_model(robot, self.physics_dt, self.params)
+        self.data = mujoco.MjData(self.model)
+        self._renderer: mujoco.Renderer | None = None
+        self._camera: mujoco.MjvCamera | None = None
+        self._is_foot = np.zeros(self.model.ngeom, dtype=bool)
+        self._is_foot[self.info.foot_geoms] = True
+        self._foot_index = np.full(self.model.ngeom, -1)
+        self._foot_index[self.info.foot_geoms] = np.arange(4)
+        self._ctrl = np.zeros(self.model.nu)
+        foot_bodies = self.model.geom_bodyid[self.info.foot_geoms]
+        self._calf_bodies = self.model.body_parentid[foot_bodies]
+
+    # -- hooks --------------------------------------------------------------------------
+
+    def _reset(self, base_pos: np.ndarray, quat: np.ndarray, q_urdf: np.ndarray) -> None:
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[0:3] = base_pos
+        d.qpos[3:7] = quat / np.linalg.norm(quat)
+        d.qpos[self.info.qpos_adr] = q_urdf
+        d.qvel[:] = 0.0
+        d.ctrl[:] = 0.0
+        mujoco.mj_forward(m, d)
+
+    def _step(self, tau_urdf: np.ndarray) -> None:
+        self._ctrl[self.info.actuator_ids] = tau_urdf
+        self.data.ctrl[:] = self._ctrl
+        mujoco.mj_step(self.model, self.data, nstep=self.n_substeps)
+        # positions of bodies/geoms and contacts for the state just reached
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+
+    def _read(self) -> tuple:
+        d, info = self.data, self.info
+        feet = d.geom_xpos[info.foot_geoms]
+        foot_contact, body_contact = self._contacts(feet)
+        return (
+            d.qpos[0:3],
+            d.qpos[3:7],
+            d.qvel[0:3],
+            d.qvel[3:6],
+            d.qpos[info.qpos_adr],
+            d.qvel[info.dof_adr],
+            feet,
+            foot_contact,
+            body_contact,
+        )
+
+    def _contacts(self, feet: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Foot contacts (4,) and whether a non-foot body touches the floor. A contact of a
+        foot's parent link (the calf) within FOOT_ZONE foot radii of the foot centre counts
+        as that foot's: some calf meshes (Mini Cheetah) end at the foot sphere."""
+        d, info = self.data, self.info
+        foot_contact = np.zeros(4, dtype=bool)
+        body_contact = False
+        zone = FOOT_ZONE * self.robot.foot_radius
+        for i in range(d.ncon):
+            con = d.contact[i]
+            if con.dist > 0.0:
+                continue
+            g1, g2 = con.geom
+            if info.floor_geom not in (g1, g2):
+                continue
+            g = g2 if g1 == info.floor_geom else g1
+            leg = self._foot_index[g]
+            if leg < 0:
+                body = self.model.geom_bodyid[g]
+                near = np.linalg.norm(feet - con.pos, axis=1) <= zone
+                legs = np.flatnonzero(near & (self._calf_bodies == body))
+                if legs.size == 0:
+                    body_contact = True
+                    continue
+                leg = legs[0]
+            foot_contact[leg] = True
+        return foot_contact, body_contact
+
+    def _invalid_state(self) -> str:
+        d = self.data
+        for kind, text in _BAD_WARNINGS:
+            if d.warning[kind].number > 0:
+                return text
+        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+            return "NaN or inf in qpos/qvel"
+        return ""
+
+    def _close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # -- rendering ----------------------------------------------------------------------
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        self._check_open()
+        if self._renderer is None or (self._renderer.width, self._renderer.height) != (
+            width,
+            height,
+        ):
+            if self._renderer is not None:
+                self._renderer.close()
+            try:
+                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            except Exception as exc:
+                raise QuadretargetError(
+                    f"MuJoCo offscreen rendering unavailable (MUJOCO_GL="
+                    f"{os.environ.get('MUJOCO_GL', '')}): {str(exc).splitlines()[0]}"
+                ) from None
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
+            cam.trackbodyid = self.info.base_body
+            cam.distance = 4.0 * self.robot.nominal_height + 0.5
+            cam.azimuth = 120.0
+            cam.elevation = -20.0
+            self._camera = cam
+        self._renderer.update_scene(self.data, camera=self._camera)
+        return np.asarray(self._renderer.render(), dtype=np.uint8).copy()

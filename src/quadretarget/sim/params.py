@@ -1,0 +1,56 @@
+"""Per-robot simulator parameters: ``presets/robot_<name>.yaml`` -> :class:`SimParams`.
+
+The robot's hardware numbers (torque limits, rotor armature, joint damping and dry
+friction) come from the registry (``presets/robots.yaml``); these files hold only what the
+simulators add: ground contact and engine settings.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from quadretarget.config import load_preset
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Contact and engine settings of one robot in the target simulators.
+
+    Attributes:
+      foot_friction: Coulomb friction coefficient of every robot-floor contact (both
+        simulators; MuJoCo takes the max of the two geoms, so floor and robot share it;
+        PyBullet multiplies, so its plane gets 1).
+      torsional_friction: MuJoCo torsional friction, m (used with condim >= 4 only).
+      rolling_friction: MuJoCo rolling friction, m (used with condim 6 only).
+      contact_timeconst: MuJoCo contact ``solref`` time constant, s (>= 2 physics_dt).
+      contact_dampratio: MuJoCo contact ``solref`` damping ratio.
+      elliptic_cone: MuJoCo friction cone elliptic (True) or pyramidal (False).
+      mujoco_dt: default MuJoCo physics step, s.
+      pybullet_dt: default PyBullet physics step, s.
+      pybullet_solver_iterations: PyBullet constraint-solver iterations per step.
+    """
+
+    foot_friction: float = 1.0
+    torsional_friction: float = 0.005
+    rolling_friction: float = 0.0001
+    contact_timeconst: float = 0.005
+    contact_dampratio: float = 1.0
+    elliptic_cone: bool = False
+    mujoco_dt: float = 0.001
+    pybullet_dt: float = 0.001
+    pybullet_solver_iterations: int = 50
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.foot_friction <= 5.0:
+            raise ValueError(f"foot_friction must be in (0, 5], got {self.foot_friction}")
+        if self.contact_timeconst <= 0 or self.contact_dampratio <= 0:
+            raise ValueError("contact_timeconst and contact_dampratio must be positive")
+        if self.mujoco_dt <= 0 or self.pybullet_dt <= 0:
+            raise ValueError("mujoco_dt and pybullet_dt must be positive")
+        if self.pybullet_solver_iterations < 1:
+            raise ValueError("pybullet_solver_iterations must be >= 1")
+
+
+def sim_params(robot_name: str) -> SimParams:
+    """The packaged ``robot_<robot_name>.yaml`` preset."""
+    return load_preset(SimParams, f"robot_{robot_name}")

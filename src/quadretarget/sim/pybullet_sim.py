@@ -1,0 +1,318 @@
+"""PyBullet target simulator: the robot's URDF loaded from ``pybullet_data`` in DIRECT mode.
+
+- ``loadURDF`` with ``URDF_USE_INERTIA_FROM_FILE`` (masses and inertias from the URDF);
+  self-collision off (PyBullet's default), a plane at z = 0.
+- Every joint motor is disabled (``VELOCITY_CONTROL`` with force 0) and the joints are
+  driven by ``TORQUE_CONTROL``. A joint's dry friction (registry ``joint_friction``) is
+  modelled the usual PyBullet way, as a velocity motor with target 0 and force limit equal
+  to the friction torque; viscous damping is PyBullet's own ``jointDamping``.
+- Rotor armature cannot be expressed in PyBullet's multibody and is left out (it is zero
+  for every robot but the Mini Cheetah).
+- Inertias the importer rejects (the Mini Cheetah thighs, set to zero with a warning) get
+  the same valid tensor as in MuJoCo (see :mod:`quadretarget.sim.mjcf`).
+- Friction: the robot's links get the preset ``foot_friction``, the plane 1 (PyBullet
+  multiplies the two). The URDF's own contact stiffness/damping on the toes is kept.
+
+PyBullet reports the base's centre-of-mass frame; the state is converted to the base-link
+origin (the project body frame) using the URDF's base inertial offset.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import xml.etree.ElementTree as ET
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pybullet
+import pybullet_data
+from pybullet_utils import bullet_client
+
+from quadretarget.errors import QuadretargetError
+from quadretarget.sim.base import Simulator, rot_from_quat
+from quadretarget.sim.mjcf import physical_inertia
+from quadretarget.sim.mujoco_sim import FOOT_ZONE
+from quadretarget.sim.params import SimParams, sim_params
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
+
+
+class PybulletSimulator(Simulator):
+    """See :class:`quadretarget.sim.base.Simulator`. ``params`` defaults to the robot's
+    ``robot_<name>.yaml`` preset."""
+
+    kind = "pybullet"
+
+    def __init__(
+        self,
+        robot: Robot,
+        control_dt: float = 0.002,
+        physics_dt: float | None = None,
+        params: SimParams | None = None,
+    ) -> None:
+        self.params = params if params is not None else sim_params(robot.name)
+        dt = self.params.pybullet_dt if physics_dt is None else float(physics_dt)
+        super().__init__(robot, control_dt, dt)
+        with _quiet_c_output():  # PyBullet prints connection and importer chatter
+            self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
+        c = self._client
+        c.setPhysicsEngineParameter(
+            fixedTimeStep=self.physics_dt,
+            numSubSteps=0,
+            numSolverIterations=self.params.pybullet_solver_iterations,
+            deterministicOverlappingPairs=1,
+        )
+        c.setGravity(0, 0, -9.81)
+        self._plane = c.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"))
+        c.changeDynamics(self._plane, -1, lateralFriction=1.0)
+        self._robot_id = self._load_robot()
+        self._map_joints()
+        self._configure_dynamics()
+        # base inertial frame (COM) relative to the base-link origin
+        info = c.getDynamicsInfo(self._robot_id, -1)
+        self._com_pos = np.array(info[3], dtype=float)
+        self._com_orn = np.array(info[4], dtype=float)  # xyzw
+        self._com_R = rot_from_quat(_wxyz(self._com_orn))
+
+    # -- construction ---------------------------------------------------------------------
+
+    def _load_robot(self) -> int:
+        path = str(self.robot.urdf_path)
+        if not os.path.exists(path):
+            raise QuadretargetError(f"URDF not found: {path}")
+        flags = pybullet.URDF_USE_INERTIA_FROM_FILE
+        with _quiet_c_output():  # e.g. "Bad inertia tensor" for the Mini Cheetah thighs
+            rid = self._client.loadURDF(path, [0, 0, 1], flags=flags)
+        if rid < 0:
+            raise QuadretargetError(f"PyBullet cannot load {path}")
+        return rid
+
+    def _map_joints(self) -> None:
+        c, rid = self._client, self._robot_id
+        by_joint: dict[str, int] = {}
+        by_link: dict[str, int] = {}
+        for i in range(c.getNumJoints(rid)):
+            info = c.getJointInfo(rid, i)
+            by_joint[info[1].decode()] = i
+            by_link[info[12].decode()] = i
+        missing = [n for n in self.robot.joint_names if n not in by_joint]
+        missing += [n for n in self.robot.foot_links if n not in by_link]
+        if missing:
+            raise QuadretargetError(
+                f"{self.robot.urdf_path.name} lacks joints/links {', '.join(missing)}"
+            )
+        self._joints = [by_joint[n] for n in self.robot.joint_names]
+        self._feet = [by_link[n] for n in self.robot.foot_links]
+        self._calves = np.array([c.getJointInfo(rid, f)[16] for f in self._feet])
+        self._links = list(range(c.getNumJoints(rid)))
+        self._link_names = {i: name for name, i in by_link.items()}
+
+    def _configure_dynamics(self) -> None:
+        c, rid, p = self._client, self._robot_id, self.params
+        for link in [-1, *self._links]:
+            c.changeDynamics(rid, link, lateralFriction=p.foot_friction)
+        for link, full in _urdf_inertias(self.robot.urdf_path).items():
+            good = physical_inertia(full)
+            if not np.array_equal(good, full) and link in self._link_index_by_name():
+                # only diagonal tensors are replaced, in the URDF's own inertial frame
+                c.changeDynamics(
+                    rid, self._link_index_by_name()[link], localInertiaDiagonal=good[:3].tolist()
+                )
+        c.setJointMotorControlArray(
+            rid,
+            self._joints,
+            pybullet.VELOCITY_CONTROL,
+            targetVelocities=[0.0] * 12,
+            forces=[0.0] * 12,
+        )
+        # dry friction as a zero-velocity motor capped at the friction torque
+        friction = np.asarray(self.robot.joint_friction, dtype=float)
+        if np.any(friction > 0):
+            c.setJointMotorControlArray(
+                rid,
+                self._joints,
+                pybullet.VELOCITY_CONTROL,
+                targetVelocities=[0.0] * 12,
+                forces=friction.tolist(),
+            )
+        for j, d in zip(self._joints, np.asarray(self.robot.joint_damping, dtype=float)):
+            c.changeDynamics(rid, j, linearDamping=0.0, angularDamping=0.0, jointDamping=float(d))
+        c.changeDynamics(rid, -1, linearDamping=0.0, angularDamping=0.0)
+
+    def _link_index_by_name(self) -> dict[str, int]:
+        return {name: i for i, name in self._link_names.items()}
+
+    # -- hooks ----------------------------------------------------------------------------
+
+    def _reset(self, base_pos: np.ndarray, quat: np.ndarray, q_urdf: np.ndarray) -> None:
+        c, rid = self._client, self._robot_id
+        R = rot_from_quat(quat)
+        com_world = base_pos + R @ self._com_pos
+        orn = _quat_mul_xyzw(_xyzw(quat), self._com_orn)
+        c.resetBasePositionAndOrientation(rid, com_world.tolist(), orn.tolist())
+        c.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0])
+        for j, qj in zip(self._joints, q_urdf):
+            c.resetJointState(rid, j, float(qj), 0.0)
+
+    def _step(self, tau_urdf: np.ndarray) -> None:
+        c, rid = self._client, self._robot_id
+        forces = tau_urdf.tolist()
+        for _ in range(self.n_substeps):  # PyBullet clears joint torques after each step
+            c.setJointMotorControlArray(rid, self._joints, pybullet.TORQUE_CONTROL, forces=forces)
+            c.stepSimulation()
+
+    def _read(self) -> tuple:
+        c, rid = self._client, self._robot_id
+        com, orn_com = c.getBasePositionAndOrientation(rid)
+        v_com, w_world = c.getBaseVelocity(rid)
+        R_com = rot_from_quat(_wxyz(np.array(orn_com)))
+        R = R_com @ self._com_R.T
+        w_world = np.array(w_world)
+        pos = np.array(com) - R @ self._com_pos
+        vel = np.array(v_com) - np.cross(w_world, R @ self._com_pos)
+        quat = _quat_from_rot(R)
+        omega = R.T @ w_world
+        states = c.getJointStates(rid, self._joints)
+        q = np.array([s[0] for s in states])
+        qd = np.array([s[1] for s in states])
+        feet = np.array(
+            [c.getLinkState(rid, f, computeForwardKinematics=True)[4] for f in self._feet]
+        )
+        foot_contact, body_contact = self._contacts(feet)
+        return pos, quat, vel, omega, q, qd, feet, foot_contact, body_contact
+
+    def _contacts(self, feet: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Foot contacts (4,) and whether a non-foot link touches the floor; a calf contact
+        within FOOT_ZONE foot radii of its foot centre counts as the foot's."""
+        foot_contact = np.zeros(4, dtype=bool)
+        body_contact = False
+        zone = FOOT_ZONE * self.robot.foot_radius
+        for pt in self._client.getContactPoints(bodyA=self._robot_id, bodyB=self._plane):
+            if pt[8] > 0.0:  # positive distance: not touching
+                continue
+            link = pt[3]
+            if link in self._feet:
+                foot_contact[self._feet.index(link)] = True
+                continue
+            near = np.linalg.norm(feet - np.array(pt[5]), axis=1) <= zone
+            legs = np.flatnonzero(near & (self._calves == link))
+            if legs.size:
+                foot_contact[legs[0]] = True
+            else:
+                body_contact = True
+        return foot_contact, body_contact
+
+    def _invalid_state(self) -> str:
+        c, rid = self._client, self._robot_id
+        com, orn = c.getBasePositionAndOrientation(rid)
+        v, w = c.getBaseVelocity(rid)
+        js = c.getJointStates(rid, self._joints)
+        vals = np.concatenate([com, orn, v, w, [s[0] for s in js], [s[1] for s in js]])
+        if not np.all(np.isfinite(vals)):
+            return "NaN or inf in base or joint state"
+        return ""
+
+    def _close(self) -> None:
+        try:
+            self._client.disconnect()
+        except pybullet.error:
+            pass
+
+    def render(self, width: int = 640, height: int = 480) -> np.ndarray:
+        self._check_open()
+        c = self._client
+        pos = self._read()[0]
+        dist = 4.0 * self.robot.nominal_height + 0.5
+        view = c.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=pos.tolist(),
+            distance=dist,
+            yaw=30.0,
+            pitch=-20.0,
+            roll=0.0,
+            upAxisIndex=2,
+        )
+        proj = c.computeProjectionMatrixFOV(
+            fov=45.0, aspect=width / height, nearVal=0.05, farVal=50.0
+        )
+        _, _, rgba, _, _ = c.getCameraImage(
+            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER
+        )
+        img = np.asarray(rgba, dtype=np.uint8).reshape(height, width, 4)
+        return img[:, :, :3].copy()
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+@contextlib.contextmanager
+def _quiet_c_output():
+    """Silence what C code writes to the process's stdout/stderr inside the block."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+def _urdf_inertias(path) -> dict[str, np.ndarray]:
+    """Link name -> URDF inertia (ixx iyy izz ixy ixz iyz) for links with an <inertia>."""
+    out: dict[str, np.ndarray] = {}
+    for link in ET.parse(path).getroot().iter("link"):
+        inertia = link.find("inertial/inertia")
+        if inertia is None:
+            continue
+        keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+        out[link.get("name", "")] = np.array([float(inertia.get(k, 0.0)) for k in keys])
+    return out
+
+
+def _wxyz(q_xyzw: np.ndarray) -> np.ndarray:
+    return np.array([q_xyzw[3], q_xyzw[0], q_xyzw[1], q_xyzw[2]], dtype=float)
+
+
+def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
+    return np.array([q_wxyz[1], q_wxyz[2], q_wxyz[3], q_wxyz[0]], dtype=float)
+
+
+def _quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return np.array(
+        [
+            aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz,
+        ]
+    )
+
+
+def _quat_from_rot(R: np.ndarray) -> np.ndarray:
+    """(3,3) rotation -> (4,) [w, x, y, z] with w >= 0."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
+    q = np.array(q)
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
