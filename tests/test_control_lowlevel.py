@@ -1,0 +1,128 @@
+"""Low level in both simulators: stand-up by joint PD, stance by J^T of given forces; swing
+windows from a schedule; the fall detector."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadretarget.control.fall import detect_fall
+from quadretarget.control.lowlevel import LowLevelController, swing_intervals
+from quadretarget.control.settings import FallSettings, load_control_settings
+from quadretarget.eval.closed_loop import com_state, measured_state, start_pose
+from quadretarget.reference import ContactSchedule
+from quadretarget.reference.gait import make_gait
+from quadretarget.robots import get_robot
+from quadretarget.sim import make_simulator
+
+
+def _skew(v):
+    return np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+
+
+class _ForcePlan:
+    """One-entry plan whose stance forces the test sets each tick."""
+
+    def __init__(self):
+        self.forces = np.zeros((1, 4, 3))
+        self.footholds = np.zeros((4, 3))
+
+    def at(self, t):
+        return 0
+
+
+def _balance_forces(robot, state, z_des):
+    """World GRFs (4,3) by least-squares wrench distribution: PD on CoM height and attitude."""
+    com, vel = com_state(robot, state)
+    m = robot.total_mass
+    force = m * np.array([-20 * vel[0], -20 * vel[1], 9.81 + 100 * (z_des - com[2]) - 10 * vel[2]])
+    torque = state.R @ (np.array([-60 * state.eul[2], -60 * state.eul[1], 0.0]) - 5 * state.omega)
+    A = np.zeros((6, 12))
+    for leg in range(4):
+        A[:3, 3 * leg : 3 * leg + 3] = np.eye(3)
+        A[3:, 3 * leg : 3 * leg + 3] = _skew(state.foot_pos[leg] - com)
+    return np.linalg.lstsq(A, np.r_[force, torque], rcond=None)[0].reshape(4, 3)
+
+
+@pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
+def test_stand_up_then_stance_forces_hold_the_robot(kind):
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    stand_all = ContactSchedule(np.ones((1, 4), bool), np.array([0.0]), np.array([10.0]))
+    low = LowLevelController(robot, settings, stand_all)
+    q0 = np.tile(settings.stand.start_q, 4)
+    ref = make_gait(robot, "trot", duration=1.0)
+    base, eul = start_pose(robot, ref, q0)
+    sim = make_simulator(kind, robot, control_dt=settings.control_dt)
+    try:
+        sim.reset(base, eul, q0)
+        n_stand = round((settings.stand.duration + settings.stand.hold) / settings.control_dt)
+        for k in range(n_stand):
+            state = sim.state()
+            assert detect_fall(state, robot.nominal_height, settings.fall, False) is None
+            sim.step(low.stand_torque(k * settings.control_dt, state, q0))
+        state = sim.state()
+        assert np.allclose(state.q, robot.nominal_q, atol=0.1)  # PD sag under load
+        assert abs(state.base_pos[2] - robot.nominal_height) < 0.015
+        assert state.foot_contact.all()
+        plan, z_des = _ForcePlan(), 0.25
+        for k in range(500):
+            state = sim.state()
+            plan.forces[0] = _balance_forces(robot, state, z_des)
+            tau = low.track_torque(k * settings.control_dt, state, plan, np.ones(4, bool))
+            assert np.all(np.isfinite(tau))
+            sim.step(tau)
+        state = sim.state()
+        com, vel = com_state(robot, state)
+        assert abs(com[2] - z_des) < 0.015
+        assert np.all(np.abs(state.eul[1:]) < 0.03) and np.linalg.norm(vel) < 0.05
+        assert detect_fall(state, robot.nominal_height, settings.fall) is None
+        x = measured_state(robot, state, np.array([True, False, True, False]))
+        assert np.allclose(x[12:15], state.foot_pos[0]) and np.allclose(x[15:18], state.q[3:6])
+    finally:
+        sim.close()
+
+
+def test_swing_intervals_of_a_trot():
+    robot = get_robot("mini_cheetah")
+    ref = make_gait(robot, "trot", duration=2.0)
+    iv = swing_intervals(ref.schedule)
+    for leg in range(4):
+        assert len(iv[leg]) > 0
+        for t0, t1 in iv[leg]:
+            mid = 0.5 * (t0 + t1)
+            assert not ref.contact_at(mid)[leg]
+            assert ref.contact_at(t0 - 1e-6)[leg] or t0 == 0.0
+    # a leg in stance for two phases in a row: one window spans merged swing phases only
+    sched = ContactSchedule(
+        np.array([[1, 1, 1, 1], [0, 1, 1, 1], [0, 1, 1, 0], [1, 1, 1, 1]], bool),
+        np.array([0.0, 0.1, 0.2, 0.3]), np.array([0.1, 0.2, 0.3, 0.4]),
+    )
+    iv = swing_intervals(sched)
+    assert np.allclose(iv[0], [[0.1, 0.3]]) and np.allclose(iv[3], [[0.2, 0.3]])
+    assert iv[1].shape == (0, 2)
+
+
+def test_fall_detector():
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
+    try:
+        sim.reset(np.array([0, 0, robot.nominal_height]), np.zeros(3), robot.nominal_q)
+        ok = sim.state()
+    finally:
+        sim.close()
+    f = settings.fall
+    assert detect_fall(ok, robot.nominal_height, f) is None
+    tilted = dataclasses.replace(ok, eul=np.array([0.0, 0.0, np.radians(41)]))
+    assert "roll" in detect_fall(tilted, robot.nominal_height, f)
+    pitched = dataclasses.replace(ok, eul=np.array([0.0, np.radians(-45), 0.0]))
+    assert "pitch" in detect_fall(pitched, robot.nominal_height, f)
+    low = dataclasses.replace(ok, base_pos=np.array([0, 0, 0.4 * robot.nominal_height]))
+    assert "height" in detect_fall(low, robot.nominal_height, f)
+    assert detect_fall(low, robot.nominal_height, f, check_height=False) is None
+    touching = dataclasses.replace(ok, body_contact=True)
+    assert "body" in detect_fall(touching, robot.nominal_height, f)
+    assert detect_fall(touching, robot.nominal_height, FallSettings(body_contact=False)) is None
