@@ -21,9 +21,9 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_point
-from quadretarget.robots.kinematics import foot_jacobian, foot_position
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -65,6 +65,7 @@ class LowLevelController:
     def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
         self.robot = robot
         self.settings = settings
+        self.kin = LegKinematics(robot)
         scale = float(robot.total_mass) / settings.reference_mass
         self.stand_kp = np.tile(settings.stand.kp, 4) * scale
         self.stand_kd = np.tile(settings.stand.kd, 4) * scale
@@ -125,27 +126,28 @@ class LowLevelController:
         """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance."""
         R = state.R
         Rt = R.T
+        pos, jac = self.kin.fk_jac(state.q)  # (4,3) body frame, (4,3,3)
+        qd = state.qd.reshape(4, 3)
+        rdot = np.einsum("lij,lj->li", jac, qd)  # foot velocity relative to the body
         v_body = Rt @ state.base_vel
-        idx = min(max(plan.at(t), 0), len(plan.forces) - 1)
-        tau = np.zeros(12)
+        w = state.omega
+        # body-frame velocity of a foot fixed in the world, per leg
+        still = -v_body - np.cross(w, pos)
+        idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
+        forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
+        force = np.empty((4, 3))
+        damping = np.empty(4)
         for leg in range(4):
-            j = slice(3 * leg, 3 * leg + 3)
-            q3, qd3 = state.q[j], state.qd[j]
-            r = foot_position(self.robot, leg, q3)
-            J = foot_jacobian(self.robot, leg, q3)
-            rdot = J @ qd3
             window = None if stance[leg] else self._swing_window(leg, t)
             if window is None:
                 self._swinging[leg] = False
-                f = np.asarray(plan.forces[idx, leg], dtype=float)
-                rdot_des = -v_body - np.cross(state.omega, r)
-                force = -Rt @ f + self.stance_kd * (rdot_des - rdot)
-                tau[j] = J.T @ force - self.stance_damping * qd3
+                force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
+                damping[leg] = self.stance_damping
                 continue
             restart = not self._swinging[leg]
             if restart:
                 self._swinging[leg] = True
-                self._p0[leg] = state.base_pos + R @ r
+                self._p0[leg] = state.base_pos + R @ pos[leg]
                 self._t0[leg] = t
                 self._t1[leg] = window[1]
             target = np.array(plan.footholds[leg], dtype=float)
@@ -159,7 +161,8 @@ class LowLevelController:
                 self._p0[leg], p1, self.settings.swing.height, duration, t - self._t0[leg]
             )
             r_des = Rt @ (p_des - state.base_pos)
-            rdot_des = Rt @ (v_des - state.base_vel) - np.cross(state.omega, r)
-            force = self.swing_kp * (r_des - r) + self.swing_kd * (rdot_des - rdot)
-            tau[j] = J.T @ force - self.swing_damping * qd3
-        return tau
+            rdot_des = Rt @ v_des + still[leg]
+            force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
+            damping[leg] = self.swing_damping
+        tau = np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd
+        return tau.reshape(12)
