@@ -66,7 +66,7 @@ def load_reference(path: str | Path, robot: Robot) -> Reference:
         raise QuadretargetError(f"reference not found: {p}")
     try:
         if p.is_dir() and (p / "rollout.npz").is_file():
-            ref = refmod.from_rollout(p, robot)
+            ref = _rollout_reference(p, robot)
         elif p.is_dir() and (p / "contact_post.csv").is_file() and (p / "state_post.csv").is_file():
             ref = refmod.Reference.from_csv(p, robot=robot.name)
         elif p.is_dir():
@@ -82,6 +82,19 @@ def load_reference(path: str | Path, robot: Robot) -> Reference:
         raise QuadretargetError(f"cannot read reference {p}: {msg}") from None
     validate_reference(ref, robot, str(p))
     return ref
+
+
+def _rollout_reference(directory: Path, robot: Robot) -> Reference:
+    """The reference of a policy roll-out directory (``quadretarget.reference.from_rollout``)."""
+    import importlib
+
+    try:
+        mod = importlib.import_module("quadretarget.reference.from_rollout")
+    except ModuleNotFoundError:
+        raise QuadretargetError(
+            f"{directory}: reading roll-out directories needs quadretarget.reference.from_rollout"
+        ) from None
+    return mod.from_rollout(directory, robot)
 
 
 def validate_reference(ref: Reference, robot: Robot, where: str = "reference") -> None:
