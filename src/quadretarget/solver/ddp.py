@@ -105,6 +105,13 @@ def _line_search(problem, x0, ws, cur, nxt, K, kff, J, dv1, s: DDPSettings):
     return None
 
 
+def _rerun(problem, x0, ws, cur, nxt) -> float:
+    """Roll out the iterate in buffer ``cur`` again (into ``nxt``), no step."""
+    return problem.rollout(
+        x0, ws.xp[cur], ws.us[cur], ws.K0, ws.k0, 0.0, ws.xs[nxt], ws.xp[nxt], ws.us[nxt]
+    )
+
+
 def solve(
     problem: Problem,
     x0: np.ndarray,
@@ -167,14 +174,14 @@ def solve(
             else:
                 status = SolveStatus.LINE_SEARCH_FAILED
                 mu = max(mu * s.mu_increase, s.mu_fail_min)
+                _rerun(problem, x0, ws, cur, nxt)
+                cur, nxt = nxt, cur
                 break
         if stop:
             break
         outer_done += 1
         satisfied = problem.update_penalties(ws.xs[cur], ws.xp[cur], ws.us[cur])
-        J = problem.rollout(
-            x0, ws.xp[cur], ws.us[cur], ws.K0, ws.k0, 0.0, ws.xs[nxt], ws.xp[nxt], ws.us[nxt]
-        )
+        J = _rerun(problem, x0, ws, cur, nxt)
         cur, nxt = nxt, cur
         if converged and satisfied:
             status = SolveStatus.CONVERGED

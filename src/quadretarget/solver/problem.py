@@ -84,5 +84,8 @@ class Problem(Protocol):
         ...
 
     def update_penalties(self, xs: np.ndarray, xs_plus: np.ndarray, us: np.ndarray) -> bool:
-        """Outer-loop update of AL/barrier parameters; return True if all constraints hold."""
+        """Outer-loop update of AL/barrier parameters; return True if all constraints hold.
+
+        Called right after a roll-out of the current iterate (xs, xs_plus, us), so a problem
+        may use constraint values it recorded during that roll-out."""
         ...

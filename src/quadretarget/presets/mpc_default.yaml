@@ -1,0 +1,48 @@
+# HKD-MPC (quadretarget.mpc) for every motion. Numbers from shared/facts/hkd-mpc.md
+# (paper-era trot weights, constraint and solver settings) unless noted.
+dt: 0.011                 # s, forward Euler step (paper)
+nodes: 42                 # horizon 0.462 s (paper)
+q_default: [0.0, -0.8, 1.8]   # swing joint angles after lift-off, canonical (paper)
+weights:
+  eul: [10.0, 5.0, 5.0]   # yaw pitch roll
+  pos: [0.0, 0.0, 20.0]   # CoM x y z (world)
+  omega: [0.1, 0.1, 0.5]  # body angular velocity
+  vel: [4.0, 4.0, 10.0]   # CoM velocity (world)
+  swing_joint: [0.5, 0.5, 0.5]   # abad hip knee of a swinging leg
+  foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference (the code: lateral only)
+  force: 0.2              # N^-2 vs m g / n_stance
+  joint_velocity: 0.5
+  smooth_force: 0.0       # toward the previous solution (paper: "smoothness")
+  smooth_joint_velocity: 0.0
+terminal:
+  scale: 20.0
+  body_scale: [0.5, 0.5, 0.5, 0, 0, 15, 1, 0.5, 1, 1, 1, 1]
+  joint_scale: 0.5
+  foot_scale: 20.0
+constraints:
+  friction_mu: 0.6
+  friction_eps: 0.1
+  friction_delta: 1.0     # N
+  clearance_eps: 0.1
+  clearance_delta: 0.01   # m
+  touchdown_sigma: 100.0
+  touchdown_lambda: 0.0
+  rules:
+    touchdown_tol: 0.002  # m (facts: 0.01; tighter for the < 3 mm requirement)
+    sigma_factor: 6.0
+    sigma_max: 1.0e+6
+    violation_tol: 0.003
+    eps_factor: 7.0
+    eps_max: 1000.0
+    delta_factor: 0.1
+    delta_min: 0.001
+solver:                   # every replan: 3 outer x 1 inner (paper)
+  max_outer: 3
+  max_inner: 1
+  alphas: [1.0, 0.1, 0.01, 0.001]
+  armijo: 0.01
+first_solver:             # first solve: 15 outer x 10 inner
+  max_outer: 15
+  max_inner: 10
+  alphas: [1.0, 0.1, 0.01, 0.001]
+  armijo: 0.01
