@@ -98,7 +98,8 @@ def build_mujoco_model(
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise QuadretargetError(f"MuJoCo cannot load {robot.urdf_path}: {msg}") from None
     spec.compiler.fusestatic = False
-    spec.compiler.discardvisual = True
+    # the URDF importer already dropped the visual elements; keep the scene's textures
+    spec.compiler.discardvisual = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
     spec.option.timestep = physics_dt
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
@@ -163,17 +164,26 @@ def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams) -> None:
         width=256,
         height=256,
     )
-    mat = spec.add_material(name="grid", texrepeat=[8, 8], reflectance=0.0)
+    mat = spec.add_material(name="grid", texrepeat=[2, 2], texuniform=True, reflectance=0.0)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
     spec.worldbody.add_geom(
         name=FLOOR_NAME,
         type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[0, 0, 0.05],
+        size=[0, 0, 0.05],  # infinite for contact; drawn as a large checker plane
         material="grid",
         contype=0,
         conaffinity=1,
         friction=[mu, params.torsional_friction, params.rolling_friction],
         solref=[params.contact_timeconst, params.contact_dampratio],
+    )
+    spec.add_texture(
+        name="sky",
+        type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,
+        builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+        rgb1=[0.6, 0.75, 0.9],
+        rgb2=[0.95, 0.97, 1.0],
+        width=64,
+        height=64,
     )
     spec.worldbody.add_light(
         pos=[0, 0, 4], dir=[0, 0, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL

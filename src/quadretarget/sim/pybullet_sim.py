@@ -76,6 +76,8 @@ class PybulletSimulator(Simulator):
         self._com_pos = np.array(info[3], dtype=float)
         self._com_orn = np.array(info[4], dtype=float)  # xyzw
         self._com_R = rot_from_quat(_wxyz(self._com_orn))
+        # restored on every reset so that no contact cache/warm start carries over
+        self._initial_state = c.saveState()
 
     # -- construction ---------------------------------------------------------------------
 
@@ -149,6 +151,7 @@ class PybulletSimulator(Simulator):
 
     def _reset(self, base_pos: np.ndarray, quat: np.ndarray, q_urdf: np.ndarray) -> None:
         c, rid = self._client, self._robot_id
+        c.restoreState(stateId=self._initial_state)
         R = rot_from_quat(quat)
         com_world = base_pos + R @ self._com_pos
         orn = _quat_mul_xyzw(_xyzw(quat), self._com_orn)
@@ -156,6 +159,7 @@ class PybulletSimulator(Simulator):
         c.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0])
         for j, qj in zip(self._joints, q_urdf):
             c.resetJointState(rid, j, float(qj), 0.0)
+        c.performCollisionDetection()  # contacts of the new pose, not the last step's
 
     def _step(self, tau_urdf: np.ndarray) -> None:
         c, rid = self._client, self._robot_id
