@@ -1,0 +1,224 @@
+"""Every HKD derivative against finite differences, and the compiled C against CasADi.
+
+Tolerances: central differences with eps = 1e-6 on O(1) functions are accurate to about
+1e-8 relative; 1e-6 leaves room for the larger weights (Hessians are checked by
+differencing the analytic gradients, which are themselves exact).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from quadretarget.hkd import HKDProblem, load_library
+from quadretarget.hkd import layout as L
+from quadretarget.hkd.frames import rotation_matrix
+from quadretarget.hkd.symbolic import (
+    HKDSymbolic,
+    relaxed_barrier,
+    relaxed_barrier_d1,
+    relaxed_barrier_d2,
+)
+from quadretarget.robots import get_robot
+from quadretarget.robots.kinematics import foot_positions
+from quadretarget.solver import Derivatives
+from quadretarget.solver.fdcheck import assert_jacobian, fd_jacobian
+
+CONTACTS = [(1, 0, 0, 1), (0, 1, 1, 0), (1, 1, 1, 1), (0, 0, 0, 0), (1, 1, 0, 1)]
+
+
+@pytest.fixture(scope="module")
+def sym():
+    return HKDSymbolic(get_robot("mini_cheetah"))
+
+
+def _sample(rng, robot, c):
+    """A state near a trot pose in the meaning of flags c, a control, node parameters."""
+    eul = rng.normal(0, 0.15, 3)
+    p = np.array([0.1, -0.05, 0.27]) + rng.normal(0, 0.02, 3)
+    q = robot.nominal_q + rng.normal(0, 0.2, 12)
+    R = rotation_matrix(eul)
+    feet = p + (foot_positions(robot, q) - robot.com_offset) @ R.T
+    feet[:, 2] = robot.foot_radius + rng.normal(0, 0.003, 4)
+    qd = np.where(np.asarray(c, bool)[:, None], feet, q.reshape(4, 3)).ravel()
+    x = np.concatenate([eul, p, rng.normal(0, 0.5, 3), rng.normal(0, 0.5, 3), qd])
+    u = np.concatenate([rng.normal([0, 0, 25] * 4, 8), rng.normal(0, 1, 12)])
+    par = np.zeros(L.NP)
+    par[L.P_C] = c
+    par[L.P_XR] = x + rng.normal(0, 0.05, 24)
+    par[L.P_UR] = rng.normal(0, 5, 24)
+    par[L.P_WX] = rng.uniform(0.1, 20, 24)
+    par[L.P_WU] = rng.uniform(0.01, 1, 24)
+    par[L.P_UP] = u + rng.normal(0, 1, 24)
+    par[L.P_WS] = rng.uniform(0, 0.1, 24)
+    par[L.P_BAR] = (0.1, 1.0, 0.1, 0.01)
+    par[L.P_GLOB] = (0.011, 0.6)
+    return x, u, par
+
+
+@pytest.mark.parametrize("c", CONTACTS)
+def test_dynamics_jacobians(sym, c):
+    rng = np.random.default_rng(1)
+    x, u, par = _sample(rng, sym.robot, c)
+    A = np.array(sym.node_full(x, u, par)[1]).T  # the functions output A^T (C row-major)
+    B = np.array(sym.node_full(x, u, par)[2]).T
+    assert_jacobian(lambda z: np.array(sym.node_val(z, u, par)[0]), A, x, what="A")
+    assert_jacobian(lambda z: np.array(sym.node_val(x, z, par)[0]), B, u, what="B")
+
+
+@pytest.mark.parametrize("c, clearance", list(itertools.product(CONTACTS, (0.0, 0.1))))
+def test_running_cost_derivatives(sym, c, clearance):
+    rng = np.random.default_rng(2)
+    x, u, par = _sample(rng, sym.robot, c)
+    par[L.P_BAR] = (0.1, 30.0, clearance, 0.02)  # delta 30 N: both barrier branches visited
+    o = sym.node_full(x, u, par)
+    lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
+    lxx, luu, lux = np.array(o[6]), np.array(o[7]), np.array(o[8]).T
+    cost = lambda xx, uu: float(sym.node_val(xx, uu, par)[1])  # noqa: E731
+    assert_jacobian(lambda z: cost(z, u), lx, x, what="lx")
+    assert_jacobian(lambda z: cost(x, z), lu, u, what="lu")
+    grad_x = lambda xx, uu: np.array(sym.node_full(xx, uu, par)[4]).ravel()  # noqa: E731
+    grad_u = lambda xx, uu: np.array(sym.node_full(xx, uu, par)[5]).ravel()  # noqa: E731
+    assert_jacobian(lambda z: grad_u(x, z), luu, u, what="luu")
+    assert_jacobian(lambda z: grad_u(z, u), lux, x, what="lux")
+    if clearance == 0.0:
+        assert_jacobian(lambda z: grad_x(z, u), lxx, x, what="lxx")
+    else:
+        # Gauss-Newton: exact Hessian of the rest + dt eps B''(h) h_x h_x^T per swing leg
+        p0 = par.copy()
+        p0[L.P_BAR][2] = 0.0
+        rest = fd_jacobian(lambda z: np.array(sym.node_full(z, u, p0)[4]).ravel(), x)
+        gn = np.zeros((24, 24))
+        for i in range(4):
+            if c[i]:
+                continue
+            h = lambda z, i=i: float(np.array(sym.feet(z))[2, i]) - sym.foot_radius  # noqa: E731
+            hx = fd_jacobian(h, x).ravel()
+            ddb = float(relaxed_barrier_d2(h(x), 0.02))
+            gn += 0.011 * clearance * ddb * np.outer(hx, hx)
+        np.testing.assert_allclose(lxx, rest + gn, rtol=1e-5, atol=1e-5 * np.abs(lxx).max())
+
+
+def test_relaxed_barrier_derivatives():
+    for delta in (0.01, 1.0):
+        for g in np.linspace(-3 * delta, 4 * delta, 29):
+            b = lambda z, d=delta: float(relaxed_barrier(z[0], d))  # noqa: E731
+            d1 = lambda z, d=delta: float(relaxed_barrier_d1(z[0], d))  # noqa: E731
+            assert_jacobian(b, float(relaxed_barrier_d1(g, delta)), np.array([g]), eps=1e-7 * delta)
+            assert_jacobian(d1, float(relaxed_barrier_d2(g, delta)), np.array([g]),
+                            eps=1e-7 * delta, tol=1e-5)
+    # continuity of value and slope at the switch g = delta
+    for delta in (0.1, 2.0):
+        lo, hi = delta * (1 - 1e-9), delta * (1 + 1e-9)
+        assert abs(float(relaxed_barrier(lo, delta)) - float(relaxed_barrier(hi, delta))) < 1e-7
+
+
+@pytest.mark.parametrize("cp, cn", [((1, 0, 0, 1), (0, 1, 1, 0)), ((0, 0, 0, 0), (1, 1, 1, 1)),
+                                    ((1, 1, 1, 1), (0, 1, 1, 0)), ((0, 1, 1, 0), (1, 1, 1, 1))])
+def test_reset_map_and_touchdown(sym, cp, cn):
+    rng = np.random.default_rng(3)
+    x, _u, _par = _sample(rng, sym.robot, cp)
+    rpar = np.zeros(L.NR)
+    rpar[L.R_CPREV], rpar[L.R_CNEXT] = cp, cn
+    rpar[L.R_QDEF] = np.tile([0.0, -0.8, 1.8], 4)
+    rpar[L.R_SIGMA] = rng.uniform(10, 100, 4)
+    rpar[L.R_LAM] = rng.normal(0, 1, 4)
+    o = sym.reset_full(x, rpar)
+    xp, P = np.array(o[0]).ravel(), np.array(o[1]).T
+    phix, phixx, h = np.array(o[3]).ravel(), np.array(o[4]), np.array(o[5]).ravel()
+    assert_jacobian(lambda z: np.array(sym.reset_val(z, rpar)[0]), P, x, what="P")
+    assert_jacobian(lambda z: float(sym.reset_val(z, rpar)[1]), phix, x, what="phix")
+    gn = np.zeros((24, 24))
+    feet = np.array(sym.feet(x))
+    for i in range(4):
+        s = L.leg(i)
+        if not cp[i] and cn[i]:  # touchdown: foothold = FK with z on the ground
+            np.testing.assert_allclose(xp[s][:2], feet[:2, i], atol=1e-12)
+            assert xp[s][2] == pytest.approx(sym.foot_radius)
+            assert h[i] == pytest.approx(feet[2, i] - sym.foot_radius)
+            hx = fd_jacobian(lambda z, i=i: float(np.array(sym.feet(z))[2, i]), x).ravel()
+            gn += rpar[L.R_SIGMA][i] * np.outer(hx, hx)
+        elif cp[i] and not cn[i]:  # lift-off: default joints, zero Jacobian rows
+            np.testing.assert_allclose(xp[s], [0.0, -0.8, 1.8])
+            assert not P[s].any()
+        else:
+            np.testing.assert_allclose(xp[s], x[s])
+            assert h[i] == 0.0
+    np.testing.assert_allclose(phixx, gn, rtol=1e-5, atol=1e-6 * max(1.0, np.abs(gn).max()))
+    np.testing.assert_array_equal(xp[:12], x[:12])
+
+
+@pytest.mark.parametrize("c", CONTACTS[:3])
+def test_terminal_derivatives(sym, c):
+    rng = np.random.default_rng(4)
+    x, _u, par = _sample(rng, sym.robot, c)
+    rpar = np.zeros(L.NR)
+    rpar[L.R_CPREV] = rpar[L.R_CNEXT] = c
+    o = sym.term_full(x, par, rpar)
+    assert_jacobian(lambda z: float(sym.term_val(z, par, rpar)[0]), np.array(o[1]).ravel(), x)
+    assert_jacobian(lambda z: np.array(sym.term_full(z, par, rpar)[1]).ravel(), np.array(o[2]), x)
+
+
+def test_casadi_feet_match_numpy_kinematics(sym):
+    rng = np.random.default_rng(5)
+    robot = sym.robot
+    x, _u, _par = _sample(rng, robot, (0, 0, 0, 0))
+    R = rotation_matrix(x[0:3])
+    want = x[3:6] + (foot_positions(robot, x[12:24]) - robot.com_offset) @ R.T
+    np.testing.assert_allclose(np.array(sym.feet(x)).T, want, atol=1e-12)
+
+
+def test_compiled_batch_matches_casadi(sym):
+    """hkd_derivs / hkd_rollout of the generated C give CasADi's numbers node by node."""
+    rng = np.random.default_rng(6)
+    robot = sym.robot
+    n = 4
+    prob = HKDProblem(load_library(robot), n)
+    flags = [(1, 0, 0, 1), (1, 0, 0, 1), (1, 1, 1, 1), (0, 1, 1, 0), (0, 1, 1, 0)]
+    xs = np.zeros((n + 1, 24))
+    us = np.zeros((n, 24))
+    for k in range(n + 1):
+        x, u, par = _sample(rng, robot, flags[k])
+        xs[k] = x
+        prob.par[k] = par
+        if k < n:
+            us[k] = u
+        prob.rpar[k, L.R_CPREV] = flags[max(k - 1, 0)]
+        prob.rpar[k, L.R_CNEXT] = flags[k]
+        prob.rpar[k, L.R_QDEF] = np.tile([0.0, -0.8, 1.8], 4)
+        prob.rpar[k, L.R_SIGMA] = 50.0
+    prob.par[n, L.P_C] = flags[n - 1]
+    prob.rpar[n, L.R_CPREV] = flags[n - 1]
+    prob.jump[:] = [0, 0, 1, 1, 0]
+    d = Derivatives.allocate(n, 24, 24)
+    assert prob.derivatives(xs, xs, us, d)
+    for k in range(n):
+        o = sym.node_full(xs[k], us[k], prob.par[k])
+        np.testing.assert_allclose(d.A[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.B[k], np.array(o[2]).T, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.lxx[k], np.array(o[6]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.lu[k], np.array(o[5]).ravel(), rtol=1e-12, atol=1e-12)
+    for k in (2, 3):
+        o = sym.reset_full(xs[k], prob.rpar[k])
+        np.testing.assert_allclose(d.P[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.phix[k], np.array(o[3]).ravel(), rtol=1e-12, atol=1e-12)
+    # roll-out: open loop from xs[0] with us, against stepping CasADi by hand
+    xm = np.zeros((n + 1, 24))
+    xp = np.zeros((n + 1, 24))
+    uo = np.zeros((n, 24))
+    J = prob.rollout(xs[0], xs, us, np.zeros((n, 24, 24)), np.zeros((n, 24)), 0.0, xm, xp, uo)
+    x = xs[0].copy()
+    Jc = 0.0
+    for k in range(n + 1):
+        if prob.jump[k]:
+            r = sym.reset_val(x, prob.rpar[k])
+            x, Jc = np.array(r[0]).ravel(), Jc + float(r[1])
+        if k == n:
+            Jc += float(sym.term_val(x, prob.par[n], prob.rpar[n])[0])
+            break
+        o = sym.node_val(x, us[k], prob.par[k])
+        x, Jc = np.array(o[0]).ravel(), Jc + float(o[1])
+    np.testing.assert_allclose(xm[n], x, rtol=1e-12, atol=1e-12)
+    assert J == pytest.approx(Jc, rel=1e-12)
