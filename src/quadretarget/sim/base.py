@@ -294,8 +294,9 @@ def make_simulator(
       kind: "mujoco" (default target simulator) or "pybullet".
       robot: a :class:`quadretarget.robots.Robot` from ``get_robot``.
       control_dt: seconds one ``step`` holds its torque (0.002 = 500 Hz).
-      physics_dt: engine step, s; None takes the back end's default (MuJoCo 0.001,
-        PyBullet 0.001). ``control_dt`` must be an integer multiple of it.
+      physics_dt: engine step, s; None takes the robot's preset (``robot_<name>.yaml``:
+        ``mujoco_dt`` / ``pybullet_dt``, 0.001 for all four robots). ``control_dt`` must
+        be an integer multiple of it.
     """
     if kind == "mujoco":
         from quadretarget.sim.mujoco_sim import MujocoSimulator
