@@ -1,0 +1,110 @@
+"""``quadretarget bench solver``: time MPC replans as the closed loop makes them.
+
+A sequence of replans along a trot horizon: the built-in gait (0.5 m/s) by default, or
+``--reference FILE_OR_DIR``. Each replan is 22 ms after the previous one (2 nodes of
+11 ms), warm-started by shifting, with the run-time budget of the preset (3 outer x 1
+inner iterations); the next "measurement" is the plan's own predicted state 2 nodes
+ahead, so the sequence is closed on itself and needs no simulator. The first (cold,
+long) solve is reported apart. Times are wall-clock per replan, everything included
+(cutting the horizon from the reference, warm start, solve, building the Plan).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+
+START_TIME = 2.0  # s, inside the built-in gait's steady trot (after stand and ramp)
+REPLAN_NODES = 2
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("what", choices=["solver"], help="what to benchmark")
+    parser.add_argument("--robot", default="mini_cheetah", help="target robot (registry name)")
+    parser.add_argument("--reference", default=None,
+                        help="reference .npz or directory (default: built-in trot 0.5 m/s)")
+    parser.add_argument("--nodes", type=int, default=None, help="horizon nodes (preset: 42)")
+    parser.add_argument("--replans", type=int, default=200, help="number of timed replans")
+    parser.add_argument("--preset", default="mpc_default", help="MPC preset name or YAML path")
+    parser.add_argument("--start", type=float, default=None,
+                        help="time of the first solve, s (default 2.0, or 0.5 with --reference)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def bench_solver(robot_name: str, reference=None, nodes: int | None = None, replans: int = 200,
+                 preset: str = "mpc_default", start: float | None = None,
+                 progress: bool = True) -> dict:
+    """Run the replan sequence; return the statistics (see :func:`run`)."""
+    from tqdm import tqdm
+
+    from quadretarget.mpc.controller import HKDMPC
+    from quadretarget.mpc.settings import load_mpc_settings
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    robot = get_robot(robot_name)
+    settings = load_mpc_settings(preset)
+    if nodes is not None:
+        if nodes < 2:
+            raise QuadretargetError("--nodes must be at least 2")
+        settings = dataclasses.replace(settings, nodes=nodes)
+    step = REPLAN_NODES * settings.dt
+    t0 = (START_TIME if reference is None else 0.5) if start is None else start
+    if reference is None:
+        reference = make_gait(robot, "trot", speed=0.5,
+                              duration=t0 + (replans + 2) * step + settings.horizon + 1.0)
+    available = int((reference.duration - settings.horizon - t0) / step)
+    if available < 1:
+        raise QuadretargetError("reference too short for one replan after the start time")
+    replans = min(replans, available)
+    mpc = HKDMPC(robot, reference, settings)
+    t = t0
+    x = mpc._reference_states(t, mpc._contacts(t))[0]
+    plan = mpc.solve(t, x)  # compiles/loads everything; cold 15 x 10 solve
+    mpc.reset()
+    plan = mpc.solve(t, x)
+    first_ms = plan.solve_ms
+    times = np.zeros(replans)
+    statuses: dict[str, int] = {}
+    for i in tqdm(range(replans), desc="replans", disable=not progress, file=sys.stderr):
+        x = plan.states[REPLAN_NODES].copy()
+        t += step
+        plan = mpc.solve(t, x)
+        times[i] = plan.solve_ms
+        statuses[plan.status] = statuses.get(plan.status, 0) + 1
+    s = settings.solver
+    return {
+        "robot": robot.name, "reference": getattr(reference, "source", "") or "built-in trot",
+        "nodes": settings.nodes, "iterations": s.max_outer * s.max_inner,
+        "replans": int(replans), "median_ms": float(np.median(times)),
+        "p90_ms": float(np.percentile(times, 90)), "max_ms": float(times.max()),
+        "mean_ms": float(times.mean()), "first_ms": float(first_ms), "statuses": statuses,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    reference = None
+    if args.reference:
+        from quadretarget.eval.commands import load_reference
+        from quadretarget.robots import get_robot
+
+        reference = load_reference(args.reference, get_robot(args.robot))
+    if args.replans < 1:
+        raise QuadretargetError("--replans must be at least 1")
+    out = bench_solver(args.robot, reference, args.nodes, args.replans, args.preset, args.start)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{out['robot']}, {out['reference']}: {out['replans']} replans, {out['nodes']} "
+              f"nodes, {out['iterations']} iterations")
+        print(f"  median {out['median_ms']:.2f} ms  p90 {out['p90_ms']:.2f} ms  "
+              f"max {out['max_ms']:.2f} ms  mean {out['mean_ms']:.2f} ms  "
+              f"(first solve {out['first_ms']:.1f} ms)")
+        print(f"  statuses: {out['statuses']}")
+    return 0
