@@ -54,8 +54,21 @@ class HKDLibrary:
         self.rollout.restype = ctypes.c_double
 
 
+_PTRS: dict[int, tuple[np.ndarray, int]] = {}
+
+
 def _ptr(a: np.ndarray) -> int:
-    return a.ctypes.data
+    """Data address of a C-contiguous array, memoized for the solver's persistent buffers."""
+    hit = _PTRS.get(id(a))
+    if hit is not None and hit[0] is a:
+        return hit[1]
+    if not a.flags.c_contiguous:
+        raise ValueError("HKD buffers must be C-contiguous")
+    if len(_PTRS) > 256:
+        _PTRS.clear()
+    ptr = a.ctypes.data
+    _PTRS[id(a)] = (a, ptr)
+    return ptr
 
 
 class HKDProblem:
@@ -86,7 +99,7 @@ class HKDProblem:
     def rollout(self, x0, xbar, ubar, K, kff, alpha, xs, xs_plus, us) -> float:
         x0 = np.ascontiguousarray(x0, dtype=float)
         return float(self.lib.rollout(
-            self.N, _ptr(x0), _ptr(xbar), _ptr(ubar), _ptr(K), _ptr(kff), float(alpha),
+            self.N, x0.ctypes.data, _ptr(xbar), _ptr(ubar), _ptr(K), _ptr(kff), float(alpha),
             _ptr(self.par), _ptr(self.rpar), _ptr(self.jump), _ptr(xs), _ptr(xs_plus), _ptr(us),
             _ptr(self.gmin), _ptr(self.h), _ptr(self.hN),
         ))

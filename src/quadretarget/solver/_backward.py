@@ -264,7 +264,6 @@ def backward_pass(A, B, lx, lu, lxx, luu, lux, lxN, lxxN, jump, P, phix, phixx, 
                 K[k, act[a], j] = -W[a, j]
         if jump[k] != 0:
             _through_reset(P[k], Vx, Vxx, cntA, idxA, AtV, Qx, Qxx)
-        if k > 0:
             for i in range(nx):
                 Vx[i] += phix[k, i]
                 for j in range(nx):

@@ -181,9 +181,11 @@ def solve(
             break
         outer_done += 1
         satisfied = problem.update_penalties(ws.xs[cur], ws.xp[cur], ws.us[cur])
-        J = _rerun(problem, x0, ws, cur, nxt)
-        cur, nxt = nxt, cur
         if converged and satisfied:
             status = SolveStatus.CONVERGED
             break
+        if _outer == s.max_outer - 1:
+            break  # the cost is reported with the parameters it was computed with
+        J = _rerun(problem, x0, ws, cur, nxt)
+        cur, nxt = nxt, cur
     return _result(status, ws.xs[cur], ws.xp[cur], ws.us[cur], Kg, kg, J, iters, outer_done, dv1)

@@ -6,8 +6,8 @@ Notation (fixed for the solver package):
 - Node ``k`` may start a new phase (``jump[k]``, 0 < k < N): the state arriving at node k,
   ``x_k^-`` (``xs``), is mapped by the reset map to ``x_k^+ = P_k(x_k^-)`` (``xs_plus``);
   elsewhere ``x_k^+ = x_k^-``. A phase-terminal cost ``phi_k(x_k^-)`` (e.g. an augmented
-  Lagrangian of a touchdown equality) may sit on any node 0 < k < N; the problem folds the
-  one on node ``N`` into its terminal cost.
+  Lagrangian of a touchdown equality) may sit on any jump node; the problem folds the one
+  on node ``N`` into its terminal cost.
 - Running cost ``l_k(x_k^+, u_k)``, dynamics ``x_{k+1}^- = F_k(x_k^+, u_k)``, terminal
   cost ``l_N(x_N^-)``.
 - A roll-out applies ``u_k = ubar_k + alpha kff_k + K_k (x_k^+ - xbar_k^+)``.
@@ -34,7 +34,7 @@ class Derivatives:
     Terminal: lxN (nx,), lxxN (nx, nx) with respect to ``x_N^-``.
     Reset node k: jump (N+1,) int8 (1 where a reset map acts), P: (N+1, nx, nx)
       dP/dx at ``x_k^-``; phix (N+1, nx), phixx (N+1, nx, nx): phase-terminal cost at
-      ``x_k^-`` (zero where none).
+      ``x_k^-`` (read at jump nodes only).
     """
 
     A: np.ndarray
