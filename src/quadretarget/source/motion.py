@@ -83,6 +83,13 @@ class MotionClip:
         return f0, f1, blend
 
     def _cycle_offsets(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        cache = self.__dict__.setdefault("_offset_cache", {})
+        if count not in cache:
+            cache[count] = self._compute_cycle_offsets(count)
+        rot, pos = cache[count]
+        return rot.copy(), pos.copy()
+
+    def _compute_cycle_offsets(self, count: int) -> tuple[np.ndarray, np.ndarray]:
         rot = quat.IDENTITY.copy()
         if self.cycle_offset_rotation:
             rot = quat.about_z(count * self.cycle_delta_heading)

@@ -51,10 +51,18 @@ def about_z(angle: float) -> np.ndarray:
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """Vector ``v`` (3,) rotated by the unit quaternion ``q``."""
-    u = np.asarray(q[:3], dtype=float)
-    w = float(q[3])
-    t = 2.0 * np.cross(u, v)
-    return np.asarray(v, dtype=float) + w * t + np.cross(u, t)
+    x, y, z, w = (float(c) for c in q)
+    vx, vy, vz = (float(c) for c in v)
+    tx = 2.0 * (y * vz - z * vy)  # t = 2 u x v
+    ty = 2.0 * (z * vx - x * vz)
+    tz = 2.0 * (x * vy - y * vx)
+    return np.array(
+        [
+            vx + w * tx + (y * tz - z * ty),  # v + w t + u x t
+            vy + w * ty + (z * tx - x * tz),
+            vz + w * tz + (x * ty - y * tx),
+        ]
+    )
 
 
 def heading(q: np.ndarray) -> float:

@@ -1,0 +1,383 @@
+"""A policy roll-out on its own robot: the :class:`Rollout` record and :func:`run_rollout`.
+
+Samples are taken at every policy step ``k`` (time ``k dt``, dt = 0.033 s, before the
+action of step ``k`` is applied), like the original's logs; raw contacts are also kept
+after every 1 kHz sub-step.
+
+Frames. *Base* is PyBullet's base frame of the simulated URDF, i.e. the base link's
+inertial frame (the original's "base position"). *Body* is the project's body frame: the
+base link frame of the registry's URDF for that robot (:mod:`quadretarget.robots`); for the
+A1 it is the URDF trunk frame (origin 13 mm behind the base CoM), for the Laikago it is the
+frame of ``laikago_toes_zup.urdf``, which is the y-up ``laikago_toes_limits.urdf`` chassis
+inertial frame turned z-up. *CoM* is the whole-body centre of mass (all PyBullet links).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+import time as _time
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+from quadretarget.source import quat
+from quadretarget.source.contacts import classify_gait, debounce, stride_period
+from quadretarget.source.env import ACT_DIM, OBS_DIM, SourceEnv, SourceEnvConfig, env_config
+from quadretarget.source.motion import MotionClip, load_motion
+from quadretarget.source.policy import Policy, load_ppo_zip
+
+FORMAT = "quadretarget.Rollout/1"
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """One roll-out (T policy steps, S = T * action_repeat sub-steps).
+
+    Arrays (legs FR, FL, HR, HL; joints per leg abad, hip, knee):
+      time [T] s; sub_time [S] s (after each sub-step).
+      base_pos [T,3] m world, PyBullet base = base link CoM (the original's base position);
+      base_vel [T,3] m/s world, its velocity.
+      body_pos [T,3] m world, origin of the project body frame; com [T,3] m world,
+      whole-body CoM; com_vel [T,3] m/s world.
+      eul [T,3] rad, body frame [yaw, pitch, roll] ZYX, yaw unwrapped.
+      omega [T,3] rad/s, body angular velocity in the body frame.
+      joint [T,12] rad, joint_vel [T,12] rad/s: canonical convention of the robot.
+      motor_q, motor_qd [T,12]: the original's motor convention (oracle comparison).
+      toe_pos [T,4,3] m world, toe-sphere centres.
+      contact [T,4] bool raw toe-ground contact at each sample; sub_contact [S,4] raw.
+      action [T,12] policy output (clipped); obs [T,160] the observation it saw.
+      ref_pos [T,3] m world, the imitation reference's root (with its x-y re-sync).
+    """
+
+    robot: str
+    policy: str
+    motion: str
+    dt: float
+    sub_dt: float
+    fell: bool
+    fell_step: int  # first step flagged as a fall, -1 if none
+    fell_reason: str
+    wall_time_s: float
+    time: np.ndarray
+    base_pos: np.ndarray
+    base_vel: np.ndarray
+    body_pos: np.ndarray
+    com: np.ndarray
+    com_vel: np.ndarray
+    eul: np.ndarray
+    omega: np.ndarray
+    joint: np.ndarray
+    joint_vel: np.ndarray
+    motor_q: np.ndarray
+    motor_qd: np.ndarray
+    toe_pos: np.ndarray
+    contact: np.ndarray
+    sub_time: np.ndarray
+    sub_contact: np.ndarray
+    action: np.ndarray
+    obs: np.ndarray
+    ref_pos: np.ndarray
+
+    @property
+    def steps(self) -> int:
+        return int(len(self.time))
+
+    def save_npz(self, path: str | Path) -> Path:
+        """Write atomically to ``path``."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
+        os.close(fd)
+        try:
+            np.savez_compressed(tmp, format=FORMAT, **asdict(self))
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        return path
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> Rollout:
+        """Read a roll-out file (or a directory holding ``rollout.npz``)."""
+        p = Path(path)
+        if p.is_dir():
+            p = p / "rollout.npz"
+        if not p.is_file():
+            raise QuadretargetError(f"roll-out file not found: {p}")
+        try:
+            with np.load(p, allow_pickle=False) as d:
+                if "format" not in d or str(d["format"]) != FORMAT:
+                    raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
+                kw = {}
+                for f in fields(cls):
+                    if f.name not in d:
+                        raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
+                    v = d[f.name]
+                    kw[f.name] = v if v.ndim else v.item()
+        except QuadretargetError:
+            raise
+        except Exception as exc:
+            raise QuadretargetError(f"cannot read roll-out {p}: {exc}") from None
+        ro = cls(**kw)
+        ro.validate(str(p))
+        return ro
+
+    def validate(self, where: str = "roll-out") -> None:
+        n = self.steps
+        shapes = {
+            "base_pos": (n, 3),
+            "base_vel": (n, 3),
+            "body_pos": (n, 3),
+            "com": (n, 3),
+            "com_vel": (n, 3),
+            "eul": (n, 3),
+            "omega": (n, 3),
+            "joint": (n, 12),
+            "joint_vel": (n, 12),
+            "toe_pos": (n, 4, 3),
+            "contact": (n, 4),
+            "sub_contact": (len(self.sub_time), 4),
+            "ref_pos": (n, 3),
+        }
+        if n < 2:
+            raise QuadretargetError(f"{where}: needs at least 2 samples, has {n}")
+        for name, shape in shapes.items():
+            a = getattr(self, name)
+            if a.shape != shape:
+                raise QuadretargetError(f"{where}: field {name} has shape {a.shape}, not {shape}")
+            if a.dtype != bool and not np.all(np.isfinite(a)):
+                raise QuadretargetError(f"{where}: field {name} holds NaN or inf")
+
+    # -- analysis ---------------------------------------------------------------------
+    def debounced_contact(self, window: int = 5, threshold: float = 0.5) -> np.ndarray:
+        """Per-step stance flags (T,4) after the paper's debounce."""
+        return debounce(self.contact, window, threshold)
+
+    def summary(self, window: int = 5, threshold: float = 0.5) -> dict:
+        """Key numbers (JSON-able). Speeds and heights use the base (the original's)."""
+        c = self.debounced_contact(window, threshold)
+        yaw = self.eul[:, 0]
+        heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
+        fwd = np.sum(self.base_vel[:, :2] * heading, axis=1)
+        gait = classify_gait(c)
+        duration = float(self.time[-1] - self.time[0]) if self.steps > 1 else 0.0
+        return {
+            "robot": self.robot,
+            "policy": self.policy,
+            "motion": self.motion,
+            "steps": self.steps,
+            "dt": self.dt,
+            "fell": self.fell,
+            "fell_step": self.fell_step,
+            "fell_reason": self.fell_reason,
+            "survived_s": float(self.fell_step * self.dt) if self.fell else self.steps * self.dt,
+            "mean_forward_speed": float(fwd.mean()),
+            "mean_speed": float(np.linalg.norm(self.base_vel[:, :2], axis=1).mean()),
+            "mean_lateral_speed": float(
+                np.mean(-self.base_vel[:, 0] * heading[:, 1] + self.base_vel[:, 1] * heading[:, 0])
+            ),
+            "mean_height": float(self.base_pos[:, 2].mean()),
+            "mean_com_height": float(self.com[:, 2].mean()),
+            "mean_yaw_rate": float((yaw[-1] - yaw[0]) / duration) if duration > 0 else 0.0,
+            "duty_factor": [round(float(x), 4) for x in c.mean(axis=0)],
+            "gait": gait["gait"],
+            "gait_period_s": stride_period(self.time, c),
+            "pair_agreement": {k: round(v, 4) for k, v in gait["pair_agreement"].items()},
+            "wall_time_s": round(self.wall_time_s, 3),
+        }
+
+
+def check_motion_matches(clip: MotionClip, cfg: SourceEnvConfig, motion_name: str = "") -> None:
+    """Refuse a clip made for another robot: its root must stand roughly as this robot does
+    at rest (tilt of its first root rotation from the robot's start orientation, up to a
+    heading turn, below 30 deg) and its mean root height within 25 % of the start height."""
+    q0 = clip.frames[0, 3:7]
+    rel = quat.multiply(q0, quat.conjugate(np.asarray(cfg.init_orientation, dtype=float)))
+    up = quat.rotate(rel, np.array([0.0, 0.0, 1.0]))
+    tilt = float(np.degrees(np.arccos(np.clip(up[2], -1.0, 1.0))))
+    height = float(clip.frames[:, 2].mean())
+    ratio = height / cfg.init_position[2]
+    name = motion_name or clip.name
+    if tilt > 30.0 or not 0.75 <= ratio <= 1.25:
+        raise QuadretargetError(
+            f"motion {name!r} does not fit robot {cfg.robot!r}: its root is tilted {tilt:.0f} deg "
+            f"from the robot's rest orientation and stands {height:.3f} m high (robot "
+            f"{cfg.init_position[2]:.3f} m); was it made for another robot?"
+        )
+
+
+class _Recorder:
+    """Per-step samples, converted to the project's frames and conventions."""
+
+    def __init__(self, env: SourceEnv, steps: int) -> None:
+        from quadretarget.robots import get_robot
+
+        self.env = env
+        self.robot = get_robot(env.cfg.robot)
+        p, c = env.p, env.cid
+        self.n_links = p.getNumJoints(env.robot, physicsClientId=c)
+        self.link_ids = list(range(self.n_links))
+        m = env.link_masses
+        self.mass = m / m.sum()  # [base, links...]
+        self.body_offset = (
+            -env.base_inertial_pos if env.cfg.robot == "a1" else np.zeros(3)
+        )  # body-frame origin in PyBullet's base frame (see module docstring)
+        self.rows: dict[str, list] = {
+            k: []
+            for k in (
+                "time",
+                "base_pos",
+                "base_vel",
+                "body_pos",
+                "com",
+                "com_vel",
+                "eul",
+                "omega",
+                "joint",
+                "joint_vel",
+                "motor_q",
+                "motor_qd",
+                "toe_pos",
+                "contact",
+                "action",
+                "obs",
+                "ref_pos",
+            )
+        }
+        self.sub_contact: list[np.ndarray] = []
+        self.prev_yaw = None
+
+    def sample(self, obs: np.ndarray) -> None:
+        env, r = self.env, self.rows
+        p, c = env.p, env.cid
+        st = env.state()
+        links = p.getLinkStates(
+            env.robot, self.link_ids, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c
+        )
+        lpos = np.array([ls[0] for ls in links])
+        lvel = np.array([ls[6] for ls in links])
+        com = self.mass[0] * st.base_pos + self.mass[1:] @ lpos
+        com_vel = self.mass[0] * st.lin_vel + self.mass[1:] @ lvel
+        body_q = quat.multiply(st.base_quat, env.init_quat_inv)
+        rb = quat.to_matrix(st.base_quat)
+        body_pos = st.base_pos + rb @ self.body_offset
+        eul = quat.euler_zyx(body_q)
+        if self.prev_yaw is not None:
+            eul[0] = self.prev_yaw + (eul[0] - self.prev_yaw + np.pi) % (2 * np.pi) - np.pi
+        self.prev_yaw = eul[0]
+        omega = quat.to_matrix(body_q).T @ st.ang_vel
+        q_urdf = env.to_urdf(st.motor_q)
+        qd_urdf = st.motor_qd * env.direction
+        r["time"].append(env.time)
+        r["base_pos"].append(st.base_pos)
+        r["base_vel"].append(st.lin_vel)
+        r["body_pos"].append(body_pos)
+        r["com"].append(com)
+        r["com_vel"].append(com_vel)
+        r["eul"].append(eul)
+        r["omega"].append(omega)
+        r["joint"].append(self.robot.to_project(q_urdf))
+        r["joint_vel"].append(self.robot.joint_sign * qd_urdf)
+        r["motor_q"].append(st.motor_q)
+        r["motor_qd"].append(st.motor_qd)
+        r["toe_pos"].append(lpos[env.toe_ids])
+        r["contact"].append(env.contacts_now.copy())
+        r["obs"].append(obs)
+        r["ref_pos"].append(env.reference.current[0:3].copy())
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {k: np.array(v) for k, v in self.rows.items()}
+        out["contact"] = out["contact"].astype(bool)
+        return out
+
+
+def run_rollout(
+    policy: Policy | str | Path,
+    motion: MotionClip | str | Path,
+    robot: str,
+    steps: int = 600,
+    progress: bool = True,
+    cfg: SourceEnvConfig | None = None,
+) -> Rollout:
+    """Roll ``policy`` out on ``robot`` (``a1`` or ``laikago``) imitating ``motion`` for
+    ``steps`` policy steps; the run goes on after a fall (recorded in ``fell_step``)."""
+    cfg = cfg or env_config(robot)
+    if steps < 2:
+        raise QuadretargetError(f"a roll-out needs at least 2 steps, got {steps}")
+    clip = motion if isinstance(motion, MotionClip) else load_motion(motion)
+    motion_name = clip.name if isinstance(motion, MotionClip) else str(motion)
+    check_motion_matches(clip, cfg, motion_name)
+    if isinstance(policy, (str, Path)):
+        policy_name = str(policy)
+        policy = load_ppo_zip(policy, cfg.action_bound, OBS_DIM)
+    else:
+        policy_name = getattr(policy, "source", type(policy).__name__)
+    if policy.obs_dim != OBS_DIM or policy.act_dim != ACT_DIM:
+        raise QuadretargetError(
+            f"policy maps {policy.obs_dim} observations to {policy.act_dim} actions; the "
+            f"{robot} environment needs {OBS_DIM} -> {ACT_DIM}"
+        )
+    env = SourceEnv(cfg, clip)
+    t_start = _time.perf_counter()
+    try:
+        obs = env.reset()
+        rec = _Recorder(env, steps)
+        fell_step = -1
+        reason = ""
+        bar = None
+        if progress:
+            from tqdm import tqdm
+
+            bar = tqdm(total=steps, desc=f"rollout {robot}", unit="step", leave=False)
+        for k in range(steps):
+            rec.sample(obs)
+            action = np.asarray(policy(obs), dtype=float)
+            rec.rows["action"].append(action)
+            obs = env.step(action)
+            rec.sub_contact.append(env.sub_contacts.copy())
+            if env.fallen and fell_step < 0:
+                fell_step, reason = k + 1, env.fall_reason
+            if bar is not None:
+                bar.update(1)
+        if bar is not None:
+            bar.close()
+        a = rec.arrays()
+    finally:
+        env.close()
+    wall = _time.perf_counter() - t_start
+    sub_contact = np.concatenate(rec.sub_contact).astype(bool)
+    sub_time = (np.arange(len(sub_contact)) + 1) * cfg.time_step
+    ro = Rollout(
+        robot=robot,
+        policy=policy_name,
+        motion=motion_name,
+        dt=cfg.dt,
+        sub_dt=cfg.time_step,
+        fell=fell_step >= 0,
+        fell_step=fell_step,
+        fell_reason=reason,
+        wall_time_s=wall,
+        sub_time=sub_time,
+        sub_contact=sub_contact,
+        **a,
+    )
+    ro.validate()
+    return ro
+
+
+def write_rollout_dir(ro: Rollout, out: str | Path) -> tuple[Path, Path]:
+    """``out/rollout.npz`` and ``out/summary.json`` (both written atomically)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    npz = ro.save_npz(out / "rollout.npz")
+    fd, tmp = tempfile.mkstemp(suffix=".json", dir=out)
+    with os.fdopen(fd, "w", encoding="utf-8") as f:
+        json.dump(ro.summary(), f, indent=2)
+        f.write("\n")
+    js = out / "summary.json"
+    os.replace(tmp, js)
+    return npz, js
