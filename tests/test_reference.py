@@ -119,3 +119,17 @@ def test_corrupt_csv(tmp_path):
         Reference.from_csv(tmp_path)
     with pytest.raises(QuadretargetError, match="not found"):
         Reference.from_csv(tmp_path / "nowhere")
+
+
+def test_load_reference_dispatch(tmp_path, trot, shared_dir):
+    from quadretarget.reference import load_reference
+
+    assert load_reference(trot.save_npz(tmp_path / "r.npz")).robot == "mini_cheetah"
+    csv = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", "mini_cheetah")
+    assert csv.schedule.n_phases == 148
+    with pytest.raises(QuadretargetError, match="neither"):
+        load_reference(tmp_path)
+    with pytest.raises(QuadretargetError, match="not for target 'a1'"):
+        load_reference(tmp_path / "r.npz", "a1")
+    with pytest.raises(QuadretargetError, match="not found"):
+        load_reference(tmp_path / "none.npz")

@@ -5,5 +5,6 @@ Read from a policy roll-out (:mod:`.from_rollout`), the original CSV format
 """
 
 from quadretarget.reference.types import ContactSchedule, Reference
+from quadretarget.reference.loading import load_reference
 
-__all__ = ["ContactSchedule", "Reference"]
+__all__ = ["ContactSchedule", "Reference", "load_reference"]

@@ -1,0 +1,48 @@
+"""One entry point for every reference source: ``load_reference(path, robot)``.
+
+``path`` may be a reference ``.npz`` (:meth:`Reference.save_npz`), a directory in the
+original controller's CSV format (``contact_post.csv`` + ``state_post.csv``), or a policy
+roll-out directory (``rollout.npz``, from ``quadretarget rollout``), which is turned into a
+reference for ``robot`` with the default adjustments.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from quadretarget.errors import QuadretargetError
+from quadretarget.reference.csv_format import CONTACT_FILE, STATE_FILE
+from quadretarget.reference.types import Reference
+from quadretarget.robots import Robot, get_robot
+
+ROLLOUT_FILE = "rollout.npz"
+
+
+def load_reference(path: str | Path, robot: str | Robot = "mini_cheetah") -> Reference:
+    """Read a reference for target ``robot`` from a .npz, a CSV directory or a roll-out dir."""
+    target = get_robot(robot) if isinstance(robot, str) else robot
+    p = Path(path)
+    if not p.exists():
+        raise QuadretargetError(f"reference not found: {p}")
+    try:
+        if p.is_dir() and (p / ROLLOUT_FILE).is_file():
+            from quadretarget.reference.from_rollout import reference_from_rollout_dir
+
+            ref = reference_from_rollout_dir(p, target)
+        elif p.is_dir() and (p / CONTACT_FILE).is_file() and (p / STATE_FILE).is_file():
+            ref = Reference.from_csv(p, robot=target.name)
+        elif p.is_dir():
+            raise QuadretargetError(f"{p} holds neither {ROLLOUT_FILE} nor {CONTACT_FILE} + {STATE_FILE}")
+        else:
+            ref = Reference.load_npz(p)
+    except QuadretargetError:
+        raise
+    except Exception as exc:  # a corrupt file: numpy/zip/csv errors of every kind
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise QuadretargetError(f"cannot read reference {p}: {msg}") from None
+    if ref.robot != target.name:
+        raise QuadretargetError(
+            f"{p} is a reference for {ref.robot!r}, not for target {target.name!r}"
+            " (make one with `quadretarget reference --target`)"
+        )
+    return ref
