@@ -50,14 +50,16 @@ def read_csv_reference(directory: str | Path, robot: str = "mini_cheetah") -> Re
     phases = _read_rows(directory / CONTACT_FILE, skip_header=True)
     states = _read_rows(directory / STATE_FILE, skip_header=False)
     if not phases or any(len(p) != 7 for p in phases):
-        raise QuadretargetError(f"{CONTACT_FILE}: each phase row needs 7 fields (4 flags, start, end, horizon)")
+        raise QuadretargetError(
+            f"{CONTACT_FILE}: each phase row needs 7 fields (4 flags, start, end, horizon)")
     if any(len(s) != 25 for s in states):
         raise QuadretargetError(f"{STATE_FILE}: each row needs 25 fields (phase index + 24 states)")
     ph = np.array(phases)
     st = np.array(states)
     horizon = ph[:, 6].astype(int)
-    if np.any(horizon < 1) or len(st) != int(np.sum(horizon + 1)):
-        raise QuadretargetError(f"{STATE_FILE} has {len(st)} rows; {CONTACT_FILE} asks for {int(np.sum(horizon + 1))}")
+    expected = int(np.sum(horizon + 1))
+    if np.any(horizon < 1) or len(st) != expected:
+        raise QuadretargetError(f"{STATE_FILE} has {len(st)} rows; {CONTACT_FILE} asks for {expected}")
     if not np.all(np.isfinite(st)) or not np.all(np.isfinite(ph)):
         raise QuadretargetError("reference CSV contains NaN or inf")
     dts = (ph[:, 5] - ph[:, 4]) / horizon
