@@ -10,7 +10,8 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
 - stance: ``tau_l = J_l^T (-R^T f_l + Kd (rdot_st - J_l qd_l)) - b_st qd_l``, with ``f_l`` the
   MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
   body-frame velocity of a foot that stays put on the ground;
-- stand-up: joint PD toward a pose interpolated from the start pose to ``robot.nominal_q``.
+- stand-up: joint PD toward a pose interpolated from the start pose to ``robot.nominal_q``;
+- while walking, plus the legs' own gravity torques ``g(q)`` (:mod:`.gravity`).
 
 Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
 """
@@ -21,6 +22,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
+from quadretarget.control.gravity import LegGravity
 from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_point
@@ -66,6 +68,7 @@ class LowLevelController:
         self.robot = robot
         self.settings = settings
         self.kin = LegKinematics(robot)
+        self.gravity = LegGravity(robot) if settings.leg_gravity_compensation else None
         scale = float(robot.total_mass) / settings.reference_mass
         self.stand_kp = np.tile(settings.stand.kp, 4) * scale
         self.stand_kd = np.tile(settings.stand.kd, 4) * scale
@@ -164,5 +167,7 @@ class LowLevelController:
             rdot_des = Rt @ v_des + still[leg]
             force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
             damping[leg] = self.swing_damping
-        tau = np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd
-        return tau.reshape(12)
+        tau = (np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd).reshape(12)
+        if self.gravity is not None:
+            tau += self.gravity.torques(R, state.q)
+        return tau

@@ -79,6 +79,7 @@ class ControlSettings:
     replan_ticks: int = 11  # control ticks between MPC requests (22 ms)
     reference_mass: float = 8.9  # kg, the mass the gains are stated for
     mpc_preset: str = "mpc_default"  # preset name of the MPC settings
+    leg_gravity_compensation: bool = True  # add the legs' own gravity torques while walking
     stand: StandSettings = field(default_factory=StandSettings)
     swing: SwingSettings = field(default_factory=SwingSettings)
     stance: StanceSettings = field(default_factory=StanceSettings)

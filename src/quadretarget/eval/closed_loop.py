@@ -110,6 +110,14 @@ def measured_state(robot: Robot, state: SimState, stance: np.ndarray) -> np.ndar
     return x
 
 
+def _mpc_state(mpc: Any, robot: Robot, state: SimState, t: float) -> np.ndarray:
+    """The MPC's measured state at ``t``: stance flags as the MPC's node 0 expects them."""
+    contact = mpc.contact_at(t) if hasattr(mpc, "contact_at") else None
+    if contact is None:
+        raise TypeError("the MPC must provide contact_at(t)")
+    return measured_state(robot, state, np.asarray(contact, dtype=bool))
+
+
 def start_pose(
     robot: Robot, reference: Reference, q_start: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -127,9 +135,11 @@ def start_pose(
 
 
 def _plan_ok(plan: Any) -> bool:
-    status = getattr(plan, "status", None)
-    name = str(getattr(status, "name", status)).lower()
-    if any(word in name for word in ("fail", "nan", "diverg", "error")):
+    """A plan is usable unless the solver flagged non-finite numbers or it holds any.
+
+    (A failed line search or regularization returns the last accepted iterate: usable.)
+    """
+    if str(getattr(plan, "status", "")).lower() == "nonfinite":
         return False
     return bool(np.all(np.isfinite(plan.forces)) and np.all(np.isfinite(plan.footholds)))
 
@@ -204,7 +214,7 @@ def run_closed_loop(  # noqa: C901
             t = i * dt
             stance = np.asarray(reference.contact_at(t), dtype=bool)
             if i % settings.replan_ticks == 0 and pending is None:
-                x = measured_state(robot, state, stance)
+                x = _mpc_state(mpc, robot, state, t)
                 w0 = _time.perf_counter()
                 new = mpc.solve(t, x)
                 ms = (_time.perf_counter() - w0) * 1e3

@@ -5,6 +5,9 @@ control_dt: 0.002        # s, 500 Hz
 replan_ticks: 11         # MPC request every 11 ticks = 22 ms (~50 Hz)
 reference_mass: 8.9      # kg
 mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
+# The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
+# torques (Pinocchio, URDF masses), else the feet push harder than planned.
+leg_gravity_compensation: true
 stand:
   start_q: [0.0, -1.3, 2.6]   # crouched start, rad (abad, hip, knee)
   duration: 1.0               # s, joint-PD interpolation to the nominal pose
