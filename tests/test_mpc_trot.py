@@ -152,3 +152,26 @@ def test_a1_csv_reference_horizon(shared_dir):
     assert plan.status in ("converged", "iteration_limit")
     assert max(abs(h) for h in _touchdown_heights(mpc, plan)) < 3e-3
     assert _friction_margin(plan, mpc.settings.constraints.friction_mu) >= 0.0
+
+
+def test_long_horizon_cold_solve_and_replans(robot, reference):
+    """84 nodes (0.92 s): the open-loop first roll-out would tumble the body; the cold
+    solve starts from the reference tracked with LQR gains and must converge, and the
+    replans closed on themselves must stay usable and finite."""
+    import dataclasses
+
+    from quadretarget.mpc import load_mpc_settings
+
+    settings = dataclasses.replace(load_mpc_settings(), nodes=84)
+    mpc = HKDMPC(robot, reference, settings)
+    t = T_TROT
+    plan = mpc.solve(t, _start_state(mpc, t))
+    assert plan.status in ("converged", "iteration_limit")
+    assert max(abs(h) for h in _touchdown_heights(mpc, plan)) < 3e-3
+    assert _friction_margin(plan, mpc.settings.constraints.friction_mu) >= 0.0
+    for _ in range(20):
+        x = plan.states[2].copy()
+        t += 2 * mpc.dt
+        plan = mpc.solve(t, x)
+        assert plan.status in ("converged", "iteration_limit")
+        assert np.isfinite(plan.states).all() and np.isfinite(plan.forces).all()

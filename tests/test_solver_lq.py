@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadretarget.solver import DDPSettings, Derivatives, SolveStatus, solve
+from quadretarget.solver import DDPSettings, Derivatives, SolveStatus, feedback_gains, solve
 
 
 class LQProblem:
@@ -147,6 +147,19 @@ def test_feedback_gains_are_the_optimal_policy():
     res2 = solve(prob, x0 + dx, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
                  settings=DDPSettings(max_outer=1, max_inner=1))
     np.testing.assert_allclose(res2.us[0] - res.us[0], res.K[0] @ dx, rtol=1e-6, atol=1e-10)
+
+
+def test_tracking_gains_equal_the_solver_gains():
+    """On an LQ problem the gains do not depend on the guess they are linearized along."""
+    rng = np.random.default_rng(6)
+    prob = LQProblem(rng, jumps=(4,))
+    x0 = rng.standard_normal(prob.nx)
+    res = solve(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
+                settings=DDPSettings(max_outer=1, max_inner=1))
+    xs = rng.standard_normal((prob.N + 1, prob.nx))
+    K = feedback_gains(prob, xs, xs.copy(), rng.standard_normal((prob.N, prob.nu)))
+    assert K is not None
+    np.testing.assert_allclose(K, res.K, rtol=1e-9, atol=1e-12)
 
 
 class _NaNProblem(LQProblem):

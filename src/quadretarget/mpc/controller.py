@@ -24,7 +24,7 @@ from quadretarget.reference import Reference
 from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
-from quadretarget.solver import SolveResult, SolveStatus, solve
+from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
 
 GRAVITY = 9.81
 
@@ -161,6 +161,21 @@ class HKDMPC:
         up[:keep] = res.us[shift:shift + keep]
         return xbar, ubar, K, up, False
 
+    def _cold_guess(self, t: float, cflags: np.ndarray, xr: np.ndarray, ubar: np.ndarray):
+        """Reference states (N+1, 24) and LQR gains along the reference for a cold solve.
+
+        Rolling the reference forces out open loop lets the body tumble within a long
+        horizon (a trot on two diagonal feet is unstable: at 84 nodes the first roll-out
+        reached tens of radians and single shooting could not recover), so the first
+        roll-out tracks the reference with gains from the model linearized along it.
+        Gains None (non-finite or indefinite linearization): open loop.
+        """
+        cmean = cflags.copy()
+        cmean[self.N] = cflags[self.N - 1]
+        xminus = self._reference_states(t, np.vstack([cmean[:1], cmean[:-1]]))
+        K = feedback_gains(self.problem, xminus, xr, ubar, self.settings.first_solver)
+        return xr, K
+
     # -- solve -------------------------------------------------------------------------------
     def solve(self, t: float, x_measured: np.ndarray) -> Plan:
         """Plan from the measured HKD state (24,) at time t (see :meth:`measured_state`)."""
@@ -175,8 +190,9 @@ class HKDMPC:
         xbar, ubar, K, up, cold = self._warm_start(t, cflags, ur)
         prob.par[:, L.P_UP] = ur if up is None else up
         s = self.settings
-        res = solve(prob, x0, xbar, ubar, None if cold else K,
-                    s.first_solver if cold else s.solver)
+        if cold:
+            xbar, K = self._cold_guess(t, cflags, xr, ubar)
+        res = solve(prob, x0, xbar, ubar, K, s.first_solver if cold else s.solver)
         if res.status is SolveStatus.NONFINITE:
             self._prev = None
         else:

@@ -5,8 +5,11 @@ The solver knows nothing of legs: it sees a :class:`~quadretarget.solver.problem
 returns a :class:`~quadretarget.solver.result.SolveResult`.
 """
 
-from quadretarget.solver.ddp import DDPSettings, solve
+from quadretarget.solver.ddp import DDPSettings, feedback_gains, solve
 from quadretarget.solver.problem import Derivatives, Problem
 from quadretarget.solver.result import SolveResult, SolveStatus
 
-__all__ = ["DDPSettings", "Derivatives", "Problem", "SolveResult", "SolveStatus", "solve"]
+__all__ = [
+    "DDPSettings", "Derivatives", "Problem", "SolveResult", "SolveStatus", "feedback_gains",
+    "solve",
+]

@@ -112,6 +112,35 @@ def _rerun(problem, x0, ws, cur, nxt) -> float:
     )
 
 
+def feedback_gains(
+    problem: Problem,
+    xs: np.ndarray,
+    xs_plus: np.ndarray,
+    us: np.ndarray,
+    settings: DDPSettings | None = None,
+) -> np.ndarray | None:
+    """Time-varying LQR gains (N, nu, nx) of the problem linearized along a guess.
+
+    ``xs``/``xs_plus`` (N+1, nx) are the guess's states before/after the reset maps and
+    ``us`` (N, nu) its controls (e.g. a reference that is not a roll-out). A cold solve
+    warm-started with these gains rolls out ``u = us + K (x^+ - xs_plus)``, which keeps an
+    unstable system near the guess over a long horizon where the open-loop ``us`` would
+    diverge. None if the derivatives are non-finite or no regularization makes Q_uu
+    positive definite.
+    """
+    s = settings or DDPSettings()
+    n, nx, nu = problem.N, problem.nx, problem.nu
+    ws = _workspace(n, nx, nu)
+    xs = np.ascontiguousarray(xs, dtype=float)
+    xs_plus = np.ascontiguousarray(xs_plus, dtype=float)
+    us = np.ascontiguousarray(us, dtype=float)
+    if not problem.derivatives(xs, xs_plus, us, ws.d):
+        return None
+    K = np.zeros((n, nu, nx))
+    ok, _mu, _dv1 = _regularized_backward(ws.d, s.mu_init, s, K, np.zeros((n, nu)))
+    return K if ok else None
+
+
 def solve(
     problem: Problem,
     x0: np.ndarray,
