@@ -227,7 +227,12 @@ class SourceEnv:
     ``sub_contacts`` (action_repeat, 4) holds the raw toe contacts after every sub-step and
     ``fallen`` / ``fall_reason`` the original's termination test."""
 
-    def __init__(self, cfg: SourceEnvConfig, clip: MotionClip) -> None:
+    def __init__(
+        self, cfg: SourceEnvConfig, clip: MotionClip, torque_limits: np.ndarray | None = None
+    ) -> None:
+        """``torque_limits`` (12,) N m, URDF joints in project order: optional symmetric
+        clip of the joint torques (the original has none; the baseline on the Mini Cheetah
+        uses its actuator limits)."""
         import pybullet as p
         import pybullet_data
 
@@ -243,6 +248,7 @@ class SourceEnv:
         self.motor_offset = cfg.per_joint(cfg.motor_offset)
         self.kp = cfg.per_joint(cfg.kp)
         self.kd = cfg.per_joint(cfg.kd)
+        self.torque_limits = None if torque_limits is None else np.asarray(torque_limits, float)
         self.pose_offset = cfg.per_joint(cfg.pose_offset)
         self.init_motor = cfg.per_joint(cfg.init_motor_angles)
         self.init_quat = np.asarray(cfg.init_orientation, dtype=float)
@@ -413,6 +419,7 @@ class SourceEnv:
         kp, kd, direction = self.kp, self.kd, self.direction
         robot, ids, ground, toe_leg = self.robot, self.motor_ids, self.ground, self.toe_leg
         torque_mode = p.TORQUE_CONTROL
+        tau_max = self.torque_limits
         sub = self.sub_contacts
         sub[:] = False
         bad_contact = False
@@ -422,6 +429,8 @@ class SourceEnv:
             qd_ = wrap_pi(self.q_hist[0])
             cmd = np.clip(cmd, qd_ - dmax, qd_ + dmax)
             tau = (-(kp * (self.q - cmd)) - kd * self.qd) * direction
+            if tau_max is not None:
+                tau = np.clip(tau, -tau_max, tau_max)
             p.setJointMotorControlArray(robot, ids, torque_mode, forces=tau.tolist(), physicsClientId=c)
             p.stepSimulation(physicsClientId=c)
             self.q, self.qd = self._read_joints()
