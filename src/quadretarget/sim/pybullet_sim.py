@@ -10,6 +10,10 @@
   for every robot but the Mini Cheetah).
 - Inertias the importer rejects (the Mini Cheetah thighs, set to zero with a warning) get
   the same valid tensor as in MuJoCo (see :mod:`quadretarget.sim.mjcf`).
+- Collision meshes are replaced at load time by their convex hulls, reduced to at most
+  96 vertices (:mod:`quadretarget.sim.collision`): PyBullet used convex shapes over every
+  raw mesh vertex, which made it several times slower; link-floor contacts are unchanged
+  up to the reduced hull's few-millimetre inner approximation. The feet are spheres.
 - Friction: the robot's links get the preset ``foot_friction``, the plane 1 (PyBullet
   multiplies the two). The URDF's own contact stiffness/damping on the toes is kept.
 
@@ -21,6 +25,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import shutil
 import sys
 import xml.etree.ElementTree as ET
 from typing import TYPE_CHECKING
@@ -32,6 +37,7 @@ from pybullet_utils import bullet_client
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim.base import Simulator, rot_from_quat
+from quadretarget.sim.collision import hull_urdf
 from quadretarget.sim.mjcf import physical_inertia
 from quadretarget.sim.mujoco_sim import FOOT_ZONE
 from quadretarget.sim.params import SimParams, sim_params
@@ -42,7 +48,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 class PybulletSimulator(Simulator):
     """See :class:`quadretarget.sim.base.Simulator`. ``params`` defaults to the robot's
-    ``robot_<name>.yaml`` preset."""
+    ``robot_<name>.yaml`` preset. ``hull_collision`` (default) loads the URDF with its
+    collision meshes replaced by light convex hulls (:mod:`quadretarget.sim.collision`);
+    False loads the raw meshes (slower, same floor contacts up to a few millimetres)."""
 
     kind = "pybullet"
 
@@ -52,7 +60,9 @@ class PybulletSimulator(Simulator):
         control_dt: float = 0.002,
         physics_dt: float | None = None,
         params: SimParams | None = None,
+        hull_collision: bool = True,
     ) -> None:
+        self.hull_collision = bool(hull_collision)
         self.params = params if params is not None else sim_params(robot.name)
         dt = self.params.pybullet_dt if physics_dt is None else float(physics_dt)
         super().__init__(robot, control_dt, dt)
@@ -76,6 +86,7 @@ class PybulletSimulator(Simulator):
         self._com_pos = np.array(info[3], dtype=float)
         self._com_orn = np.array(info[4], dtype=float)  # xyzw
         self._com_R = rot_from_quat(_wxyz(self._com_orn))
+        self._raw: tuple | None = None  # see _raw_state
         # restored on every reset so that no contact cache/warm start carries over
         self._initial_state = c.saveState()
 
@@ -86,8 +97,19 @@ class PybulletSimulator(Simulator):
         if not os.path.exists(path):
             raise QuadretargetError(f"URDF not found: {path}")
         flags = pybullet.URDF_USE_INERTIA_FROM_FILE
-        with _quiet_c_output():  # e.g. "Bad inertia tensor" for the Mini Cheetah thighs
-            rid = self._client.loadURDF(path, [0, 0, 1], flags=flags)
+        tmp = None
+        if self.hull_collision:
+            load_path, tmp = hull_urdf(path)
+        else:
+            load_path = path
+        try:
+            with _quiet_c_output():  # e.g. "Bad inertia tensor" for the Mini Cheetah thighs
+                rid = self._client.loadURDF(str(load_path), [0, 0, 1], flags=flags)
+        except pybullet.error:
+            rid = -1
+        finally:
+            if tmp is not None:  # PyBullet has read every file
+                shutil.rmtree(tmp, ignore_errors=True)
         if rid < 0:
             raise QuadretargetError(f"PyBullet cannot load {path}")
         return rid
@@ -160,31 +182,42 @@ class PybulletSimulator(Simulator):
         for j, qj in zip(self._joints, q_urdf):
             c.resetJointState(rid, j, float(qj), 0.0)
         c.performCollisionDetection()  # contacts of the new pose, not the last step's
+        self._raw = None
 
     def _step(self, tau_urdf: np.ndarray) -> None:
         c, rid = self._client, self._robot_id
+        self._raw = None
         forces = tau_urdf.tolist()
         for _ in range(self.n_substeps):  # PyBullet clears joint torques after each step
             c.setJointMotorControlArray(rid, self._joints, pybullet.TORQUE_CONTROL, forces=forces)
             c.stepSimulation()
 
+    def _raw_state(self) -> tuple:
+        """Base COM pose and velocity and joint states, read once per step (the
+        validity check after a step and the next state read share it)."""
+        if self._raw is None:
+            c, rid = self._client, self._robot_id
+            com, orn_com = c.getBasePositionAndOrientation(rid)
+            v_com, w_world = c.getBaseVelocity(rid)
+            states = c.getJointStates(rid, self._joints)
+            self._raw = (com, orn_com, v_com, w_world, states)
+        return self._raw
+
     def _read(self) -> tuple:
         c, rid = self._client, self._robot_id
-        com, orn_com = c.getBasePositionAndOrientation(rid)
-        v_com, w_world = c.getBaseVelocity(rid)
+        com, orn_com, v_com, w_world, states = self._raw_state()
         R_com = rot_from_quat(_wxyz(np.array(orn_com)))
         R = R_com @ self._com_R.T
         w_world = np.array(w_world)
-        pos = np.array(com) - R @ self._com_pos
-        vel = np.array(v_com) - np.cross(w_world, R @ self._com_pos)
+        offset = R @ self._com_pos
+        pos = np.array(com) - offset
+        vel = np.array(v_com) - _cross(w_world, offset)
         quat = _quat_from_rot(R)
         omega = R.T @ w_world
-        states = c.getJointStates(rid, self._joints)
         q = np.array([s[0] for s in states])
         qd = np.array([s[1] for s in states])
-        feet = np.array(
-            [c.getLinkState(rid, f, computeForwardKinematics=True)[4] for f in self._feet]
-        )
+        links = c.getLinkStates(rid, self._feet, computeForwardKinematics=True)
+        feet = np.array([ls[4] for ls in links])
         foot_contact, body_contact = self._contacts(feet)
         return pos, quat, vel, omega, q, qd, feet, foot_contact, body_contact
 
@@ -210,10 +243,7 @@ class PybulletSimulator(Simulator):
         return foot_contact, body_contact
 
     def _invalid_state(self) -> str:
-        c, rid = self._client, self._robot_id
-        com, orn = c.getBasePositionAndOrientation(rid)
-        v, w = c.getBaseVelocity(rid)
-        js = c.getJointStates(rid, self._joints)
+        com, orn, v, w, js = self._raw_state()
         vals = np.concatenate([com, orn, v, w, [s[0] for s in js], [s[1] for s in js]])
         if not np.all(np.isfinite(vals)):
             return "NaN or inf in base or joint state"
@@ -279,6 +309,13 @@ def _urdf_inertias(path) -> dict[str, np.ndarray]:
         keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
         out[link.get("name", "")] = np.array([float(inertia.get(k, 0.0)) for k in keys])
     return out
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a x b for (3,) vectors (np.cross costs ~50 us per call)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
 
 
 def _wxyz(q_xyzw: np.ndarray) -> np.ndarray:

@@ -1,0 +1,182 @@
+"""Light collision geometry for PyBullet: a URDF copy whose collision meshes are convex hulls.
+
+PyBullet turns every (non-concave) collision mesh into a convex shape over *all* its
+vertices: the Mini Cheetah's meshes have 2 400-11 000 vertices each, the Laikago's calves
+11 000 (STL), and its chassis is a 48-piece convex decomposition. Every physics step runs
+GJK/EPA and polyhedral clipping against those shapes wherever a link's bounding box
+overlaps the floor's, which made PyBullet several times slower than the robots' dynamics
+need.
+
+:func:`hull_urdf` writes, into a fresh temporary directory, a copy of a URDF in which every
+collision ``<mesh>`` is replaced by one OBJ holding the convex hull of the mesh's vertices
+(all pieces of a multi-piece OBJ together), reduced to at most ``max_vertices`` vertices
+when the exact hull has more (the extreme vertices along a fixed, evenly spread set of
+directions, always including the six axis directions). Nothing else changes: inertials,
+joints, primitives (the feet are spheres already), scale attributes and origins are kept
+as written, and visual meshes point to the original files.
+
+Why the floor contacts stay the same: self-collision is off, so the only collisions are
+link-floor. A set of points touches or penetrates the half-space below a plane exactly when
+its convex hull does, with the same deepest point, because both have the same support
+function. The exact hull therefore leaves every link-floor contact test unchanged (the
+fall detector's ``body_contact`` included); the reduced hull is an inner approximation
+whose support function differs by at most :func:`hull_error` (reported by the function,
+checked in the tests to be a few millimetres, well below the links' sizes).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import struct
+import tempfile
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from quadretarget.errors import QuadretargetError
+
+MAX_HULL_VERTICES = 96  # per collision mesh; the Mini Cheetah's exact hulls have 294-672
+
+
+def read_mesh_vertices(path: str | os.PathLike) -> np.ndarray:
+    """(N, 3) vertices of an OBJ (every ``v`` line, all objects) or STL (binary or ASCII)
+    file, in the file's own units."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".obj":
+            rows = []
+            with open(path, encoding="utf-8", errors="replace") as fh:
+                for line in fh:
+                    if line.startswith("v "):
+                        rows.append(line.split()[1:4])
+            verts = np.array(rows, dtype=float)
+        elif suffix == ".stl":
+            verts = _stl_vertices(path.read_bytes())
+        else:
+            raise QuadretargetError(f"unsupported collision mesh format: {path.name}")
+    except (OSError, ValueError) as exc:
+        raise QuadretargetError(f"cannot read collision mesh {path}: {exc}") from None
+    if verts.ndim != 2 or verts.shape[0] < 4 or verts.shape[1] != 3:
+        raise QuadretargetError(f"collision mesh {path} has fewer than 4 vertices")
+    if not np.all(np.isfinite(verts)):
+        raise QuadretargetError(f"collision mesh {path} has non-finite vertices")
+    return verts
+
+
+def _stl_vertices(data: bytes) -> np.ndarray:
+    if len(data) >= 84:
+        n = struct.unpack("<I", data[80:84])[0]
+        if len(data) == 84 + 50 * n:  # binary
+            rec = np.dtype([("n", "<f4", 3), ("v", "<f4", 9), ("a", "<u2")])
+            tri = np.frombuffer(data, dtype=rec, count=n, offset=84)
+            return tri["v"].reshape(-1, 3).astype(float)
+    rows = [
+        line.split()[1:4]
+        for line in data.decode("ascii", errors="replace").splitlines()
+        if line.strip().startswith("vertex")
+    ]
+    return np.array(rows, dtype=float)
+
+
+def fibonacci_directions(n: int) -> np.ndarray:
+    """(n + 6, 3) unit vectors: the six axis directions and ``n`` evenly spread ones."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+    rho = np.sqrt(1.0 - z * z)
+    spread = np.stack([rho * np.cos(phi), rho * np.sin(phi), z], axis=1)
+    return np.vstack([np.eye(3), -np.eye(3), spread])
+
+
+def reduced_hull(verts: np.ndarray, max_vertices: int = MAX_HULL_VERTICES) -> ConvexHull:
+    """Convex hull of ``verts`` (N, 3); when it has more than ``max_vertices`` vertices,
+    the hull of the extreme vertices along evenly spread directions instead (an inner
+    approximation with at most ``max_vertices`` vertices)."""
+    try:
+        hull = ConvexHull(verts)
+        pts = verts[hull.vertices]
+        if len(pts) <= max_vertices:
+            return ConvexHull(pts)
+        n_dir = max_vertices
+        while True:
+            dirs = fibonacci_directions(n_dir - 6)
+            keep = np.unique(np.argmax(pts @ dirs.T, axis=0))
+            if len(keep) <= max_vertices or n_dir <= 12:
+                return ConvexHull(pts[keep])
+            n_dir -= max(1, (len(keep) - max_vertices) // 2)
+    except QhullError as exc:
+        raise QuadretargetError(f"degenerate collision mesh: {str(exc).splitlines()[0]}") from None
+
+
+def hull_error(verts: np.ndarray, hull: ConvexHull, n_dir: int = 2000) -> float:
+    """Largest difference, over ``n_dir`` spread directions, between the support functions
+    of the point set and of ``hull`` (m in the mesh's units); 0 for the exact hull."""
+    dirs = fibonacci_directions(n_dir)
+    full = np.max(verts @ dirs.T, axis=0)
+    approx = np.max(hull.points[hull.vertices] @ dirs.T, axis=0)
+    return float(np.max(full - approx))
+
+
+def write_hull_obj(hull: ConvexHull, path: Path) -> None:
+    """The hull's vertices and outward triangles as a one-object OBJ file."""
+    used = hull.vertices
+    index = {int(v): i + 1 for i, v in enumerate(used)}
+    pts = hull.points
+    lines = ["o hull"]
+    lines += [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in pts[used]]
+    for tri, eq in zip(hull.simplices, hull.equations):
+        a, b, c = (int(v) for v in tri)
+        normal = np.cross(pts[b] - pts[a], pts[c] - pts[a])
+        if normal @ eq[:3] < 0:  # orient counter-clockwise seen from outside
+            b, c = c, b
+        lines.append(f"f {index[a]} {index[b]} {index[c]}")
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def hull_urdf(
+    urdf_path: str | os.PathLike, max_vertices: int = MAX_HULL_VERTICES
+) -> tuple[Path, Path]:
+    """Write the hull copy of ``urdf_path`` (see the module docstring) into a new temporary
+    directory; returns (urdf copy, that directory). The caller removes the directory
+    (:func:`shutil.rmtree`) once the URDF is loaded: PyBullet reads every file at load."""
+    urdf_path = Path(urdf_path)
+    try:
+        tree = ET.parse(urdf_path)
+    except (OSError, ET.ParseError) as exc:
+        raise QuadretargetError(f"cannot read URDF {urdf_path}: {exc}") from None
+    root = tree.getroot()
+    base = urdf_path.parent
+    tmp = Path(tempfile.mkdtemp(prefix="quadretarget-urdf-"))
+    try:
+        hulls: dict[str, str] = {}
+        for link in root.iter("link"):
+            for kind in ("visual", "collision"):
+                for elem in link.findall(kind):
+                    for mesh in elem.iter("mesh"):
+                        src = _resolve(base, mesh.get("filename", ""))
+                        if kind == "visual":
+                            mesh.set("filename", str(src))
+                            continue
+                        if str(src) not in hulls:
+                            verts = read_mesh_vertices(src)
+                            out = tmp / f"hull{len(hulls):02d}_{src.stem}.obj"
+                            write_hull_obj(reduced_hull(verts, max_vertices), out)
+                            hulls[str(src)] = str(out)
+                        mesh.set("filename", hulls[str(src)])
+        out_urdf = tmp / urdf_path.name
+        tree.write(out_urdf, encoding="utf-8", xml_declaration=True)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return out_urdf, tmp
+
+
+def _resolve(base: Path, filename: str) -> Path:
+    if filename.startswith("package://"):
+        filename = filename[len("package://") :]
+    path = Path(filename)
+    return path if path.is_absolute() else (base / path).resolve()
