@@ -133,3 +133,15 @@ def test_load_reference_dispatch(tmp_path, trot, shared_dir):
         load_reference(tmp_path / "r.npz", "a1")
     with pytest.raises(QuadretargetError, match="not found"):
         load_reference(tmp_path / "none.npz")
+
+
+def test_load_reference_from_rollout_dir(tmp_path, shared_dir):
+    from quadretarget.cli import main
+    from quadretarget.reference import load_reference
+
+    data = shared_dir / "data"
+    assert main(["rollout", "--policy", str(data / "policies/A1/trot02.zip"), "--motion",
+                 str(data / "motions/A1/trot.txt"), "--robot", "a1", "--steps", "40",
+                 "--out", str(tmp_path / "ro")]) == 0
+    ref = load_reference(tmp_path / "ro", "mini_cheetah")
+    assert ref.robot == "mini_cheetah" and ref.duration > 1.0

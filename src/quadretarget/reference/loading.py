@@ -26,9 +26,9 @@ def load_reference(path: str | Path, robot: str | Robot = "mini_cheetah") -> Ref
         raise QuadretargetError(f"reference not found: {p}")
     try:
         if p.is_dir() and (p / ROLLOUT_FILE).is_file():
-            from quadretarget.reference.from_rollout import reference_from_rollout_dir
+            from quadretarget.reference.from_rollout import from_rollout
 
-            ref = reference_from_rollout_dir(p, target)
+            ref = from_rollout(p / ROLLOUT_FILE, target)
         elif p.is_dir() and (p / CONTACT_FILE).is_file() and (p / STATE_FILE).is_file():
             ref = Reference.from_csv(p, robot=target.name)
         elif p.is_dir():
