@@ -208,3 +208,33 @@ def test_render_rgb(kind: str, cheetah) -> None:
             pytest.skip(str(exc))
     assert img.shape == (120, 160, 3) and img.dtype == np.uint8
     assert img.std() > 5.0  # not a blank frame
+
+
+def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
+    """MUJOCO_GL is chosen before anything imports mujoco, even when the PyBullet simulator
+    (whose module uses mujoco's helpers) is made first; fresh process, MUJOCO_GL unset."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from quadretarget.robots import get_robot\n"
+        "from quadretarget.sim import make_simulator\n"
+        "from quadretarget.errors import QuadretargetError\n"
+        "r = get_robot('mini_cheetah')\n"
+        "pb = make_simulator('pybullet', r)\n"
+        "mj = make_simulator('mujoco', r)\n"
+        "mj.reset(np.array([0, 0, r.nominal_height]), np.zeros(3), r.nominal_q)\n"
+        "try:\n"
+        "    print('std', mj.render(160, 120).std())\n"
+        "except QuadretargetError as exc:\n"
+        "    print('ERR', exc)\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    ).stdout
+    if "ERR" in out and "platform library has not been loaded" not in out:
+        pytest.skip(f"no OpenGL back end on this machine: {out.strip()}")
+    assert out.startswith("std") and float(out.split()[1]) > 5.0, out

@@ -4,6 +4,7 @@
 physics back ends are imported only when a simulator of their kind is made.
 """
 
+import quadretarget.sim._gl  # noqa: F401  (MUJOCO_GL, before anything imports mujoco)
 from quadretarget.sim.base import (
     SIM_KINDS,
     SimState,

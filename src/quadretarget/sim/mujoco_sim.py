@@ -3,27 +3,22 @@
 Rendering uses ``mujoco.Renderer``; headless it needs an OpenGL back end chosen by the
 ``MUJOCO_GL`` environment variable before mujoco is imported (``egl`` or ``osmesa``;
 Debian packages ``libegl1`` / ``libosmesa6``). When it is unset and there is no display,
-this module sets ``MUJOCO_GL=egl`` if an EGL library is found, else ``osmesa``.
+the package's ``__init__`` (:mod:`._gl`, run before any of its modules imports mujoco)
+sets ``MUJOCO_GL=egl`` if an EGL library is found, else ``osmesa``.
 """
 
 from __future__ import annotations
 
-import ctypes.util
 import os
 from typing import TYPE_CHECKING
 
+import mujoco
 import numpy as np
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
-    # must happen before mujoco is imported anywhere in the process
-    os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "osmesa"
-
-import mujoco  # noqa: E402
-
-from quadretarget.errors import QuadretargetError  # noqa: E402
-from quadretarget.sim.base import Simulator  # noqa: E402
-from quadretarget.sim.mjcf import build_mujoco_model  # noqa: E402
-from quadretarget.sim.params import SimParams, sim_params  # noqa: E402
+from quadretarget.errors import QuadretargetError
+from quadretarget.sim.base import Simulator
+from quadretarget.sim.mjcf import build_mujoco_model
+from quadretarget.sim.params import SimParams, sim_params
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
