@@ -2,7 +2,9 @@
 
 The embedded default that needs no files: a stand phase, then alternating pairs of stance
 legs at a fixed period; forward speed (and yaw rate) ramp up after the stand; stance
-footholds placed under the hips, shifted by half a stance length along the velocity.
+footholds at the nominal footprint centred on the CoM (so that every support line passes
+under the CoM, even for a robot whose CoM is off its base's centre), shifted by half a
+stance length along the velocity.
 """
 
 from __future__ import annotations
@@ -52,7 +54,11 @@ def make_gait(
         raise QuadretargetError("gait parameters must be finite")
     if gait == "turn" and yaw_rate == 0.0:
         yaw_rate = DEFAULT_TURN_RATE
+    # Nominal footprint relative to the CoM: the stance pattern is centred on the CoM (not on
+    # the base), so that every support line of the gait passes under the CoM; the heights
+    # are those of the nominal pose.
     feet_base = foot_positions(robot, robot.nominal_q) - robot.com_offset  # [4,3] rel. CoM
+    feet_base[:, :2] -= feet_base[:, :2].mean(axis=0)
     z_com = float(-feet_base[:, 2].min() + robot.foot_radius) if height is None else float(height)
 
     n = int(np.ceil(duration / dt - 1e-9)) + 1
