@@ -18,6 +18,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.frames import rotation_matrix, wrap_to_pi
+from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
@@ -45,7 +46,6 @@ class HKDMPC:
             self.settings = settings
         else:
             self.settings = load_mpc_settings(settings or "mpc_default")
-        self.reference = reference
         s = self.settings
         self.N = s.nodes
         self.dt = s.dt
@@ -53,6 +53,23 @@ class HKDMPC:
         self._prev: tuple[float, np.ndarray, SolveResult] | None = None
         self.last_result: SolveResult | None = None
         self._build_constant_weights()
+        self.reference = reference
+
+    @property
+    def reference(self) -> Reference:
+        """The tracked reference (assigning another one takes effect at the next solve)."""
+        return self._reference
+
+    @reference.setter
+    def reference(self, ref: Reference) -> None:
+        self._reference = ref
+        n = len(ref.time)
+        # rows [eul, pos, omega, vel, joint (12), foot_rel (12)] for the horizon kernel
+        self._table = np.ascontiguousarray(np.concatenate(
+            [ref.eul, ref.pos, ref.omega, ref.vel, ref.joint, ref.foot_rel.reshape(n, 12)],
+            axis=1), dtype=float)
+        self._phase_end = np.ascontiguousarray(ref.schedule.end, dtype=float)
+        self._phase_contacts = np.ascontiguousarray(ref.schedule.contacts, dtype=np.bool_)
 
     # -- public helpers ----------------------------------------------------------------------
     def contact_at(self, t: float) -> np.ndarray:
@@ -81,6 +98,21 @@ class HKDMPC:
         self._term_joint = tm.scale * tm.joint_scale * self._wjoint
         self._term_foot = tm.foot_scale * self._wfoot
         self._qdef = np.tile(np.asarray(self.settings.q_default, float), 4)
+        cs = self.settings.constraints
+        self._bar0 = np.array([cs.friction_eps, cs.friction_delta, cs.clearance_eps,
+                               cs.clearance_delta])
+        self._weight = float(self.robot.total_mass * GRAVITY)
+        # parameters that no solve changes
+        prob = self.problem
+        prob.par[:, L.P_WU] = self._wu
+        prob.par[:, L.P_WS] = self._ws
+        prob.par[:, L.P_GLOB] = (self.dt, cs.friction_mu)
+        prob.rpar[:, L.R_QDEF] = self._qdef
+        n1 = self.N + 1
+        self._xbar = np.zeros((n1, L.NX))
+        self._ubar = np.zeros((self.N, L.NU))
+        self._up = np.zeros((n1, L.NU))
+        self._K = np.zeros((self.N, L.NU, L.NX))
 
     def _contacts(self, t: float) -> np.ndarray:
         """(N+1, 4) flags c_k = contact at t_k + dt/2."""
@@ -96,34 +128,25 @@ class HKDMPC:
         return np.concatenate([r["eul"], r["pos"], r["omega"], r["vel"], qd], axis=1)
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Fill the problem's par/rpar/jump for a solve at t; return flags (N+1,4), xr."""
-        N, prob, cs = self.N, self.problem, self.settings.constraints
-        cflags = self._contacts(t)
-        cmean = cflags.copy()
-        cmean[N] = cflags[N - 1]  # terminal state keeps node N-1's meaning
-        c = cmean.astype(float)
-        xr = self._reference_states(t, cmean)
-        par = prob.par
-        par[:, L.P_C] = c
-        par[:, L.P_XR] = xr
-        nst = np.maximum(c.sum(axis=1), 1.0)
-        ur = np.zeros((N + 1, L.NU))
-        ur[:, 2:12:3] = c * (self.robot.total_mass * GRAVITY / nst)[:, None]
-        par[:, L.P_UR] = ur
-        legw = np.where(cmean[:, :, None], self._wfoot, self._wjoint).reshape(-1, 12)
-        par[:, L.P_WX] = np.concatenate([np.tile(self._wbody, (N + 1, 1)), legw], axis=1)
-        legt = np.where(cmean[N][:, None], self._term_foot, self._term_joint).ravel()
-        par[N, L.P_WX] = np.concatenate([self._term_body, legt])
-        par[:, L.P_WU] = self._wu
-        par[:, L.P_WS] = self._ws
-        par[:, L.P_GLOB] = (self.dt, cs.friction_mu)
-        jump = np.zeros(N + 1, np.int8)
-        jump[1:N] = np.any(cflags[1:N] != cflags[0:N - 1], axis=1)
-        prob.jump[:] = jump
-        rp = prob.rpar
-        rp[:, L.R_CPREV] = np.vstack([cflags[:1], cflags[:-1]]).astype(float)
-        rp[:, L.R_CNEXT] = cflags.astype(float)
-        rp[:, L.R_QDEF] = self._qdef
+        """Fill the problem's par/rpar/jump for a solve at t; return flags (N+1,4), xr.
+
+        Node k's flags c_k = contact at t_k + dt/2 (:meth:`_contacts`), the terminal keeps
+        node N-1's; xr (N+1, 24) the reference states in those flags' meaning
+        (:meth:`_reference_states`); force reference m g / n_stance up per stance leg;
+        state weights by meaning; the terminal weights on node N; jumps where flags change.
+        One numba call (:func:`quadretarget.mpc._horizon.fill_horizon`).
+        """
+        n1 = self.N + 1
+        prob = self.problem
+        cflags = np.empty((n1, 4), dtype=np.bool_)
+        xr = np.empty((n1, L.NX))
+        ref = self._reference
+        fill_horizon(
+            float(t), self.dt, float(ref.time[0]), float(ref.dt), self._table,
+            self._phase_end, self._phase_contacts, self._wbody, self._wjoint, self._wfoot,
+            self._term_body, self._term_joint, self._term_foot, self._weight, prob.par,
+            prob.rpar, prob.jump, cflags, xr,
+        )
         return cflags, xr
 
     def _reset_penalties(self, nodes: slice) -> None:
@@ -135,30 +158,25 @@ class HKDMPC:
 
     # -- warm start --------------------------------------------------------------------------
     def _warm_start(self, t: float, cflags: np.ndarray, ur: np.ndarray):
+        """(xbar, ubar, K, up, cold): the previous solution shifted to t, or a cold start.
+
+        Node k takes the previous node k+shift's control and gain where both have the same
+        contact flags, else the reference ``ur`` open loop; penalty parameters travel with
+        their nodes (:func:`quadretarget.mpc._horizon.shift_warm_start`).
+        """
         N = self.N
-        xbar = np.zeros((N + 1, L.NX))
-        ubar = ur[:N].copy()
-        K = np.zeros((N, L.NU, L.NX))
         prev = self._prev
         shift = None if prev is None else int(round((t - prev[0]) / self.dt))
         if prev is None or shift < 0 or shift >= N:
             self._reset_penalties(slice(None))
-            return xbar, ubar, K, None, True
+            return np.zeros((N + 1, L.NX)), ur[:N].copy(), None, None, True
         _t0, pflags, res = prev
-        keep = N - shift
-        same = np.all(pflags[shift:shift + keep] == cflags[:keep], axis=1)
-        idx = np.flatnonzero(same)
-        ubar[idx] = res.us[idx + shift]
-        K[idx] = res.K[idx + shift]
-        xbar[:keep] = res.xs_plus[shift:shift + keep]
-        # penalty parameters travel with their nodes
+        cs = self.settings.constraints
+        xbar, ubar, K, up = self._xbar, self._ubar, self._K, self._up  # read by solve only
         prob = self.problem
-        prob.par[:keep, L.P_BAR] = prob.par[shift:shift + keep, L.P_BAR].copy()
-        prob.rpar[:keep + 1, L.R_SIGMA] = prob.rpar[shift:shift + keep + 1, L.R_SIGMA].copy()
-        prob.rpar[:keep + 1, L.R_LAM] = prob.rpar[shift:shift + keep + 1, L.R_LAM].copy()
-        self._reset_penalties(slice(keep, None))
-        up = ur.copy()
-        up[:keep] = res.us[shift:shift + keep]
+        shift_warm_start(shift, pflags, cflags, res.us, res.K, res.xs_plus, ur, prob.par,
+                         prob.rpar, self._bar0, float(cs.touchdown_sigma),
+                         float(cs.touchdown_lambda), xbar, ubar, K, up)
         return xbar, ubar, K, up, False
 
     def _cold_guess(self, t: float, cflags: np.ndarray, xr: np.ndarray, ubar: np.ndarray):

@@ -1,11 +1,16 @@
 """Numba kernel of the DDP backward pass (Gauss-Newton, impact-aware through reset maps).
 
 Structure is exploited generically, without knowing the model:
-- Jacobians are scanned per node for their non-zero entries (column lists), so products
-  with the usually sparse ``A``, ``B`` and ``P`` cost O(nnz * nx) instead of O(nx^3).
+- A square Jacobian (``A``, reset map ``P``) is split per node into its diagonal and a
+  list of off-diagonal non-zeros (``A = I + dt A_c`` is mostly diagonal), so the
+  sandwich ``G^T V G`` costs O(nnz * nx) in flat loops: row axpys of length nx
+  (vectorized) plus one scalar update per non-zero and row.
+- ``B`` is scanned per node for its non-zero rows per column.
 - A control whose column of ``B`` is zero and which is decoupled in the cost (zero row of
   ``lux``, zero off-diagonal of ``luu``) is solved in closed form (``K = 0``); only the
   remaining "active" controls enter the Cholesky factorization.
+- Rank updates run over contiguous rows (``Vxx -= W^T W`` as na rank-1 row updates), so
+  the inner loops are length-nx and vectorize; ``Vxx`` is symmetrized once per node.
 """
 
 from __future__ import annotations
@@ -15,38 +20,65 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=True)
+def _split(M, dg, er, ec, ev):
+    """dg = diag(M); (er, ec, ev)[:m] = off-diagonal non-zeros of the square M; returns m."""
+    n = M.shape[0]
+    m = 0
+    for r in range(n):
+        for c in range(n):
+            v = M[r, c]
+            if r == c:
+                dg[r] = v
+            elif v != 0.0:
+                er[m] = r
+                ec[m] = c
+                ev[m] = v
+                m += 1
+    return m
+
+
+@njit(cache=True, fastmath=True)
 def _column_nonzeros(M, cnt, idx):
     """cnt[j] = number of non-zero rows in column j of M, idx[j, :cnt[j]] their indices."""
     nr, nc = M.shape
     for j in range(nc):
-        c = 0
-        for r in range(nr):
+        cnt[j] = 0
+    for r in range(nr):
+        for j in range(nc):
             if M[r, j] != 0.0:
-                idx[j, c] = r
-                c += 1
-        cnt[j] = c
+                idx[j, cnt[j]] = r
+                cnt[j] += 1
 
 
 @njit(cache=True, fastmath=True)
-def _sandwich(G, cnt, idx, V, Gt_V, out):
-    """out = G^T V G (V symmetric) for a column-sparse G (nr x nc); Gt_V (nc x nr) scratch."""
-    nr, nc = G.shape
-    for j in range(nc):
-        for i in range(nr):
-            Gt_V[j, i] = 0.0
-        for t in range(cnt[j]):
-            r = idx[j, t]
-            g = G[r, j]
-            for i in range(nr):
-                Gt_V[j, i] += g * V[r, i]
-    for i in range(nc):
-        for j in range(i, nc):
-            s = 0.0
-            for t in range(cnt[j]):
-                r = idx[j, t]
-                s += Gt_V[i, r] * G[r, j]
-            out[i, j] = s
-            out[j, i] = s
+def _grad(g, dg, er, ec, ev, m, v, out):
+    """out = g + G^T v for G = diag(dg) + off-diagonal entries."""
+    n = dg.shape[0]
+    for j in range(n):
+        out[j] = g[j] + dg[j] * v[j]
+    for e in range(m):
+        out[ec[e]] += ev[e] * v[er[e]]
+
+
+@njit(cache=True, fastmath=True)
+def _sandwich(dg, er, ec, ev, m, V, T, out):
+    """out = G^T V G (V symmetric) for G = diag(dg) + off-diagonal entries; T scratch."""
+    n = dg.shape[0]
+    for j in range(n):
+        d = dg[j]
+        for i in range(n):
+            T[j, i] = d * V[j, i]
+    for e in range(m):
+        r = er[e]
+        c = ec[e]
+        v = ev[e]
+        for i in range(n):
+            T[c, i] += v * V[r, i]
+    for i in range(n):
+        for c in range(n):
+            out[i, c] = T[i, c] * dg[c]
+        for e in range(m):
+            out[i, ec[e]] += T[i, er[e]] * ev[e]
 
 
 @njit(cache=True, fastmath=True)
@@ -69,47 +101,10 @@ def _cholesky(M, n, L):
 
 
 @njit(cache=True, fastmath=True)
-def _q_terms(Ak, Bk, lxk, luk, lxxk, Vx, Vxx, cntA, idxA, cntB, idxB, AtV, Qx, Qu, Qxx):
-    """Q_x, Q_u and Q_xx = lxx + A^T Vxx A of one node."""
-    nx = Ak.shape[0]
-    nu = Bk.shape[1]
-    _column_nonzeros(Ak, cntA, idxA)
-    _column_nonzeros(Bk, cntB, idxB)
-    for j in range(nx):
-        s = lxk[j]
-        for t in range(cntA[j]):
-            s += Ak[idxA[j, t], j] * Vx[idxA[j, t]]
-        Qx[j] = s
-    for j in range(nu):
-        s = luk[j]
-        for t in range(cntB[j]):
-            s += Bk[idxB[j, t], j] * Vx[idxB[j, t]]
-        Qu[j] = s
-    _sandwich(Ak, cntA, idxA, Vxx, AtV, Qxx)
-    for i in range(nx):
-        for j in range(nx):
-            Qxx[i, j] += lxxk[i, j]
-
-
-@njit(cache=True, fastmath=True)
-def _is_active(j, cntB, luuk, luxk):
-    """A control is active unless it has no effect and a decoupled diagonal cost."""
-    if cntB[j] > 0:
-        return True
-    for i in range(luxk.shape[1]):
-        if luxk[j, i] != 0.0:
-            return True
-    for i in range(luuk.shape[0]):
-        if i != j and luuk[j, i] != 0.0:
-            return True
-    return False
-
-
-@njit(cache=True, fastmath=True)
-def _active_blocks(Ak, Bk, luuk, luxk, Vxx, mu, act, na, cntA, idxA, cntB, idxB, BtV, Qu,
-                   Quu_a, W, w):
-    """Q_uu (+ mu I) and Q_ux restricted to the active controls (into Quu_a, W, w)."""
-    nx = Ak.shape[0]
+def _active_blocks(Bk, luuk, luxk, Vxx, mu, act, na, cntB, idxB, dg, er, ec, ev, m, BtV,
+                   Qu, Quu_a, W, w):
+    """Q_uu (+ mu I) and Q_ux = lux + B^T Vxx A restricted to the active controls."""
+    nx = Vxx.shape[0]
     for a in range(na):
         j = act[a]
         for i in range(nx):
@@ -130,12 +125,10 @@ def _active_blocks(Ak, Bk, luuk, luxk, Vxx, mu, act, na, cntA, idxA, cntB, idxB,
             Quu_a[a, b] = s
             Quu_a[b, a] = s
         Quu_a[a, a] += mu
-        for j in range(nx):
-            s = luxk[ja, j]
-            for t in range(cntA[j]):
-                r = idxA[j, t]
-                s += BtV[a, r] * Ak[r, j]
-            W[a, j] = s
+        for i in range(nx):
+            W[a, i] = luxk[ja, i] + BtV[a, i] * dg[i]
+        for e in range(m):
+            W[a, ec[e]] += BtV[a, er[e]] * ev[e]
         w[a] = Qu[ja]
 
 
@@ -173,35 +166,85 @@ def _upper_solve(L, na, W, w):
 
 @njit(cache=True, fastmath=True)
 def _value_update(Qx, Qxx, W, w, na, Vx, Vxx):
-    """Vx = Q_x - W^T w, Vxx = Q_xx - W^T W (W = L^-1 Q_ux, w = L^-1 Q_u)."""
+    """Vx = Q_x - W^T w, Vxx = Q_xx - W^T W (W = L^-1 Q_ux, w = L^-1 Q_u), symmetrized."""
     nx = Qx.shape[0]
     for i in range(nx):
-        s = Qx[i]
-        for a in range(na):
-            s -= W[a, i] * w[a]
-        Vx[i] = s
+        Vx[i] = Qx[i]
+        for j in range(nx):
+            Vxx[i, j] = Qxx[i, j]
+    for a in range(na):
+        wa = w[a]
+        for i in range(nx):
+            wi = W[a, i]
+            Vx[i] -= wi * wa
+            for j in range(nx):
+                Vxx[i, j] -= wi * W[a, j]
     for i in range(nx):
-        for j in range(i, nx):
-            s = Qxx[i, j]
-            for a in range(na):
-                s -= W[a, i] * W[a, j]
+        for j in range(i + 1, nx):
+            s = 0.5 * (Vxx[i, j] + Vxx[j, i])
             Vxx[i, j] = s
             Vxx[j, i] = s
 
 
 @njit(cache=True, fastmath=True)
-def _through_reset(Pk, Vx, Vxx, cnt, idx, PtV, tmp_x, tmp_xx):
-    """Vx <- P^T Vx, Vxx <- P^T Vxx P."""
-    nx = Pk.shape[0]
-    _column_nonzeros(Pk, cnt, idx)
-    for j in range(nx):
-        s = 0.0
-        for t in range(cnt[j]):
-            s += Pk[idx[j, t], j] * Vx[idx[j, t]]
-        tmp_x[j] = s
-    _sandwich(Pk, cnt, idx, Vxx, PtV, tmp_xx)
-    Vx[:] = tmp_x
-    Vxx[:, :] = tmp_xx
+def _q_vectors(lxk, luk, Bk, dg, er, ec, ev, m, cntB, idxB, Vx, Qx, Qu):
+    """Q_x = l_x + A^T V_x, Q_u = l_u + B^T V_x."""
+    _grad(lxk, dg, er, ec, ev, m, Vx, Qx)
+    for j in range(Qu.shape[0]):
+        s = luk[j]
+        for t in range(cntB[j]):
+            r = idxB[j, t]
+            s += Bk[r, j] * Vx[r]
+        Qu[j] = s
+
+
+@njit(cache=True, fastmath=True)
+def _is_coupled(j, cntB, luuk, luxk):
+    """A control is active unless it has no effect and a decoupled diagonal cost."""
+    if cntB[j] > 0:
+        return True
+    for i in range(luxk.shape[1]):
+        if luxk[j, i] != 0.0:
+            return True
+    for i in range(luuk.shape[0]):
+        if i != j and luuk[j, i] != 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, fastmath=True)
+def _decoupled_controls(k, cntB, luuk, luxk, mu, Qu, act, K, kff, dv):
+    """Closed form k_j = -Q_u,j / (l_uu,jj + mu), K_j = 0 for the inactive controls; the
+    active ones are listed in act. Returns their number, or -1 if some h <= 0."""
+    na = 0
+    for j in range(Qu.shape[0]):
+        if _is_coupled(j, cntB, luuk, luxk):
+            act[na] = j
+            na += 1
+            continue
+        h = luuk[j, j] + mu
+        if not h > 1e-12:
+            return -1
+        kj = -Qu[j] / h
+        kff[k, j] = kj
+        for i in range(K.shape[2]):
+            K[k, j, i] = 0.0
+        dv[0] += kj * Qu[j]
+        dv[1] += kj * kj * h
+    return na
+
+
+@njit(cache=True, fastmath=True)
+def _through_reset(Pk, phixk, phixxk, dg, er, ec, ev, T, Qx, Qxx, Vx, Vxx):
+    """V_x <- P^T V_x + phi_x, V_xx <- P^T V_xx P + phi_xx."""
+    nx = Vx.shape[0]
+    mp = _split(Pk, dg, er, ec, ev)
+    _grad(phixk, dg, er, ec, ev, mp, Vx, Qx)
+    _sandwich(dg, er, ec, ev, mp, Vxx, T, Qxx)
+    for i in range(nx):
+        Vx[i] = Qx[i]
+        for j in range(nx):
+            Vxx[i, j] = Qxx[i, j] + phixxk[i, j]
 
 
 @njit(cache=True, fastmath=True)
@@ -215,11 +258,14 @@ def backward_pass(A, B, lx, lu, lxx, luu, lux, lxN, lxxN, jump, P, phix, phixx, 
     nu = lu.shape[1]
     Vx = lxN.copy()
     Vxx = lxxN.copy()
-    cntA = np.zeros(nx, np.int64)
-    idxA = np.zeros((nx, nx), np.int64)
+    nmax = nx * nx
+    dg = np.zeros(nx)
+    er = np.zeros(nmax, np.int64)
+    ec = np.zeros(nmax, np.int64)
+    ev = np.zeros(nmax)
     cntB = np.zeros(nu, np.int64)
     idxB = np.zeros((nu, nx), np.int64)
-    AtV = np.zeros((nx, nx))
+    T = np.zeros((nx, nx))
     BtV = np.zeros((nu, nx))
     Qxx = np.zeros((nx, nx))
     Qx = np.zeros(nx)
@@ -229,43 +275,35 @@ def backward_pass(A, B, lx, lu, lxx, luu, lux, lxN, lxxN, jump, P, phix, phixx, 
     L = np.zeros((nu, nu))
     W = np.zeros((nu, nx))
     w = np.zeros(nu)
-    dv1 = 0.0
-    dv2 = 0.0
+    dv = np.zeros(2)
     for k in range(N - 1, -1, -1):
-        _q_terms(A[k], B[k], lx[k], lu[k], lxx[k], Vx, Vxx, cntA, idxA, cntB, idxB, AtV,
-                 Qx, Qu, Qxx)
-        na = 0
-        for j in range(nu):
-            if _is_active(j, cntB, luu[k], lux[k]):
-                act[na] = j
-                na += 1
-                continue
-            h = luu[k, j, j] + mu
-            if not h > 1e-12:
-                return False, 0.0, 0.0
-            kj = -Qu[j] / h
-            kff[k, j] = kj
-            K[k, j, :] = 0.0
-            dv1 += kj * Qu[j]
-            dv2 += kj * kj * h
-        _active_blocks(A[k], B[k], luu[k], lux[k], Vxx, mu, act, na, cntA, idxA, cntB, idxB,
+        Bk = B[k]
+        m = _split(A[k], dg, er, ec, ev)
+        _column_nonzeros(Bk, cntB, idxB)
+        _q_vectors(lx[k], lu[k], Bk, dg, er, ec, ev, m, cntB, idxB, Vx, Qx, Qu)
+        _sandwich(dg, er, ec, ev, m, Vxx, T, Qxx)
+        lxxk = lxx[k]
+        for i in range(nx):
+            for j in range(nx):
+                Qxx[i, j] += lxxk[i, j]
+        na = _decoupled_controls(k, cntB, luu[k], lux[k], mu, Qu, act, K, kff, dv)
+        if na < 0:
+            return False, 0.0, 0.0
+        _active_blocks(Bk, luu[k], lux[k], Vxx, mu, act, na, cntB, idxB, dg, er, ec, ev, m,
                        BtV, Qu, Quu_a, W, w)
         if not _cholesky(Quu_a, na, L):
             return False, 0.0, 0.0
         _lower_solve(L, na, W, w)
         for a in range(na):
-            dv1 -= w[a] * w[a]
-            dv2 += w[a] * w[a]
+            dv[0] -= w[a] * w[a]
+            dv[1] += w[a] * w[a]
         _value_update(Qx, Qxx, W, w, na, Vx, Vxx)
         _upper_solve(L, na, W, w)
         for a in range(na):
-            kff[k, act[a]] = -w[a]
+            ja = act[a]
+            kff[k, ja] = -w[a]
             for j in range(nx):
-                K[k, act[a], j] = -W[a, j]
+                K[k, ja, j] = -W[a, j]
         if jump[k] != 0:
-            _through_reset(P[k], Vx, Vxx, cntA, idxA, AtV, Qx, Qxx)
-            for i in range(nx):
-                Vx[i] += phix[k, i]
-                for j in range(nx):
-                    Vxx[i, j] += phixx[k, i, j]
-    return True, dv1, dv2
+            _through_reset(P[k], phix[k], phixx[k], dg, er, ec, ev, T, Qx, Qxx, Vx, Vxx)
+    return True, dv[0], dv[1]

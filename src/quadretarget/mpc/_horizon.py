@@ -1,0 +1,172 @@
+"""Numba kernels of the per-replan bookkeeping: the horizon cut and the shifted warm start.
+
+They do what :class:`~quadretarget.mpc.controller.HKDMPC` describes in numpy terms
+(``_contacts``, ``_reference_states``, the parameter layout of
+:mod:`quadretarget.hkd.layout`), in one call each, with the same arithmetic (no fastmath):
+the reference interpolation ``(1 - w) a[i0] + w a[i0 + 1]`` and the phase lookup
+``searchsorted(end, t, side="right")`` clamped to the phases, as
+:meth:`quadretarget.reference.Reference.interp` and ``contact_at`` do.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from quadretarget.hkd import layout as L
+
+_C0 = L.P_C.start
+_XR0 = L.P_XR.start
+_UR0 = L.P_UR.start
+_WX0 = L.P_WX.start
+_BAR0 = L.P_BAR.start
+_CP0 = L.R_CPREV.start
+_CN0 = L.R_CNEXT.start
+_SIG0 = L.R_SIGMA.start
+_LAM0 = L.R_LAM.start
+
+
+@njit(cache=True)
+def _phase(end, t):
+    """Index of the phase holding t (``searchsorted(end, t, 'right')`` clamped)."""
+    i = np.searchsorted(end, t, side="right")
+    if i > len(end) - 1:
+        i = len(end) - 1
+    return i
+
+
+@njit(cache=True)
+def _interp_row(t, time0, rdt, table, out):
+    """out = reference row at t: (1 - w) table[i0] + w table[i0 + 1], clamped."""
+    nt = table.shape[0]
+    s = (t - time0) / rdt
+    if s < 0.0:
+        s = 0.0
+    elif s > nt - 1.0:
+        s = nt - 1.0
+    i0 = int(np.floor(s))
+    if i0 > nt - 2:
+        i0 = nt - 2
+    w = s - i0
+    r0 = table[i0]
+    r1 = table[i0 + 1]
+    for i in range(table.shape[1]):
+        out[i] = (1 - w) * r0[i] + w * r1[i]
+
+
+@njit(cache=True)
+def _node_row(r, flags, last, wbody, wjoint, wfoot, tbody, tjoint, tfoot, weight, xrk, row):
+    """Reference state xrk (24,) in the meaning of flags (4,), and par's C/XR/UR/WX."""
+    for i in range(12):
+        xrk[i] = r[i]
+    nst = 0.0
+    for leg in range(4):
+        st = flags[leg]
+        nst += 1.0 if st else 0.0
+        for a in range(3):
+            i = 3 * leg + a
+            xrk[12 + i] = r[3 + a] + r[24 + i] if st else r[12 + i]
+    if nst < 1.0:
+        nst = 1.0
+    fz = weight / nst
+    for i in range(24):
+        row[_XR0 + i] = xrk[i]
+        row[_UR0 + i] = 0.0
+    for i in range(12):
+        row[_WX0 + i] = tbody[i] if last else wbody[i]
+    for leg in range(4):
+        st = flags[leg]
+        row[_C0 + leg] = 1.0 if st else 0.0
+        if st:
+            row[_UR0 + 3 * leg + 2] = fz
+        for a in range(3):
+            if last:
+                row[_WX0 + 12 + 3 * leg + a] = tfoot[a] if st else tjoint[a]
+            else:
+                row[_WX0 + 12 + 3 * leg + a] = wfoot[a] if st else wjoint[a]
+
+
+@njit(cache=True)
+def fill_horizon(t, dt, time0, rdt, table, end, pcontacts, wbody, wjoint, wfoot, tbody,
+                 tjoint, tfoot, weight, par, rpar, jump, cflags, xr):
+    """Fill par/rpar/jump of an N-node solve requested at t; cflags (N+1,4) bool, xr (N+1,24).
+
+    table (T, 36): reference rows [eul, pos, omega, vel, joint(12), foot_rel(12)] at times
+    time0 + i rdt; end (P,) phase ends, pcontacts (P, 4) bool; weights as in HKDMPC;
+    ``weight`` = m g (split evenly over the stance legs as the force reference).
+    """
+    n = par.shape[0] - 1
+    r = np.empty(table.shape[1])
+    for k in range(n + 1):
+        ph = _phase(end, t + dt * (k + 0.5))
+        for leg in range(4):
+            cflags[k, leg] = pcontacts[ph, leg]
+    for k in range(n + 1):
+        # the interpolated position and foot_rel are summed as Reference.state24_at does
+        _interp_row(t + dt * k, time0, rdt, table, r)
+        kk = k if k < n else n - 1  # terminal state keeps node N-1's meaning
+        _node_row(r, cflags[kk], k == n, wbody, wjoint, wfoot, tbody, tjoint, tfoot, weight,
+                  xr[k], par[k])
+    for k in range(n + 1):
+        jump[k] = 0
+        if 0 < k < n:
+            for leg in range(4):
+                if cflags[k, leg] != cflags[k - 1, leg]:
+                    jump[k] = 1
+        kp = k - 1 if k > 0 else 0
+        for leg in range(4):
+            rpar[k, _CP0 + leg] = 1.0 if cflags[kp, leg] else 0.0
+            rpar[k, _CN0 + leg] = 1.0 if cflags[k, leg] else 0.0
+
+
+@njit(cache=True)
+def _same_flags(a, b):
+    for leg in range(4):
+        if a[leg] != b[leg]:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _shift_penalties(shift, keep, par, rpar, bar0, sig0, lam0):
+    for k in range(par.shape[0]):
+        for i in range(4):
+            if k < keep:
+                par[k, _BAR0 + i] = par[k + shift, _BAR0 + i]
+                rpar[k, _SIG0 + i] = rpar[k + shift, _SIG0 + i]
+                rpar[k, _LAM0 + i] = rpar[k + shift, _LAM0 + i]
+            else:
+                par[k, _BAR0 + i] = bar0[i]
+                rpar[k, _SIG0 + i] = sig0
+                rpar[k, _LAM0 + i] = lam0
+
+
+@njit(cache=True)
+def shift_warm_start(shift, pflags, cflags, us, K, xs_plus, ur, par, rpar, bar0, sig0, lam0,
+                     xbar, ubar, Kw, up):
+    """Warm start of a solve ``shift`` nodes after the previous one (0 <= shift < N).
+
+    From the previous solution (us (N,nu), K (N,nu,nx), xs_plus (N+1,nx), its flags
+    pflags (N+1,4)) fill xbar (N+1,nx), ubar (N,nu), Kw (N,nu,nx) and the smoothness
+    target up (N+1,nu): node k takes node k+shift's control and gain where both have the
+    same contact flags (else the reference ur and no feedback), xbar the shifted states
+    (zero in the new tail). Penalty parameters (barrier eps/delta in par, touchdown
+    sigma/lambda in rpar) travel with their nodes; new tail nodes get bar0/sig0/lam0.
+    """
+    n = us.shape[0]
+    keep = n - shift
+    for k in range(n):
+        if k < keep and _same_flags(pflags[k + shift], cflags[k]):
+            ubar[k] = us[k + shift]
+            Kw[k] = K[k + shift]
+        else:
+            ubar[k] = ur[k]
+            Kw[k] = 0.0
+    for k in range(n + 1):
+        if k < keep:
+            xbar[k] = xs_plus[k + shift]
+            up[k] = us[k + shift]
+        else:
+            xbar[k] = 0.0
+            up[k] = ur[k]
+    _shift_penalties(shift, keep, par, rpar, bar0, sig0, lam0)

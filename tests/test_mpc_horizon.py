@@ -1,0 +1,134 @@
+"""The numba horizon cut and warm-start shift against plain numpy versions of the same rules."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quadretarget.hkd import layout as L
+from quadretarget.mpc import HKDMPC
+from quadretarget.reference.gait import make_gait
+from quadretarget.robots import get_robot
+
+GRAVITY = 9.81
+
+
+@pytest.fixture(scope="module")
+def mpc():
+    robot = get_robot("mini_cheetah")
+    return HKDMPC(robot, make_gait(robot, "trot", speed=0.5, duration=4.0))
+
+
+def numpy_fill(mpc: HKDMPC, t: float):
+    """par, rpar, jump, flags, xr of a solve at t, written with the Reference's own
+    contact_at/interp (the rules of HKDMPC's docstrings)."""
+    n, dt, ref = mpc.N, mpc.dt, mpc.reference
+    cflags = np.asarray(ref.contact_at(t + dt * (np.arange(n + 1) + 0.5)), dtype=bool)
+    cm = cflags.copy()
+    cm[n] = cflags[n - 1]
+    r = ref.interp(t + dt * np.arange(n + 1))
+    feet = r["pos"][:, None, :] + r["foot_rel"]
+    qd = np.where(cm[:, :, None], feet, r["joint"].reshape(-1, 4, 3)).reshape(-1, 12)
+    xr = np.concatenate([r["eul"], r["pos"], r["omega"], r["vel"], qd], axis=1)
+    par = mpc.problem.par.copy()
+    rpar = mpc.problem.rpar.copy()
+    c = cm.astype(float)
+    par[:, L.P_C] = c
+    par[:, L.P_XR] = xr
+    ur = np.zeros((n + 1, L.NU))
+    ur[:, 2:12:3] = c * (mpc.robot.total_mass * GRAVITY / np.maximum(c.sum(axis=1), 1.0))[:, None]
+    par[:, L.P_UR] = ur
+    legw = np.where(cm[:, :, None], mpc._wfoot, mpc._wjoint).reshape(-1, 12)
+    par[:, L.P_WX] = np.concatenate([np.tile(mpc._wbody, (n + 1, 1)), legw], axis=1)
+    legt = np.where(cm[n][:, None], mpc._term_foot, mpc._term_joint).ravel()
+    par[n, L.P_WX] = np.concatenate([mpc._term_body, legt])
+    jump = np.zeros(n + 1, np.int8)
+    jump[1:n] = np.any(cflags[1:n] != cflags[:n - 1], axis=1)
+    rpar[:, L.R_CPREV] = np.vstack([cflags[:1], cflags[:-1]])
+    rpar[:, L.R_CNEXT] = cflags
+    return par, rpar, jump, cflags, xr
+
+
+@pytest.mark.parametrize("t", [0.0, 0.3, 1.0, 2.0, 2.0371, 2.9999, 3.7, 10.0, -0.5])
+def test_horizon_cut_equals_numpy(mpc, t):
+    par_np, rpar_np, jump_np, c_np, xr_np = numpy_fill(mpc, t)
+    cflags, xr = mpc._fill_parameters(t)
+    np.testing.assert_array_equal(cflags, c_np)
+    np.testing.assert_array_equal(xr, xr_np)
+    np.testing.assert_array_equal(mpc.problem.jump, jump_np)
+    np.testing.assert_array_equal(mpc.problem.par, par_np)
+    np.testing.assert_array_equal(mpc.problem.rpar, rpar_np)
+    # the public helpers agree with the kernel
+    np.testing.assert_array_equal(mpc._contacts(t), c_np)
+    cm = c_np.copy()
+    cm[-1] = c_np[-2]
+    np.testing.assert_array_equal(mpc._reference_states(t, cm), xr_np)
+
+
+def test_a1_csv_horizon_cut_equals_numpy(shared_dir):
+    from quadretarget.reference import Reference
+
+    ref = Reference.from_csv(shared_dir / "data/references/hkd_csv/trot_a1")
+    mpc = HKDMPC("mini_cheetah", ref)
+    for t in np.linspace(0.0, ref.duration, 37):
+        par_np, rpar_np, jump_np, c_np, xr_np = numpy_fill(mpc, float(t))
+        cflags, xr = mpc._fill_parameters(float(t))
+        np.testing.assert_array_equal(cflags, c_np)
+        np.testing.assert_array_equal(xr, xr_np)
+        np.testing.assert_array_equal(mpc.problem.par, par_np)
+        np.testing.assert_array_equal(mpc.problem.rpar, rpar_np)
+        np.testing.assert_array_equal(mpc.problem.jump, jump_np)
+
+
+class _Prev:
+    def __init__(self, rng, n):
+        self.us = rng.standard_normal((n, L.NU))
+        self.K = rng.standard_normal((n, L.NU, L.NX))
+        self.xs_plus = rng.standard_normal((n + 1, L.NX))
+
+
+@pytest.mark.parametrize("shift", [1, 2, 5, 41])
+def test_warm_start_shift_equals_numpy(mpc, shift):
+    rng = np.random.default_rng(shift)
+    n, t0 = mpc.N, 2.0
+    cflags, _ = mpc._fill_parameters(t0 + shift * mpc.dt)
+    pflags = np.vstack([cflags[:1]] * shift + [cflags[:-shift]])  # same schedule, shifted
+    kc = (n - shift - 1) // 2 + shift
+    pflags[kc] = ~pflags[kc]  # one node whose flags changed
+    prev = _Prev(rng, n)
+    prob = mpc.problem
+    prob.par[:, L.P_BAR] = rng.random((n + 1, 4))
+    prob.rpar[:, L.R_SIGMA] = rng.random((n + 1, 4))
+    prob.rpar[:, L.R_LAM] = rng.random((n + 1, 4))
+    par0, rpar0 = prob.par.copy(), prob.rpar.copy()
+    ur = prob.par[:, L.P_UR].copy()
+    mpc._prev = (t0, pflags, prev)
+    xbar, ubar, K, up, cold = mpc._warm_start(t0 + shift * mpc.dt, cflags, ur)
+    assert not cold
+    # numpy version of the rules
+    keep = n - shift
+    same = np.flatnonzero(np.all(pflags[shift:shift + keep] == cflags[:keep], axis=1))
+    assert len(same) == keep - 1
+    ub = ur[:n].copy()
+    ub[same] = prev.us[same + shift]
+    Kn = np.zeros_like(prev.K)
+    Kn[same] = prev.K[same + shift]
+    xb = np.zeros((n + 1, L.NX))
+    xb[:keep] = prev.xs_plus[shift:shift + keep]
+    upn = ur.copy()
+    upn[:keep] = prev.us[shift:shift + keep]
+    np.testing.assert_array_equal(ubar, ub)
+    np.testing.assert_array_equal(K, Kn)
+    np.testing.assert_array_equal(xbar, xb)
+    np.testing.assert_array_equal(up, upn)
+    cs = mpc.settings.constraints
+    bar = par0[:, L.P_BAR].copy()
+    bar[:keep] = par0[shift:shift + keep, L.P_BAR]
+    bar[keep:] = (cs.friction_eps, cs.friction_delta, cs.clearance_eps, cs.clearance_delta)
+    np.testing.assert_array_equal(prob.par[:, L.P_BAR], bar)
+    for sl, init in ((L.R_SIGMA, cs.touchdown_sigma), (L.R_LAM, cs.touchdown_lambda)):
+        want = rpar0[:, sl].copy()
+        want[:keep] = rpar0[shift:shift + keep, sl]
+        want[keep:] = init
+        np.testing.assert_array_equal(prob.rpar[:, sl], want)
+    mpc.reset()
