@@ -1,0 +1,51 @@
+"""The MPC's force reference: a static vertical force distribution over the stance feet.
+
+The paper-era controller regularized every stance force toward ``m g / n_stance``. For a
+robot whose CoM is not at the centre of its footprint (the Mini Cheetah's URDF CoM sits
+1.3 cm to the left of its base centre) equal forces make a moment about the CoM, so the
+regularization fights the moment balance and the body rolls. Here the reference is the
+vertical force split closest to equal that carries the weight and balances the moments
+about the CoM, with three or four stance feet. With one or two (a support line that
+cannot balance the moments statically; the gait balances them over its cycle) it is the
+equal split.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+GRAVITY = 9.81
+_EQUAL_PULL = 1e-5  # m^2: weight of "stay close to the equal split" against moment balance
+_SWING_LOCK = 1e6  # pins swing-leg forces to zero in the KKT system
+
+
+def static_vertical_forces(feet_rel: np.ndarray, contact: np.ndarray, mass: float) -> np.ndarray:
+    """Vertical stance forces [K,4], N, that carry ``mass`` with balanced moments.
+
+    feet_rel: [K,4,3] foot position minus CoM, world axes, m (only x, y are used);
+    contact: [K,4] stance flags. Rows without stance give zeros. Forces are >= 0 and sum
+    to ``mass * g`` on every row with stance.
+    """
+    c = np.asarray(contact, dtype=float)
+    r = np.asarray(feet_rel, dtype=float)
+    k = len(c)
+    n = c.sum(axis=1)
+    weight = mass * GRAVITY
+    equal = c * (weight / np.maximum(n, 1.0))[:, None]
+    moment_rows = np.stack([c * r[:, :, 0], c * r[:, :, 1]], axis=1)  # [K,2,4]
+    hess = np.einsum("kai,kaj->kij", moment_rows, moment_rows)
+    hess += _EQUAL_PULL * np.eye(4) + _SWING_LOCK * (1.0 - c)[:, :, None] * np.eye(4)
+    kkt = np.zeros((k, 5, 5))
+    kkt[:, :4, :4] = hess
+    kkt[:, :4, 4] = c
+    kkt[:, 4, :4] = c
+    kkt[:, 4, 4] = np.where(n > 0, 0.0, 1.0)  # keeps rows without stance solvable
+    rhs = np.zeros((k, 5))
+    rhs[:, :4] = _EQUAL_PULL * equal
+    rhs[:, 4] = np.where(n > 0, weight, 0.0)
+    f = np.linalg.solve(kkt, rhs[:, :, None])[:, :4, 0]
+    f = np.where(c > 0, np.maximum(f, 0.0), 0.0)
+    f = np.where((n >= 3)[:, None], f, equal)  # along a support line: the equal split
+    total = f.sum(axis=1)
+    scale = np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)
+    return f * scale[:, None]
