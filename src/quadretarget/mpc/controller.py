@@ -19,6 +19,7 @@ from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.frames import rotation_matrix, wrap_to_pi
 from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
+from quadretarget.mpc.forces import static_vertical_forces
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
@@ -203,6 +204,7 @@ class HKDMPC:
             raise QuadretargetError(f"measured state must be 24 finite numbers, got {x0.shape}")
         cflags, xr = self._fill_parameters(t)
         x0[0] = xr[0, 0] + wrap_to_pi(x0[0] - xr[0, 0])  # yaw onto the reference's branch
+        self._set_force_reference(x0, xr)
         prob = self.problem
         ur = prob.par[:, L.P_UR].copy()
         xbar, ubar, K, up, cold = self._warm_start(t, cflags, ur)
@@ -218,6 +220,21 @@ class HKDMPC:
         self.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
         return self._plan(t, res, cflags, ms)
+
+    def _set_force_reference(self, x0: np.ndarray, xr: np.ndarray) -> None:
+        """Vertical force reference: the static split (:mod:`.forces`) over the footholds.
+
+        Feet standing now keep their measured footholds while their stance lasts; later
+        stances use the reference's footholds.
+        """
+        par = self.problem.par
+        c = par[:, L.P_C] > 0.5
+        feet = xr[:, 12:].reshape(-1, 4, 3).copy()
+        for leg in np.flatnonzero(c[0]):
+            holding = np.cumprod(c[:, leg]).astype(bool)
+            feet[holding, leg] = x0[L.leg(leg)]
+        fz = static_vertical_forces(feet - xr[:, None, 3:6], c, self.robot.total_mass)
+        par[:, L.P_UR.start + 2 : L.P_UR.start + 12 : 3] = fz
 
     def _plan(self, t: float, res: SolveResult, cflags: np.ndarray, ms: float) -> Plan:
         N = self.N
