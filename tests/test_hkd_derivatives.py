@@ -193,13 +193,23 @@ def test_compiled_batch_matches_casadi(sym):
     prob.rpar[n, L.R_CPREV] = flags[n - 1]
     prob.jump[:] = [0, 0, 1, 1, 0]
     d = Derivatives.allocate(n, 24, 24)
+    for a in (d.A, d.B, d.luu, d.lux):
+        a[...] = 7.0  # stale content: only structural non-zeros are written, rest zeroed
     assert prob.derivatives(xs, xs, us, d)
     for k in range(n):
         o = sym.node_full(xs[k], us[k], prob.par[k])
         np.testing.assert_allclose(d.A[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.B[k], np.array(o[2]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lxx[k], np.array(o[6]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.luu[k], np.array(o[7]), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(d.lux[k], np.array(o[8]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lu[k], np.array(o[5]).ravel(), rtol=1e-12, atol=1e-12)
+    # a non-finite entry anywhere (running node, reset node, terminal) is reported
+    for k in (1, 2, n):
+        bad = xs.copy()
+        bad[k, 1] = np.inf if k == 2 else np.nan
+        assert not prob.derivatives(bad, bad, us, d)
+    assert prob.derivatives(xs, xs, us, d)
     for k in (2, 3):
         o = sym.reset_full(xs[k], prob.rpar[k])
         np.testing.assert_allclose(d.P[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)

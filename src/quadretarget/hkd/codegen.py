@@ -27,7 +27,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import layout as L
 from quadretarget.robots.model import Robot
 
-CODE_VERSION = "hkd-4"
+CODE_VERSION = "hkd-5"
 CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 
 
@@ -69,6 +69,7 @@ def model_key(robot: Robot) -> str:
 _WRAPPER = r"""
 /* ---- batch loops over the horizon (quadretarget.hkd.codegen) ---- */
 #include <math.h>
+#include <stdint.h>
 #include <string.h>
 #define NX {NX}
 #define NU {NU}
@@ -78,11 +79,27 @@ _WRAPPER = r"""
 #define IWSZ {IWSZ}
 
 static int all_finite(const casadi_real* a, int n) {{
-  for (int i = 0; i < n; ++i) if (!isfinite(a[i])) return 0;
-  return 1;
+  /* branch-free, vectorizable: an exponent field of all ones is inf or NaN */
+  const uint64_t e = 0x7ff0000000000000ULL;
+  uint64_t bad = 0;
+  for (int i = 0; i < n; ++i) {{
+    uint64_t b;
+    memcpy(&b, a + i, sizeof b);
+    bad |= (uint64_t)((b & e) == e);
+  }}
+  return bad == 0;
 }}
 
-/* Derivatives along a trajectory; returns 1 if everything is finite, else 0. */
+/* row-major positions of the structural non-zeros of A, B, luu, lux (CasADi order) */
+{TABLES}
+
+static void scatter(casadi_real* dst, const casadi_real* src, const int* idx, int n) {{
+  for (int i = 0; i < n; ++i) dst[idx[i]] = src[i];
+}}
+
+/* Derivatives along a trajectory; returns 1 if everything is finite, else 0.
+   A, B, luu, lux: only their structural non-zeros are written (the caller zeroes the
+   buffers once); P, phix, phixx: written at jump nodes only (read there only). */
 int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi_real* us,
                const casadi_real* par, const casadi_real* rpar, const signed char* jump,
                casadi_real* A, casadi_real* B, casadi_real* lx, casadi_real* lu,
@@ -92,36 +109,38 @@ int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi
   casadi_real w[WSZ];
   casadi_int iw[IWSZ + 1];
   casadi_real xn[NX], l, phi, xr[NX], lN;
+  casadi_real sA[NNZ_A + 1], sB[NNZ_B + 1], sUU[NNZ_UU + 1], sUX[NNZ_UX + 1];
   const casadi_real* arg[4];
   casadi_real* res[10];
   int ok = 1;
   for (int k = 0; k < N; ++k) {{
     arg[0] = xp + k * NX; arg[1] = us + k * NU; arg[2] = par + k * NP;
-    res[0] = xn; res[1] = A + k * NX * NX; res[2] = B + k * NX * NU; res[3] = &l;
+    res[0] = xn; res[1] = sA; res[2] = sB; res[3] = &l;
     res[4] = lx + k * NX; res[5] = lu + k * NU; res[6] = lxx + k * NX * NX;
-    res[7] = luu + k * NU * NU; res[8] = lux + k * NU * NX; res[9] = gmin + 2 * k;
+    res[7] = sUU; res[8] = sUX; res[9] = gmin + 2 * k;
     hkd_node_full(arg, res, iw, w, 0);
+    ok &= all_finite(sA, NNZ_A) & all_finite(sB, NNZ_B) & all_finite(sUU, NNZ_UU)
+          & all_finite(sUX, NNZ_UX) & all_finite(lx + k * NX, NX)
+          & all_finite(lu + k * NU, NU) & all_finite(lxx + k * NX * NX, NX * NX);
+    scatter(A + k * NX * NX, sA, IDX_A, NNZ_A);
+    scatter(B + k * NX * NU, sB, IDX_B, NNZ_B);
+    scatter(luu + k * NU * NU, sUU, IDX_UU, NNZ_UU);
+    scatter(lux + k * NU * NX, sUX, IDX_UX, NNZ_UX);
   }}
-  for (int k = 0; k <= N; ++k) {{
-    if (k > 0 && k < N && jump[k]) {{
+  for (int k = 1; k < N; ++k) {{
+    if (jump[k]) {{
       arg[0] = xm + k * NX; arg[1] = rpar + k * NR;
       res[0] = xr; res[1] = P + k * NX * NX; res[2] = &phi; res[3] = phix + k * NX;
       res[4] = phixx + k * NX * NX; res[5] = h + 4 * k;
       hkd_reset_full(arg, res, iw, w, 0);
-    }} else {{
-      memset(P + k * NX * NX, 0, sizeof(casadi_real) * NX * NX);
-      memset(phix + k * NX, 0, sizeof(casadi_real) * NX);
-      memset(phixx + k * NX * NX, 0, sizeof(casadi_real) * NX * NX);
-      memset(h + 4 * k, 0, sizeof(casadi_real) * 4);
+      ok &= all_finite(P + k * NX * NX, NX * NX) & all_finite(phix + k * NX, NX)
+            & all_finite(phixx + k * NX * NX, NX * NX);
     }}
   }}
   arg[0] = xm + N * NX; arg[1] = par + N * NP; arg[2] = rpar + N * NR;
   res[0] = &lN; res[1] = lxN; res[2] = lxxN; res[3] = hN;
   hkd_term_full(arg, res, iw, w, 0);
-  ok = all_finite(A, N * NX * NX) && all_finite(B, N * NX * NU) && all_finite(lx, N * NX)
-       && all_finite(lu, N * NU) && all_finite(lxx, N * NX * NX) && all_finite(luu, N * NU * NU)
-       && all_finite(lxN, NX) && all_finite(lxxN, NX * NX) && all_finite(P, (N + 1) * NX * NX)
-       && all_finite(phix, (N + 1) * NX) && all_finite(phixx, (N + 1) * NX * NX);
+  ok &= all_finite(lxN, NX) & all_finite(lxxN, NX * NX);
   return ok;
 }}
 
@@ -193,7 +212,28 @@ def generate_source(robot: Robot) -> str:
         text = Path(tmp, "hkd_gen.c").read_text()
     wsz = max(int(f.sz_w()) for f in funcs) + 8
     iwsz = max(int(f.sz_iw()) for f in funcs) + 1
-    return text + _WRAPPER.format(NX=L.NX, NU=L.NU, NP=L.NP, NR=L.NR, WSZ=wsz, IWSZ=iwsz)
+    tables = _scatter_tables(sym.node_full)
+    return text + _WRAPPER.format(NX=L.NX, NU=L.NU, NP=L.NP, NR=L.NR, WSZ=wsz, IWSZ=iwsz,
+                                  TABLES=tables)
+
+
+# node_full outputs passed sparse: (output index, C name); each is the transpose of the
+# row-major matrix the solver reads (A^T, B^T, Huu (symmetric), Hux^T)
+SPARSE_OUTPUTS = ((1, "A"), (2, "B"), (7, "UU"), (8, "UX"))
+
+
+def _scatter_tables(node_full) -> str:
+    """C tables: for each sparse output, the row-major position of every non-zero."""
+    lines = []
+    for i, name in SPARSE_OUTPUTS:
+        sp = node_full.sparsity_out(i)
+        rows, cols = sp.get_triplet()
+        # entry (r, c) of M^T (column-major CCS) is M[c, r], row-major c * ncol(M) + r
+        idx = [c * sp.size1() + r for r, c in zip(rows, cols, strict=True)]
+        body = ", ".join(str(v) for v in idx) if idx else "0"
+        lines.append(f"#define NNZ_{name} {len(idx)}")
+        lines.append(f"static const int IDX_{name}[{max(len(idx), 1)}] = {{{body}}};")
+    return "\n".join(lines)
 
 
 def build_library(robot: Robot, force: bool = False) -> Path:

@@ -19,11 +19,17 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from quadretarget.hkd import layout as L
 from quadretarget.solver.problem import Derivatives
 
 _dp = ctypes.c_void_p
+_CP0 = L.R_CPREV.start
+_CN0 = L.R_CNEXT.start
+_SIG0 = L.R_SIGMA.start
+_LAM0 = L.R_LAM.start
+_BAR0 = L.P_BAR.start
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,6 +44,38 @@ class PenaltyRules:
     eps_max: float = 1e3
     delta_factor: float = 0.1
     delta_min: float = 1e-3
+
+
+@njit(cache=True)
+def _update_penalties(h, hN, jump, gmin, par, rpar, td_tol, sig_factor, sig_max, vtol,
+                      eps_factor, eps_max, delta_factor, delta_min):
+    """The rules of the module docstring, in place on par/rpar; True if all constraints hold.
+
+    Touchdown nodes: 0 < k < N with a reset map, or k = N (constrained on the terminal
+    state), where some leg goes swing -> stance; h (N+1, 4) / hN (4,) their foot heights.
+    """
+    n = gmin.shape[0]
+    ok = True
+    for k in range(1, n + 1):
+        if k < n and jump[k] == 0:
+            continue
+        for leg in range(4):
+            if (1.0 - rpar[k, _CP0 + leg]) * rpar[k, _CN0 + leg] <= 0.5:
+                continue
+            hk = hN[leg] if k == n else h[k, leg]
+            if abs(hk) > td_tol:
+                ok = False
+                rpar[k, _SIG0 + leg] = min(rpar[k, _SIG0 + leg] * sig_factor, sig_max)
+            else:
+                rpar[k, _LAM0 + leg] += rpar[k, _SIG0 + leg] * hk
+    for k in range(n):
+        for j in range(2):
+            if gmin[k, j] < -vtol:
+                ok = False
+                ie = _BAR0 + 2 * j
+                par[k, ie] = min(par[k, ie] * eps_factor, eps_max)
+                par[k, ie + 1] = max(par[k, ie + 1] * delta_factor, delta_min)
+    return ok
 
 
 class HKDLibrary:
@@ -106,6 +144,10 @@ class HKDProblem:
 
     def _derivative_pointers(self, d: Derivatives) -> tuple:
         if self._d_id is not d:
+            # the C code writes only the structural non-zeros of A, B, luu, lux: the rest
+            # must be zero, whatever this buffer held before
+            for a in (d.A, d.B, d.luu, d.lux):
+                a[...] = 0.0
             self._d_ptrs = (
                 _ptr(d.A), _ptr(d.B), _ptr(d.lx), _ptr(d.lu), _ptr(d.lxx), _ptr(d.luu),
                 _ptr(d.lux), _ptr(self._gmin_d), _ptr(d.lxN), _ptr(d.lxxN), _ptr(self._hN_d),
@@ -126,26 +168,11 @@ class HKDProblem:
         """One outer-loop update from the constraint values of the last roll-out (the
         solver calls this right after rolling out the current iterate)."""
         r = self.rules
-        h = self.h.copy()
-        h[self.N] = self.hN
-        td = (1.0 - self.rpar[:, L.R_CPREV]) * self.rpar[:, L.R_CNEXT] > 0.5
-        td[0] = False
-        td[1:-1] &= self.jump[1:-1, None] != 0
-        sig = self.rpar[:, L.R_SIGMA]
-        lam = self.rpar[:, L.R_LAM]
-        big = td & (np.abs(h) > r.touchdown_tol)
-        small = td & ~big
-        lam[small] += sig[small] * h[small]
-        sig[big] = np.minimum(sig[big] * r.sigma_factor, r.sigma_max)
-        ok = not big.any()
-        bar = self.par[: self.N, L.P_BAR]
-        for j, (ie, idl) in enumerate(((0, 1), (2, 3))):
-            viol = self.gmin[:, j] < -r.violation_tol
-            if viol.any():
-                ok = False
-                bar[viol, ie] = np.minimum(bar[viol, ie] * r.eps_factor, r.eps_max)
-                bar[viol, idl] = np.maximum(bar[viol, idl] * r.delta_factor, r.delta_min)
-        return ok
+        return bool(_update_penalties(
+            self.h, self.hN, self.jump, self.gmin, self.par, self.rpar, r.touchdown_tol,
+            r.sigma_factor, r.sigma_max, r.violation_tol, r.eps_factor, r.eps_max,
+            r.delta_factor, r.delta_min,
+        ))
 
     # -- diagnostics ------------------------------------------------------------------------
     def touchdown_violation(self) -> float:

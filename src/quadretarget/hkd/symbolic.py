@@ -159,13 +159,15 @@ class HKDSymbolic:
         A = ca.jacobian(xn, x)
         B = ca.jacobian(xn, u)
         d = ca.densify
+        # A^T, B^T, Huu, Hux^T keep their structural sparsity (the C wrapper scatters the
+        # non-zeros into zero-initialized dense buffers, see codegen.SPARSE_OUTPUTS)
         self.node_val = ca.Function(
             "hkd_node_val", [x, u, par], [xn, cost, ca.vertcat(gmin_f, gmin_c)]
         )
         self.node_full = ca.Function(
             "hkd_node_full", [x, u, par],
-            [xn, d(A.T), d(B.T), cost, d(grad[: L.NX]), d(grad[L.NX:]), d(Hxx), d(Huu),
-             d(Hux.T), ca.vertcat(gmin_f, gmin_c)],
+            [xn, A.T, B.T, cost, d(grad[: L.NX]), d(grad[L.NX:]), d(Hxx), Huu, Hux.T,
+             ca.vertcat(gmin_f, gmin_c)],
         )
         # terminal (tracking with the node-N weights) + touchdown AL at node N
         phi, phix, phixx, hvec = self._touchdown(x, rpar)

@@ -34,7 +34,8 @@ class Derivatives:
     Terminal: lxN (nx,), lxxN (nx, nx) with respect to ``x_N^-``.
     Reset node k: jump (N+1,) int8 (1 where a reset map acts), P: (N+1, nx, nx)
       dP/dx at ``x_k^-``; phix (N+1, nx), phixx (N+1, nx, nx): phase-terminal cost at
-      ``x_k^-`` (read at jump nodes only).
+      ``x_k^-`` (P, phix, phixx are read at jump nodes only; other rows may hold
+      anything).
     """
 
     A: np.ndarray
