@@ -55,6 +55,7 @@ class HKDMPC:
         self.last_result: SolveResult | None = None
         self._build_constant_weights()
         self.reference = reference
+        self._warm_up_kernels()
 
     @property
     def reference(self) -> Reference:
@@ -114,6 +115,18 @@ class HKDMPC:
         self._ubar = np.zeros((self.N, L.NU))
         self._up = np.zeros((n1, L.NU))
         self._K = np.zeros((self.N, L.NU, L.NX))
+
+    def _warm_up_kernels(self) -> None:
+        """Load the compiled numba kernels now (tens of ms from numba's cache the first time
+        in a process) rather than inside the first warm replan."""
+        n1 = self.N + 1
+        cflags, _xr = self._fill_parameters(self._reference.time[0])
+        z = np.zeros
+        shift_warm_start(1, cflags.copy(), cflags, z((self.N, L.NU)),
+                         z((self.N, L.NU, L.NX)), z((n1, L.NX)), z((n1, L.NU)),
+                         self.problem.par.copy(), self.problem.rpar.copy(), self._bar0, 0.0,
+                         0.0, z((n1, L.NX)), z((self.N, L.NU)), z((self.N, L.NU, L.NX)),
+                         z((n1, L.NU)))
 
     def _contacts(self, t: float) -> np.ndarray:
         """(N+1, 4) flags c_k = contact at t_k + dt/2."""
