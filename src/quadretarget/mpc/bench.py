@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 
 import numpy as np
@@ -29,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--robot", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument("--reference", default=None,
                         help="reference .npz or directory (default: built-in trot 0.5 m/s)")
-    parser.add_argument("--nodes", type=int, default=None, help="horizon nodes (preset: 42)")
+    parser.add_argument("--nodes", nargs="+", default=None, metavar="N",
+                        help="horizon nodes, one or several (e.g. 21 42 84 or 21,42,84), "
+                             "measured one after the other in this process (preset: 42)")
     parser.add_argument("--replans", type=int, default=200, help="number of timed replans")
     parser.add_argument("--preset", default="mpc_default", help="MPC preset name or YAML path")
     parser.add_argument("--start", type=float, default=None,
@@ -88,23 +91,46 @@ def bench_solver(robot_name: str, reference=None, nodes: int | None = None, repl
     }
 
 
+def _node_list(values) -> list[int | None]:
+    if not values:
+        return [None]
+    out = []
+    for v in values:
+        for part in str(v).split(","):
+            part = part.strip()
+            if not part:
+                continue
+            try:
+                out.append(int(part))
+            except ValueError:
+                raise QuadretargetError(f"--nodes takes integers, got {part!r}") from None
+    return out or [None]
+
+
 def run(args: argparse.Namespace) -> int:
     reference = None
     if args.reference:
-        from quadretarget.eval.commands import load_reference
-        from quadretarget.robots import get_robot
+        from quadretarget.reference import load_reference
 
-        reference = load_reference(args.reference, get_robot(args.robot))
+        reference = load_reference(args.reference, args.robot)
     if args.replans < 1:
         raise QuadretargetError("--replans must be at least 1")
-    out = bench_solver(args.robot, reference, args.nodes, args.replans, args.preset, args.start)
+    nodes = _node_list(args.nodes)
+    runs = [bench_solver(args.robot, reference, n, args.replans, args.preset, args.start)
+            for n in nodes]
+    load = [round(v, 2) for v in os.getloadavg()]
     if args.json:
+        # top level: the first run (the keys median_ms, p90_ms, max_ms, nodes,
+        # iterations); every run under "runs"
+        out = dict(runs[0], load_average=load, runs=runs)
         print(json.dumps(out, indent=2))
-    else:
+        return 0
+    for out in runs:
         print(f"{out['robot']}, {out['reference']}: {out['replans']} replans, {out['nodes']} "
               f"nodes, {out['iterations']} iterations")
         print(f"  median {out['median_ms']:.2f} ms  p90 {out['p90_ms']:.2f} ms  "
               f"max {out['max_ms']:.2f} ms  mean {out['mean_ms']:.2f} ms  "
               f"(first solve {out['first_ms']:.1f} ms)")
         print(f"  statuses: {out['statuses']}")
+    print(f"load average (1, 5, 15 min): {load[0]} {load[1]} {load[2]}")
     return 0
