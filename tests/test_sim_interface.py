@@ -238,3 +238,21 @@ def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
     if "ERR" in out and "platform library has not been loaded" not in out:
         pytest.skip(f"no OpenGL back end on this machine: {out.strip()}")
     assert out.startswith("std") and float(out.split()[1]) > 5.0, out
+
+
+def test_mujoco_render_without_shadows_differs_only_in_the_shadow(cheetah) -> None:
+    with make_simulator("mujoco", cheetah) as sim:
+        sim.reset(np.array([0, 0, cheetah.nominal_height]), np.zeros(3), cheetah.nominal_q)
+        try:
+            lit = sim.render(width=160, height=120)
+        except QuadretargetError as exc:
+            pytest.skip(str(exc))
+        sim.render_shadows = False
+        flat = sim.render(width=160, height=120)
+        sim.render_shadows = True
+        again = sim.render(width=160, height=120)
+    assert np.abs(lit.astype(int) - again.astype(int)).max() <= 3  # GL rounding only
+    diff = np.abs(lit.astype(int) - flat.astype(int)).sum(axis=2) > 30
+    # the shadow lies under the robot: some pixels, darker with shadows, not most of them
+    assert 0.002 < diff.mean() < 0.3
+    assert lit[diff].mean() < flat[diff].mean()

@@ -54,6 +54,9 @@ class MujocoSimulator(Simulator):
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         self._camera: mujoco.MjvCamera | None = None
+        # shadows make the feet's ground contact visible but cost ~60 % of a software-GL
+        # frame; set False for long videos
+        self.render_shadows = True
         self._is_foot = np.zeros(self.model.ngeom, dtype=bool)
         self._is_foot[self.info.foot_geoms] = True
         self._foot_index = np.full(self.model.ngeom, -1)
@@ -165,4 +168,5 @@ class MujocoSimulator(Simulator):
             cam.elevation = -20.0
             self._camera = cam
         self._renderer.update_scene(self.data, camera=self._camera)
+        self._renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = int(self.render_shadows)
         return np.asarray(self._renderer.render(), dtype=np.uint8).copy()

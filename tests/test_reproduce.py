@@ -1,0 +1,236 @@
+"""``quadretarget reproduce``: bad input, the report machinery, a shortened full run."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from quadretarget.cli import main
+from quadretarget.errors import QuadretargetError
+from quadretarget.eval import reproduce as rp
+from quadretarget.eval.snapshots import (
+    FRAME_SIZE,
+    PoseReplay,
+    compose_snapshots,
+    plot_baseline_fall,
+    snapshot_times,
+)
+from quadretarget.robots import get_robot
+from quadretarget.robots.kinematics import foot_positions
+from quadretarget.sim.base import quat_from_eul, rot_from_quat
+
+
+def _png(path: Path) -> np.ndarray:
+    import matplotlib.image as mpimg
+
+    assert path.is_file(), path
+    return mpimg.imread(path)
+
+
+def _leftovers(parent: Path) -> list[Path]:
+    return sorted(parent.glob(".quadretarget-reproduce-*"))
+
+
+# --------------------------------------------------------------------------- bad input
+
+
+def test_missing_data_folder_is_one_line_and_no_output(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rep"
+    code = main(["reproduce", "--data", str(tmp_path / "nope"), "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and "data folder not found" in err[0]
+    assert not out.exists() and not _leftovers(tmp_path)
+
+
+def test_missing_policy_is_one_line_and_no_output(tmp_path: Path, shared_dir: Path, capsys):
+    """A data folder like the shared one but without the Laikago policy."""
+    src = shared_dir / "data"
+    data = tmp_path / "data"
+    for rel in ("policies/A1/trot02.zip", "policies/A1/left_turn_01.zip", "motions/A1/trot.txt",
+                "motions/A1/left_turn0.txt", "motions/Laikago/dog_pace.txt"):
+        (data / rel).parent.mkdir(parents=True, exist_ok=True)
+        os.symlink(src / rel, data / rel)
+    out = tmp_path / "rep"
+    code = main(["reproduce", "--data", str(data), "--out", str(out), "--duration", "1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and "laikago_pace: policy file not found" in err[0]
+    assert "dog_pace.zip" in err[0]
+    assert not out.exists() and not _leftovers(tmp_path)
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--duration", "-1"], "--duration must be a positive"),
+        (["--duration", "nan"], "--duration must be a positive"),
+        (["--cases", "a1_trot,moonwalk"], "unknown case(s) moonwalk"),
+    ],
+)
+def test_bad_options(tmp_path: Path, args: list[str], message: str, capsys) -> None:
+    out = tmp_path / "rep"
+    code = main(["reproduce", "--data", str(tmp_path), "--out", str(out), *args])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and message in err[0]
+    assert not out.exists()
+
+
+def test_out_that_is_a_file(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "file"
+    out.write_text("x")
+    code = main(["reproduce", "--data", str(tmp_path), "--out", str(out)])
+    assert code == 2 and "is not a directory" in capsys.readouterr().err
+    assert out.read_text() == "x"
+
+
+def test_default_data_dir_is_shared_next_to_the_repository(monkeypatch, tmp_path: Path) -> None:
+    monkeypatch.chdir(tmp_path)  # no ../shared/data from here
+    found = rp.default_data_dir()
+    repo_shared = Path(rp.__file__).resolve().parents[3].parent / "shared" / "data"
+    assert found == (repo_shared if repo_shared.is_dir() else None)
+    (tmp_path / "work").mkdir()
+    (tmp_path / "shared" / "data").mkdir(parents=True)
+    monkeypatch.chdir(tmp_path / "work")
+    assert rp.default_data_dir() == tmp_path / "shared" / "data"
+
+
+# --------------------------------------------------------------------------- machinery
+
+
+def test_snapshot_times() -> None:
+    np.testing.assert_allclose(snapshot_times(2.0, 5), [0.1, 0.55, 1.0, 1.45, 1.9])
+    np.testing.assert_allclose(snapshot_times(4.0, 3, margin=0.0), [0.0, 2.0, 4.0])
+    with pytest.raises(QuadretargetError):
+        snapshot_times(0.0)
+
+
+@pytest.mark.parametrize("name", ["a1", "laikago", "mini_cheetah"])
+def test_pose_replay_puts_the_feet_where_kinematics_says(name: str) -> None:
+    """Body origin p, Euler angles e, joints q -> world feet p + R(e) FK(q); between two
+    samples the pose is the linear interpolation."""
+    robot = get_robot(name)
+    rng = np.random.default_rng(4)
+    q0 = np.asarray(robot.nominal_q, dtype=float)
+    time = np.array([0.0, 0.1, 0.3])
+    pos = np.array([[0.0, 0.0, 0.5], [0.1, -0.05, 0.55], [0.3, 0.0, 0.5]])
+    eul = np.array([[0.0, 0.0, 0.0], [0.4, 0.1, -0.1], [0.8, -0.05, 0.1]])
+    joint = q0 + rng.uniform(-0.3, 0.3, (3, 12))
+    replay = PoseReplay(robot, time, pos, eul, joint)
+    try:
+        for t in (0.0, 0.1, 0.2, 0.3, 0.5):
+            p, e, q = replay.pose_at(t)
+            replay.place(t)
+            s = replay.sim.state()
+            R = rot_from_quat(quat_from_eul(e))
+            want = p + foot_positions(robot, q) @ R.T
+            np.testing.assert_allclose(s.foot_pos, want, atol=1e-6)
+        p, e, q = replay.pose_at(0.2)
+        np.testing.assert_allclose(p, 0.5 * (pos[1] + pos[2]))
+        np.testing.assert_allclose(q, 0.5 * (joint[1] + joint[2]))
+        np.testing.assert_allclose(replay.pose_at(9.0)[0], pos[-1])  # clamped
+        img = replay.render(0.1, 160, 120)
+        assert img.shape == (120, 160, 3) and img.std() > 5.0
+    finally:
+        replay.close()
+    with pytest.raises(QuadretargetError):
+        PoseReplay(robot, time, pos[:2], eul, joint)
+
+
+def test_compose_snapshots_grid_and_text_panels(tmp_path: Path) -> None:
+    frames = [np.full((FRAME_SIZE[1], FRAME_SIZE[0], 3), v, np.uint8) for v in (20, 120, 240)]
+    path = tmp_path / "s.png"
+    compose_snapshots([("a", frames), ("b", [frames[0], "fell at 0.5 s", frames[2]])],
+                      [0.1, 0.2, 0.3], path, title="t")
+    img = _png(path)
+    h, w = img.shape[:2]
+    assert w > h > 0.4 * w  # 3 columns, 2 rows of 4:3 frames
+    with pytest.raises(QuadretargetError, match="has 2 frames"):
+        compose_snapshots([("a", frames[:2])], [0.1, 0.2, 0.3], path)
+
+
+def test_baseline_plot(tmp_path: Path) -> None:
+    t = np.linspace(0, 2, 61)
+    rpy = np.stack([np.linspace(0, 4, 61), 0.1 * np.sin(t), 0 * t], axis=1)
+    rpy[:, 0] = np.angle(np.exp(1j * rpy[:, 0]))  # wrapped, as read from a simulator
+    plot_baseline_fall(t, 0.3 - 0.1 * t, rpy, 0.8, 0.28, tmp_path / "f.png", title="x")
+    assert _png(tmp_path / "f.png").std() > 0.05
+
+
+def test_criteria() -> None:
+    good = {"fell": False, "survived_s": 20.0,
+            "rms": {"vx": 0.1, "vy": 0.1, "z": 0.02, "roll": 0.05, "pitch": 0.05, "yaw": 1.0}}
+    assert rp.criteria("a1_trot", good, 20.0) == (True, "")
+    bad = dict(good, rms=dict(good["rms"], z=0.05))
+    ok, why = rp.criteria("a1_trot", bad, 20.0)
+    assert not ok and "RMS z 0.050 > 0.03" in why
+    ok, why = rp.criteria("a1_trot", dict(good, fell=True, survived_s=3.0), 20.0)
+    assert not ok and "fell at 3.00 s" in why
+    assert rp.criteria("baseline", {"fell": True, "survived_s": 1.0}, 20.0)[0]
+    assert not rp.criteria("baseline", {"fell": True, "survived_s": 3.5}, 20.0)[0]
+    assert not rp.criteria("baseline", {"fell": False, "survived_s": 5.0}, 20.0)[0]
+
+
+def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
+    """The closed-loop part of a case on the gait generator's trot: files, numbers, video."""
+    from quadretarget.reference.gait import make_gait
+
+    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=3.0)
+    folder = tmp_path / "trot"
+    m = rp.track_reference(ref, folder, "trot", "built-in trot", 1.0, True,
+                           rp._Progress(True, 1))
+    for f in ("metrics.json", "log.npz", "tracking.png", "snapshots.png", "video.mp4"):
+        assert (folder / f).is_file(), f
+    assert set(m["rms"]) == {"vx", "vy", "z", "roll", "pitch", "yaw"}
+    assert 0.0 < m["survived_s"] <= 1.0 + 1e-9 and m["realtime_factor"] > 0
+    saved = json.loads((folder / "metrics.json").read_text())
+    assert saved["survived_s"] == m["survived_s"]
+    import imageio.v2 as imageio
+
+    reader = imageio.get_reader(str(folder / "video.mp4"))
+    n = sum(1 for _ in reader)
+    reader.close()
+    expected = int(m["survived_s"] * rp.VIDEO_FPS)
+    assert abs(n - expected) <= 2 and n > 0
+
+
+# --------------------------------------------------------------------------- full, short
+
+
+def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
+    """All four cases, 2 s each: report, summary, figures; the baseline falls."""
+    out = tmp_path / "rep"
+    code = main(["reproduce", "--data", str(shared_dir / "data"), "--out", str(out),
+                 "--duration", "2"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert "[4/4] baseline" in captured.err  # progress
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary) == list(rp.CASE_NAMES)
+    for name, e in summary.items():
+        assert isinstance(e["fell"], bool)
+        assert 0.0 <= e["survived_s"] <= 2.0 + 0.05
+        assert set(e["rms"]) == {"vx", "vy", "z", "roll", "pitch", "yaw"}
+        assert set(e["solve_ms"]) == {"median", "p90"}
+        if name != "baseline":
+            assert all(v is None or np.isfinite(v) for v in e["rms"].values())
+            assert e["rms"]["z"] is not None
+            metrics = json.loads((out / name / "metrics.json").read_text())
+            assert metrics["rollout_steps"] >= int((2.0 + 0.25) / 0.033)
+            for f in ("tracking.png", "snapshots.png", "reference.npz", "log.npz"):
+                assert (out / name / f).is_file()
+            assert _png(out / name / "snapshots.png").std() > 0.05
+    assert summary["baseline"]["fell"] and summary["baseline"]["survived_s"] < 2.0
+    report = (out / "report.md").read_text()
+    for name in rp.CASE_NAMES:
+        assert re.search(rf"^\| {name} \| (yes|no) \|", report, re.M), name
+    for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
+        assert (out / link).is_file(), link
+    assert _png(out / "baseline" / "fall.png").std() > 0.05
+    assert not _leftovers(tmp_path)
+    assert "wrote" in captured.out
