@@ -203,10 +203,10 @@ def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
 
 
 def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
-    """All four cases, 2 s each: report, summary, figures; the baseline falls."""
+    """All four cases, 2 s each: report, summary, figures, videos; the baseline falls."""
     out = tmp_path / "rep"
     code = main(["reproduce", "--data", str(shared_dir / "data"), "--out", str(out),
-                 "--duration", "2"])
+                 "--duration", "2", "--video"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert "[4/4] baseline" in captured.err  # progress
@@ -222,7 +222,7 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
             assert e["rms"]["z"] is not None
             metrics = json.loads((out / name / "metrics.json").read_text())
             assert metrics["rollout_steps"] >= int((2.0 + 0.25) / 0.033)
-            for f in ("tracking.png", "snapshots.png", "reference.npz", "log.npz"):
+            for f in ("tracking.png", "snapshots.png", "reference.npz", "log.npz", "video.mp4"):
                 assert (out / name / f).is_file()
             assert _png(out / name / "snapshots.png").std() > 0.05
     assert summary["baseline"]["fell"] and summary["baseline"]["survived_s"] < 2.0
@@ -232,5 +232,7 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
     for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
         assert (out / link).is_file(), link
     assert _png(out / "baseline" / "fall.png").std() > 0.05
+    assert (out / "baseline" / "video.mp4").stat().st_size > 1000
+    assert report.count("video.mp4)") == 4
     assert not _leftovers(tmp_path)
     assert "wrote" in captured.out

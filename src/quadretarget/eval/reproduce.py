@@ -19,7 +19,7 @@ every case, then per case its details and figures), ``summary.json`` (case name 
 retargeted, dashed roll-out reference), ``snapshots.png`` (source in PyBullet above target
 in MuJoCo, at the same reference times), ``metrics.json``, ``log.npz``,
 ``reference.npz`` and, with ``--video``, ``video.mp4`` (source and target side by side);
-``baseline/fall.png`` and ``baseline/snapshots.png``.
+``baseline/fall.png``, ``baseline/snapshots.png`` (and ``baseline/video.mp4``).
 
 Times: reference time 0 is the roll-out's time ``start_time`` (the end of the policy's
 warm-up, :class:`RolloutReferenceOptions`); a case runs ``--duration`` s (default 20), the
@@ -389,8 +389,10 @@ def track_reference(  # noqa: C901
 
 def run_baseline_case(
     case: Case, inputs: _Inputs, out: Path, duration: float, prog: _Progress, index: int,
+    video: bool = False,
 ) -> dict[str, Any]:
-    """The A1 policy directly on the Mini Cheetah in PyBullet; writes ``out/baseline/``."""
+    """The A1 policy directly on the Mini Cheetah in PyBullet; writes ``out/baseline/``
+    (``video.mp4`` too with ``video``: the recorded poses replayed at 20 frames/s)."""
     from quadretarget.eval.snapshots import (
         FRAME_SIZE,
         PoseReplay,
@@ -443,6 +445,15 @@ def run_baseline_case(
     replay = PoseReplay(target, np.array(rows_t), pos, eul, np.array(rows_q))
     try:
         frames = [replay.render(t, *FRAME_SIZE) for t in snap_t]
+        if video:
+            from quadretarget.eval.video import VideoRecorder
+
+            recorder = VideoRecorder(folder / "video.mp4", VIDEO_FPS, *FRAME_SIZE)
+            try:
+                for t in np.arange(0.0, float(res.time[-1]) + 1e-9, 1.0 / VIDEO_FPS):
+                    recorder.add(replay.render(float(t), *FRAME_SIZE))
+            finally:
+                recorder.close()
     finally:
         replay.close()
     compose_snapshots([(f"{TARGET} (PyBullet)", frames)], snap_t, folder / "snapshots.png",
@@ -578,6 +589,8 @@ def write_report(
                 f"![baseline snapshots]({name}/snapshots.png)",
                 "",
             ]
+            if video:
+                lines += [f"Video: [{name}/video.mp4]({name}/video.mp4)", ""]
             continue
         case = next(c for c in CASES if c.name == name)
         sm = m["solve_ms"]
@@ -630,7 +643,8 @@ def reproduce(
         metrics: dict[str, dict[str, Any]] = {}
         for i, name in enumerate(names, start=1):
             if name == BASELINE.name:
-                metrics[name] = run_baseline_case(BASELINE, inputs[name], tmp, duration, prog, i)
+                metrics[name] = run_baseline_case(BASELINE, inputs[name], tmp, duration, prog, i,
+                                                  video)
             else:
                 case = next(c for c in CASES if c.name == name)
                 metrics[name] = run_case(case, inputs[name], tmp, duration, video, prog, i)
