@@ -11,7 +11,7 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
   MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
   body-frame velocity of a foot that stays put on the ground;
 - stand-up: joint PD toward a pose interpolated from the start pose to ``robot.nominal_q``;
-- while walking, plus the legs' own gravity torques ``g(q)`` (:mod:`.gravity`).
+- while walking, plus the legs' own gravity torques ``g(q)`` (:mod:`.wholebody`).
 
 Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
 """
@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from quadretarget.control.gravity import LegGravity
+from quadretarget.control.wholebody import LegGravity
 from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_point
