@@ -122,13 +122,12 @@ def test_warm_start_shift_equals_numpy(mpc, shift):
     np.testing.assert_array_equal(xbar, xb)
     np.testing.assert_array_equal(up, upn)
     cs = mpc.settings.constraints
-    bar = par0[:, L.P_BAR].copy()
-    bar[:keep] = par0[shift:shift + keep, L.P_BAR]
-    bar[keep:] = (cs.friction_eps, cs.friction_delta, cs.clearance_eps, cs.clearance_delta)
-    np.testing.assert_array_equal(prob.par[:, L.P_BAR], bar)
-    for sl, init in ((L.R_SIGMA, cs.touchdown_sigma), (L.R_LAM, cs.touchdown_lambda)):
-        want = rpar0[:, sl].copy()
-        want[:keep] = rpar0[shift:shift + keep, sl]
-        want[keep:] = init
-        np.testing.assert_array_equal(prob.rpar[:, sl], want)
+    bar = (cs.friction_eps, cs.friction_delta, cs.clearance_eps, cs.clearance_delta)
+    np.testing.assert_array_equal(prob.par[:, L.P_BAR], np.tile(bar, (n + 1, 1)))
+    sig = rpar0[:, L.R_SIGMA].copy()
+    sig[:keep] = rpar0[shift:shift + keep, L.R_SIGMA]  # sigma travels with its node
+    sig[keep:] = cs.touchdown_sigma
+    np.testing.assert_array_equal(prob.rpar[:, L.R_SIGMA], sig)
+    np.testing.assert_array_equal(prob.rpar[:, L.R_LAM], cs.touchdown_lambda)
+    assert not np.shares_memory(par0, prob.par)
     mpc.reset()

@@ -175,3 +175,28 @@ def test_long_horizon_cold_solve_and_replans(robot, reference):
         plan = mpc.solve(t, x)
         assert plan.status in ("converged", "iteration_limit")
         assert np.isfinite(plan.states).all() and np.isfinite(plan.forces).all()
+
+
+def test_noisy_long_horizon_replans_stay_usable(robot):
+    """84-node replans closed on themselves with a noisy "measurement" each time (0.04 rad,
+    1 cm, 0.6 rad/s, 0.2 m/s, 1 cm on feet and joints, per replan): no solve may fail.
+    With all penalty parameters carried over replans they ratcheted to their caps and 52 of
+    these 199 solves failed in cascades."""
+    import dataclasses
+
+    from quadretarget.mpc import load_mpc_settings
+
+    reference = make_gait(robot, "trot", speed=0.5, duration=12.0)
+    mpc = HKDMPC(robot, reference, dataclasses.replace(load_mpc_settings(), nodes=84))
+    rng = np.random.default_rng(0)
+    scale = 2.0 * np.r_[[0.02] * 3, [0.005] * 3, [0.3] * 3, [0.1] * 3, [0.005] * 12]
+    t = 2.0
+    plan = mpc.solve(t, _start_state(mpc, t))
+    statuses = set()
+    for _ in range(199):
+        x = plan.states[2].copy() + scale * rng.standard_normal(24)
+        t += 0.022
+        plan = mpc.solve(t, x)
+        statuses.add(plan.status)
+        assert np.isfinite(plan.states).all() and np.isfinite(plan.forces).all()
+    assert statuses <= {"converged", "iteration_limit"}

@@ -129,16 +129,13 @@ def _same_flags(a, b):
 
 @njit(cache=True)
 def _shift_penalties(shift, keep, par, rpar, bar0, sig0, lam0):
+    """Barrier eps/delta and touchdown lambda from the preset at every node; the touchdown
+    sigma of node k from node k+shift (new tail nodes: sig0)."""
     for k in range(par.shape[0]):
         for i in range(4):
-            if k < keep:
-                par[k, _BAR0 + i] = par[k + shift, _BAR0 + i]
-                rpar[k, _SIG0 + i] = rpar[k + shift, _SIG0 + i]
-                rpar[k, _LAM0 + i] = rpar[k + shift, _LAM0 + i]
-            else:
-                par[k, _BAR0 + i] = bar0[i]
-                rpar[k, _SIG0 + i] = sig0
-                rpar[k, _LAM0 + i] = lam0
+            par[k, _BAR0 + i] = bar0[i]
+            rpar[k, _SIG0 + i] = rpar[k + shift, _SIG0 + i] if k < keep else sig0
+            rpar[k, _LAM0 + i] = lam0
 
 
 @njit(cache=True)
@@ -150,8 +147,12 @@ def shift_warm_start(shift, pflags, cflags, us, K, xs_plus, ur, par, rpar, bar0,
     pflags (N+1,4)) fill xbar (N+1,nx), ubar (N,nu), Kw (N,nu,nx) and the smoothness
     target up (N+1,nu): node k takes node k+shift's control and gain where both have the
     same contact flags (else the reference ur and no feedback), xbar the shifted states
-    (zero in the new tail). Penalty parameters (barrier eps/delta in par, touchdown
-    sigma/lambda in rpar) travel with their nodes; new tail nodes get bar0/sig0/lam0.
+    (zero in the new tail). Penalties: the touchdown sigma travels with its node (new tail
+    nodes get sig0); the barrier eps/delta (par) and the touchdown multipliers lambda
+    (rpar) restart from bar0/lam0 at every node. Carried over replans they only ever grew
+    (each solve's outer loop stiffens them, nothing relaxes them): eps reached its cap
+    1e3 with delta 1e-3, lambda overshot so that h sat at -lambda/sigma_max, and the
+    ill-conditioned solves failed in cascades under state noise.
     """
     n = us.shape[0]
     keep = n - shift

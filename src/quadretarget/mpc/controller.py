@@ -175,8 +175,9 @@ class HKDMPC:
         """(xbar, ubar, K, up, cold): the previous solution shifted to t, or a cold start.
 
         Node k takes the previous node k+shift's control and gain where both have the same
-        contact flags, else the reference ``ur`` open loop; penalty parameters travel with
-        their nodes (:func:`quadretarget.mpc._horizon.shift_warm_start`).
+        contact flags, else the reference ``ur`` open loop; the touchdown sigma travels
+        with its node, the other penalty parameters restart from the preset
+        (:func:`quadretarget.mpc._horizon.shift_warm_start`).
         """
         N = self.N
         prev = self._prev
@@ -230,6 +231,10 @@ class HKDMPC:
             self._prev = None
         else:
             self._prev = (t, cflags.copy(), res)
+        if not res.status.usable:
+            # stiffened penalties that travel with their nodes made this solve fail (or
+            # came with it): the next one starts from the preset's
+            self._reset_penalties(slice(None))
         self.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
         return self._plan(t, res, cflags, ms)

@@ -5,7 +5,7 @@ Notation as in :mod:`quadretarget.solver.problem`. One solve::
     for outer in range(max_outer):          # penalty (AL / relaxed-barrier) updates
         for inner in range(max_inner):      # DDP sweeps
             derivatives -> backward pass (regularized Q_uu) -> backtracking line search
-        problem.update_penalties(...)
+        problem.update_penalties(...)       # only if a step was accepted (or converged)
 
 Regularization schedule: on a failed Cholesky ``mu = max(mu_increase * mu, mu_fail_min)``;
 after an accepted step ``mu /= mu_decrease`` and ``mu = 0`` below ``mu_zero_below``.
@@ -180,6 +180,7 @@ def solve(
     stop = False
     for _outer in range(s.max_outer):
         converged = False
+        moved = False
         for _inner in range(s.max_inner):
             if not problem.derivatives(ws.xs[cur], ws.xp[cur], ws.us[cur], d):
                 status, stop = SolveStatus.NONFINITE, True
@@ -196,6 +197,7 @@ def solve(
                 cur, nxt = nxt, cur
                 J = Jn
                 iters += 1
+                moved = True
                 mu = mu / s.mu_decrease
                 if mu < s.mu_zero_below:
                     mu = 0.0
@@ -209,6 +211,11 @@ def solve(
         if stop:
             break
         outer_done += 1
+        if not (moved or converged):
+            # no step was accepted: the iterate is the one the penalties were last updated
+            # on, and stiffening them again would only worsen the conditioning of the retry
+            # (with a larger mu)
+            continue
         satisfied = problem.update_penalties(ws.xs[cur], ws.xp[cur], ws.us[cur])
         if converged and satisfied:
             status = SolveStatus.CONVERGED
