@@ -11,7 +11,11 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
   MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
   body-frame velocity of a foot that stays put on the ground;
 - stand-up: joint PD toward a pose interpolated from the start pose to ``robot.nominal_q``;
-- while walking, plus the legs' own gravity torques ``g(q)`` (:mod:`.wholebody`).
+- while walking, plus the legs' own gravity torques ``g(q)`` (:mod:`.wholebody`) and the
+  joints' own losses ``f_c tanh(qd / v_f) + b qd`` (``robot.joint_friction``,
+  ``robot.joint_damping``): uncompensated, the Mini Cheetah's 0.2 N m dry friction takes
+  about 0.8 N per stance foot off the MPC's forward force (pitch and speed drift) and holds
+  the swing feet low.
 
 Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
 """
@@ -22,10 +26,10 @@ from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
-from quadretarget.control.wholebody import LegGravity
 from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_point
+from quadretarget.control.wholebody import WholeBody
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -68,7 +72,12 @@ class LowLevelController:
         self.robot = robot
         self.settings = settings
         self.kin = LegKinematics(robot)
-        self.gravity = LegGravity(robot) if settings.leg_gravity_compensation else None
+        self.body = WholeBody(robot)
+        self.gravity = settings.leg_gravity_compensation
+        on = settings.joint_friction_compensation
+        self.friction = np.asarray(robot.joint_friction, dtype=float) * on
+        self.viscous = np.asarray(robot.joint_damping, dtype=float) * on
+        self.friction_velocity = settings.friction_velocity
         scale = float(robot.total_mass) / settings.reference_mass
         self.stand_kp = np.tile(settings.stand.kp, 4) * scale
         self.stand_kd = np.tile(settings.stand.kd, 4) * scale
@@ -168,6 +177,7 @@ class LowLevelController:
             force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
             damping[leg] = self.swing_damping
         tau = (np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd).reshape(12)
-        if self.gravity is not None:
-            tau += self.gravity.torques(R, state.q)
+        if self.gravity:
+            tau += self.body.leg_gravity(R, state.q)
+        tau += self.friction * np.tanh(state.qd / self.friction_velocity) + self.viscous * state.qd
         return tau

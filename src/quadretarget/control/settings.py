@@ -80,6 +80,10 @@ class ControlSettings:
     reference_mass: float = 8.9  # kg, the mass the gains are stated for
     mpc_preset: str = "mpc_default"  # preset name of the MPC settings
     leg_gravity_compensation: bool = True  # add the legs' own gravity torques while walking
+    # add the joints' dry friction (robot.joint_friction) and viscous damping
+    # (robot.joint_damping) while walking: tau += f_c tanh(qd / friction_velocity) + b qd
+    joint_friction_compensation: bool = True
+    friction_velocity: float = 0.05  # rad/s, smoothing of sign(qd)
     stand: StandSettings = field(default_factory=StandSettings)
     swing: SwingSettings = field(default_factory=SwingSettings)
     stance: StanceSettings = field(default_factory=StanceSettings)
@@ -88,6 +92,8 @@ class ControlSettings:
     def __post_init__(self) -> None:
         if self.control_dt <= 0 or self.replan_ticks < 1 or self.reference_mass <= 0:
             raise ValueError("control_dt, replan_ticks and reference_mass must be positive")
+        if self.friction_velocity <= 0:
+            raise ValueError("friction_velocity must be positive")
 
 
 def load_control_settings(name: str = "control_default") -> ControlSettings:

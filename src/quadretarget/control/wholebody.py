@@ -1,10 +1,19 @@
-"""Gravity torques of the legs' own links, for compensation in the low level.
+"""Whole-body quantities from the full configuration (Pinocchio, URDF masses).
 
-The MPC's single rigid body carries the whole mass, so the stance forces it plans already
-hold the legs up; without compensation ``J^T f`` leaves the legs' weight on the joints and
-the feet push harder than planned. ``g(q)`` here is the joint part of the generalized
-gravity (Pinocchio, URDF masses) for the base orientation ``R``: the torque that holds each
-leg's links against gravity, independent of the base position.
+- :meth:`WholeBody.leg_gravity`: gravity torques of the legs' own links, for compensation
+  in the low level. The MPC's single rigid body carries the whole mass, so the stance
+  forces it plans already hold the legs up; without compensation ``J^T f`` leaves the
+  legs' weight on the joints and the feet push harder than planned. ``g(q)`` is the joint
+  part of the generalized gravity for the base orientation ``R``: the torque that holds
+  each leg's links against gravity, independent of the base position.
+- :meth:`WholeBody.com`: the whole-body CoM and its velocity, world frame, for the
+  measured state. ``robot.com_offset`` is the CoM at the nominal stance only: while
+  trotting the legs move the Mini Cheetah's CoM about 6 mm back on average (legs are
+  more than half its mass), so moments planned about the nominal point are off by
+  ``6 mm x m g`` = 0.5 N m of pitch.
+- :func:`articulated_inertia` / :func:`mpc_robot`: the rotational inertia of the MPC's
+  rigid body. The measured CoM above goes with the inertia the base really shows when the
+  legs are torque-controlled (its articulated-body inertia), not the locked composite one.
 """
 
 from __future__ import annotations
@@ -17,8 +26,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
-class LegGravity:
-    """``torques(R, q12) -> (12,)`` N m, project convention (legs FR, FL, HR, HL)."""
+class WholeBody:
+    """Pinocchio model of ``robot`` with a free-flyer base (project joint convention)."""
 
     def __init__(self, robot: Robot) -> None:
         import pinocchio as pin
@@ -33,17 +42,77 @@ class LegGravity:
         # continuous joints hold (cos, sin) in q
         self.continuous = np.array([self.model.nqs[j] == 2 for j in ids])
         self.sign = np.asarray(robot.joint_sign, dtype=float)
-        self.q = self._pin.neutral(self.model)
+        self.q = pin.neutral(self.model)
+        self.v = np.zeros(self.model.nv)
 
-    def torques(self, R: np.ndarray, q12: np.ndarray) -> np.ndarray:
+    def _set_q(self, R: np.ndarray, q12: np.ndarray, base_pos: np.ndarray | None = None) -> None:
         pin = self._pin
         quat = pin.Quaternion(np.asarray(R, dtype=float))
         quat.normalize()
+        if base_pos is not None:
+            self.q[0:3] = base_pos
         self.q[3:7] = quat.coeffs()  # x, y, z, w
         qu = np.asarray(self.robot.to_urdf(q12), dtype=float)
         c = self.continuous
         self.q[self.iq[~c]] = qu[~c]
         self.q[self.iq[c]] = np.cos(qu[c])
         self.q[self.iq[c] + 1] = np.sin(qu[c])
-        g = pin.computeGeneralizedGravity(self.model, self.data, self.q)
+
+    def leg_gravity(self, R: np.ndarray, q12: np.ndarray) -> np.ndarray:
+        """(12,) N m joint torques holding the legs' links, project convention."""
+        self._set_q(R, q12)
+        g = self._pin.computeGeneralizedGravity(self.model, self.data, self.q)
         return self.sign * g[self.iv]
+
+    def com(
+        self, base_pos: np.ndarray, R: np.ndarray, base_vel: np.ndarray, omega: np.ndarray,
+        q12: np.ndarray, qd12: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Whole-body CoM (3,) m and its velocity (3,) m/s, world frame.
+
+        base_pos (3,) base origin, world; R (3,3) body->world; base_vel (3,) world velocity
+        of the base origin; omega (3,) body-frame angular velocity; q12, qd12 (12,) joint
+        angles and velocities, project convention.
+        """
+        self._set_q(R, q12, base_pos)
+        Rm = np.asarray(R, dtype=float)
+        self.v[0:3] = Rm.T @ np.asarray(base_vel, dtype=float)  # free flyer: local frame
+        self.v[3:6] = omega
+        self.v[self.iv] = self.sign * np.asarray(qd12, dtype=float)
+        self._pin.centerOfMass(self.model, self.data, self.q, self.v)
+        return self.data.com[0].copy(), self.data.vcom[0].copy()
+
+
+def articulated_inertia(robot: Robot, q12: np.ndarray | None = None) -> np.ndarray:
+    """(3, 3) kg m^2, base frame: the rotational inertia the floating base presents to a
+    pure moment when every joint is free (torque-controlled legs), at ``q12`` (default
+    ``robot.nominal_q``).
+
+    This is the angular part of the base's articulated-body inertia, ``(S M^-1 S^T)^-1``
+    with ``S`` selecting the base angular velocity from the free-flyer mass matrix ``M``
+    (joint diagonal plus ``robot.armature``: the rotors turn with the body).
+    The locked composite inertia (``robot.lumped_inertia``) treats the legs as welded to
+    the body; with force-controlled stance legs and compliant swing legs they are not: for
+    the Mini Cheetah the composite roll inertia is 0.125 kg m^2, this one 0.032 (0.021
+    without the rotors; the original controller used 0.027), and in MuJoCo the body rolled
+    5 times faster than an MPC with the composite inertia predicted.
+    """
+    import pinocchio as pin
+
+    body = WholeBody(robot)
+    q = robot.nominal_q if q12 is None else q12
+    body._set_q(np.eye(3), np.asarray(q, dtype=float), np.zeros(3))
+    M = pin.crba(body.model, body.data, body.q)
+    M = np.triu(M) + np.triu(M, 1).T
+    M[body.iv, body.iv] += np.asarray(robot.armature, dtype=float)  # reflected rotor inertia
+    inv = np.linalg.inv(M)
+    inertia = np.linalg.inv(inv[3:6, 3:6])
+    return 0.5 * (inertia + inertia.T)
+
+
+def mpc_robot(robot: Robot) -> Robot:
+    """``robot`` with ``lumped_inertia`` replaced by :func:`articulated_inertia`: the
+    single-rigid-body model the HKD-MPC is built for."""
+    import dataclasses
+
+    return dataclasses.replace(robot, lumped_inertia=articulated_inertia(robot))

@@ -25,6 +25,7 @@ import numpy as np
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
+from quadretarget.control.wholebody import WholeBody
 from quadretarget.robots.kinematics import foot_positions
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -85,20 +86,40 @@ class ClosedLoopLog:
             np.savez_compressed(fh, **data)
 
 
-def com_state(robot: Robot, state: SimState) -> tuple[np.ndarray, np.ndarray]:
-    """CoM position (3,) and velocity (3,), world, from the base state and ``com_offset``."""
-    off = state.R @ np.asarray(robot.com_offset, dtype=float)
-    omega_w = state.R @ state.omega
-    return state.base_pos + off, state.base_vel + np.cross(omega_w, off)
+_BODIES: dict[str, WholeBody] = {}
 
 
-def measured_state(robot: Robot, state: SimState, stance: np.ndarray) -> np.ndarray:
+def _body(robot: Robot) -> WholeBody:
+    """One cached :class:`WholeBody` per robot."""
+    body = _BODIES.get(robot.name)
+    if body is None or body.robot is not robot:
+        body = _BODIES[robot.name] = WholeBody(robot)
+    return body
+
+
+def com_state(
+    robot: Robot, state: SimState, body: WholeBody | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-body CoM position (3,) and velocity (3,), world, from the full configuration.
+
+    The MPC's rigid body is the whole robot, so its state is the true CoM of the current
+    configuration (:meth:`WholeBody.com`), not the nominal-stance ``robot.com_offset``
+    point of the base. ``body`` (default: one cached per robot) is the Pinocchio model.
+    """
+    body = body or _body(robot)
+    return body.com(state.base_pos, state.R, state.base_vel, state.omega, state.q, state.qd)
+
+
+def measured_state(
+    robot: Robot, state: SimState, stance: np.ndarray, body: WholeBody | None = None
+) -> np.ndarray:
     """(24,) HKD state [eul, CoM, omega (body), CoM vel (world), qd(12)] from the simulator.
 
+    CoM and its velocity: the whole-body ones (:func:`com_state`); ``omega``: the base's.
     Per leg ``qd`` holds the world foot position (full FK) when ``stance`` (4,) says stance,
     else the joint angles (shared/facts/hkd-mpc.md, "Model").
     """
-    com, vel = com_state(robot, state)
+    com, vel = com_state(robot, state, body)
     x = np.empty(24)
     x[0:3] = state.eul
     x[3:6] = com
@@ -110,12 +131,14 @@ def measured_state(robot: Robot, state: SimState, stance: np.ndarray) -> np.ndar
     return x
 
 
-def _mpc_state(mpc: Any, robot: Robot, state: SimState, t: float) -> np.ndarray:
+def _mpc_state(
+    mpc: Any, robot: Robot, state: SimState, t: float, body: WholeBody | None = None
+) -> np.ndarray:
     """The MPC's measured state at ``t``: stance flags as the MPC's node 0 expects them."""
     contact = mpc.contact_at(t) if hasattr(mpc, "contact_at") else None
     if contact is None:
         raise TypeError("the MPC must provide contact_at(t)")
-    return measured_state(robot, state, np.asarray(contact, dtype=bool))
+    return measured_state(robot, state, np.asarray(contact, dtype=bool), body)
 
 
 def start_pose(
@@ -214,7 +237,7 @@ def run_closed_loop(  # noqa: C901
             t = i * dt
             stance = np.asarray(reference.contact_at(t), dtype=bool)
             if i % settings.replan_ticks == 0 and pending is None:
-                x = _mpc_state(mpc, robot, state, t)
+                x = _mpc_state(mpc, robot, state, t, low.body)
                 w0 = _time.perf_counter()
                 new = mpc.solve(t, x)
                 ms = (_time.perf_counter() - w0) * 1e3
@@ -234,7 +257,7 @@ def run_closed_loop(  # noqa: C901
                 plan, plan_t = pending[2], pending[1]
                 pending = None
             tau = low.track_torque(t, state, plan, stance)
-            com, vel = com_state(robot, state)
+            com, vel = com_state(robot, state, low.body)
             rec.add(
                 time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
                 base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,

@@ -58,43 +58,13 @@ def _common_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_reference(path: str | Path, robot: Robot) -> Reference:
-    """Read a reference for ``robot`` from a .npz, a roll-out dir or an original CSV dir."""
-    from quadretarget import reference as refmod
+    """Read a reference for ``robot`` (``quadretarget.reference.load_reference``: a .npz,
+    a roll-out directory or an original CSV directory) and check it can be tracked."""
+    from quadretarget.reference import load_reference as read_reference
 
-    p = Path(path)
-    if not p.exists():
-        raise QuadretargetError(f"reference not found: {p}")
-    try:
-        if p.is_dir() and (p / "rollout.npz").is_file():
-            ref = _rollout_reference(p, robot)
-        elif p.is_dir() and (p / "contact_post.csv").is_file() and (p / "state_post.csv").is_file():
-            ref = refmod.Reference.from_csv(p, robot=robot.name)
-        elif p.is_dir():
-            raise QuadretargetError(
-                f"{p} holds neither rollout.npz nor contact_post.csv + state_post.csv"
-            )
-        else:
-            ref = refmod.Reference.load_npz(p)
-    except QuadretargetError:
-        raise
-    except Exception as exc:  # a corrupt file: numpy/zip/csv errors of every kind
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise QuadretargetError(f"cannot read reference {p}: {msg}") from None
-    validate_reference(ref, robot, str(p))
+    ref = read_reference(path, robot)
+    validate_reference(ref, robot, str(path))
     return ref
-
-
-def _rollout_reference(directory: Path, robot: Robot) -> Reference:
-    """The reference of a policy roll-out directory (``quadretarget.reference.from_rollout``)."""
-    import importlib
-
-    try:
-        mod = importlib.import_module("quadretarget.reference.from_rollout")
-    except ModuleNotFoundError:
-        raise QuadretargetError(
-            f"{directory}: reading roll-out directories needs quadretarget.reference.from_rollout"
-        ) from None
-    return mod.from_rollout(directory, robot)
 
 
 def validate_reference(ref: Reference, robot: Robot, where: str = "reference") -> None:
@@ -163,6 +133,7 @@ def execute(
     from tqdm import tqdm
 
     from quadretarget.control.settings import load_control_settings
+    from quadretarget.control.wholebody import mpc_robot
     from quadretarget.eval.closed_loop import run_closed_loop
     from quadretarget.eval.metrics import compute_metrics
     from quadretarget.eval.plots import plot_tracking
@@ -175,7 +146,7 @@ def execute(
     _check_duration(duration)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
-    mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
+    mpc = HKDMPC(mpc_robot(robot), reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt)
     tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-", dir=out.resolve().parent))
     recorder = None

@@ -8,6 +8,9 @@ mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
 # The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
 # torques (Pinocchio, URDF masses), else the feet push harder than planned.
 leg_gravity_compensation: true
+# The joints' dry friction and viscous damping (robot registry) are added while walking.
+joint_friction_compensation: true
+friction_velocity: 0.05   # rad/s, tanh smoothing of sign(qd)
 stand:
   start_q: [0.0, -1.3, 2.6]   # crouched start, rad (abad, hip, knee)
   duration: 1.0               # s, joint-PD interpolation to the nominal pose

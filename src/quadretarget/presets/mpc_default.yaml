@@ -10,8 +10,13 @@ weights:
   vel: [4.0, 4.0, 10.0]   # CoM velocity (world)
   swing_joint: [0.5, 0.5, 0.5]   # abad hip knee of a swinging leg
   foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference (the code: lateral only)
-  force: 0.2              # N^-2 vs m g / n_stance
-  joint_velocity: 0.5
+  # force / joint-velocity regularization: the paper-era trot used 0.2 / 0.5, pace 0.1 /
+  # 0.01, turn 0.01 / 0.01. With 0.2 the forces' pull toward their reference outweighed
+  # the attitude weights (a 1 N deviation cost as much as 0.2 rad of roll), and the swing
+  # joint velocities' 0.5 made the MPC sink the body 1.5 cm and trot 15 % slow in its own
+  # model (fewer joint radians to reach the ground): one set for every motion.
+  force: 0.02             # N^-2 vs the static vertical split
+  joint_velocity: 0.05    # (rad/s)^-2 of a swinging leg
   smooth_force: 0.0       # toward the previous solution (paper: "smoothness")
   smooth_joint_velocity: 0.0
 terminal:
