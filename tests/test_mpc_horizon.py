@@ -131,3 +131,34 @@ def test_warm_start_shift_equals_numpy(mpc, shift):
     np.testing.assert_array_equal(prob.rpar[:, L.R_LAM], cs.touchdown_lambda)
     assert not np.shares_memory(par0, prob.par)
     mpc.reset()
+
+
+@pytest.mark.parametrize("source", ["trot", "a1"])
+def test_force_reference_equals_static_split(mpc, source, request):
+    """The force reference (equal split computed in place for rows with < 3 stance feet)
+    is static_vertical_forces over the whole horizon, number for number."""
+    from quadretarget.mpc.forces import static_vertical_forces
+
+    if source == "a1":
+        from quadretarget.reference import Reference
+
+        shared = request.getfixturevalue("shared_dir")
+        m = HKDMPC("mini_cheetah",
+                   Reference.from_csv(shared / "data/references/hkd_csv/trot_a1"))
+    else:
+        m = mpc
+    rng = np.random.default_rng(1)
+    seen_many = False
+    for t in np.linspace(0.2, m.reference.duration - 0.5, 23):
+        _c, xr = m._fill_parameters(float(t))
+        x0 = xr[0] + rng.normal(0, 0.01, 24)
+        m._set_force_reference(x0, xr)
+        c = m.problem.par[:, L.P_C] > 0.5
+        seen_many |= bool((c.sum(axis=1) >= 3).any())
+        feet = xr[:, 12:].reshape(-1, 4, 3).copy()
+        for leg in np.flatnonzero(c[0]):
+            feet[np.cumprod(c[:, leg]).astype(bool), leg] = x0[L.leg(leg)]
+        want = static_vertical_forces(feet - xr[:, None, 3:6], c, m.robot.total_mass)
+        np.testing.assert_array_equal(m.problem.par[:, L.P_UR][:, 2:12:3], want)
+    if source == "trot":
+        assert seen_many  # the built-in gait stands on four feet first (the KKT path)

@@ -19,6 +19,7 @@ from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.frames import rotation_matrix, wrap_to_pi
 from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
+from quadretarget.mpc.forces import GRAVITY as FORCE_GRAVITY
 from quadretarget.mpc.forces import static_vertical_forces
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
@@ -232,8 +233,8 @@ class HKDMPC:
         else:
             self._prev = (t, cflags.copy(), res)
         if not res.status.usable:
-            # stiffened penalties that travel with their nodes made this solve fail (or
-            # came with it): the next one starts from the preset's
+            # the touchdown sigmas that travel with their nodes may have made this solve
+            # fail: the next one starts from the preset's penalties everywhere
             self._reset_penalties(slice(None))
         self.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
@@ -247,11 +248,23 @@ class HKDMPC:
         """
         par = self.problem.par
         c = par[:, L.P_C] > 0.5
-        feet = xr[:, 12:].reshape(-1, 4, 3).copy()
-        for leg in np.flatnonzero(c[0]):
-            holding = np.cumprod(c[:, leg]).astype(bool)
-            feet[holding, leg] = x0[L.leg(leg)]
-        fz = static_vertical_forces(feet - xr[:, None, 3:6], c, self.robot.total_mass)
+        mass = self.robot.total_mass
+        # rows with fewer than 3 stance feet get the equal split: computed here as
+        # static_vertical_forces does (same operations, same numbers), skipping its KKT
+        # solves, which only the rows with 3-4 stance feet need
+        cf = c.astype(float)
+        n = cf.sum(axis=1)
+        weight = mass * FORCE_GRAVITY
+        equal = cf * (weight / np.maximum(n, 1.0))[:, None]
+        total = equal.sum(axis=1)
+        fz = equal * np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)[:, None]
+        many = n >= 3
+        if many.any():
+            feet = xr[:, 12:].reshape(-1, 4, 3).copy()
+            for leg in np.flatnonzero(c[0]):
+                holding = np.cumprod(c[:, leg]).astype(bool)
+                feet[holding, leg] = x0[L.leg(leg)]
+            fz[many] = static_vertical_forces((feet - xr[:, None, 3:6])[many], c[many], mass)
         par[:, L.P_UR.start + 2 : L.P_UR.start + 12 : 3] = fz
 
     def _plan(self, t: float, res: SolveResult, cflags: np.ndarray, ms: float) -> Plan:
