@@ -30,6 +30,10 @@ def test_a1_trot_on_mini_cheetah_falls(shared_dir):
     assert r.fell and 0.0 < r.survived_s < 3.0
     assert r.time.shape == r.base_height.shape and r.rpy.shape == (len(r.time), 3)
     assert r.duration_s == pytest.approx(3.0, abs=0.04)
+    # joint angles in the project convention: the A1 start pose at t = 0, then moving
+    assert r.joint.shape == (len(r.time), 12) and np.all(np.isfinite(r.joint))
+    np.testing.assert_allclose(r.joint[0], np.tile([0.0, -0.9, 1.8], 4), atol=1e-6)
+    assert np.abs(r.joint[10] - r.joint[0]).max() > 0.05
     # after the fall the body is down or tipped over
     k = np.searchsorted(r.time, r.survived_s)
     late = slice(k + 15, None)

@@ -35,8 +35,9 @@ class BaselineResult:
     """Outcome and log (N samples at the policy rate, 0.033 s).
 
     time [N] s; base_pos [N,3] m world (body-frame origin); base_height [N] m;
-    rpy [N,3] rad (roll, pitch, yaw of the body, ZYX); fell, survived_s (time of the
-    first fall, or the duration), fell_reason."""
+    rpy [N,3] rad (roll, pitch, yaw of the body, ZYX); joint [N,12] rad, the target's
+    joint angles in the project (canonical) convention; fell, survived_s (time of the first
+    fall, or the duration), fell_reason."""
 
     fell: bool
     survived_s: float
@@ -46,6 +47,7 @@ class BaselineResult:
     base_pos: np.ndarray
     base_height: np.ndarray
     rpy: np.ndarray
+    joint: np.ndarray
 
     def summary(self) -> dict:
         return {
@@ -65,6 +67,7 @@ class BaselineResult:
             base_pos=self.base_pos,
             base_height=self.base_height,
             rpy=self.rpy,
+            joint=self.joint,
             fell=self.fell,
             survived_s=self.survived_s,
             duration_s=self.duration_s,
@@ -126,7 +129,7 @@ def run_baseline(
     env = baseline_env(motion_path, target)
     policy = load_ppo_zip(policy_path, env.cfg.action_bound, OBS_DIM)
     steps = max(1, int(round(duration / env.cfg.dt)))
-    rows_t, rows_p, rows_r = [], [], []
+    rows_t, rows_p, rows_r, rows_q = [], [], [], []
     fell_at, reason = -1.0, ""
     bar = None
     if progress:
@@ -144,6 +147,7 @@ def run_baseline(
             rows_t.append(env.time)
             rows_p.append(pos)
             rows_r.append([roll, pitch, yaw])
+            rows_q.append(tgt.to_project(env.to_urdf(st.motor_q)))
             if fell_at < 0:
                 if abs(roll) > MAX_TILT or abs(pitch) > MAX_TILT:
                     fell_at, reason = env.time, "roll or pitch above 40 deg"
@@ -173,4 +177,5 @@ def run_baseline(
         base_pos=base_pos,
         base_height=base_pos[:, 2].copy(),
         rpy=np.array(rows_r),
+        joint=np.array(rows_q),
     )
