@@ -21,12 +21,16 @@ def trot(shared_dir):
                        steps=90, progress=False)
 
 
+RAW = dict(stand_time=0.0, blend_time=0.0, min_phase=0.0, substep_timing=False, min_support=0,
+           max_single_stance=0.0, max_leg_extension=1.0)
+
+
 def test_reference_from_trot(trot):
     mc = get_robot("mini_cheetah")
-    ref = from_rollout(trot, mc)
+    ref = from_rollout(trot, mc, **RAW)
     assert ref.robot == "mini_cheetah"
     assert ref.dt == pytest.approx(0.011)
-    # starts after the 0.25 s warm-up, runs to the last sample
+    # without a lead-in: starts after the 0.25 s warm-up, runs to the last sample
     assert ref.duration == pytest.approx(trot.time[-1] - 0.264, abs=0.012)
     # phases are the debounced contacts, held between 30 Hz samples
     keep = trot.time >= 0.25 - 1e-9
@@ -36,7 +40,8 @@ def test_reference_from_trot(trot):
     np.testing.assert_array_equal(ref.contact[k], c30[: len(k)])
     # heights scaled by the nominal CoM heights; horizontal motion unscaled
     hs = nominal_com_height(mc) / nominal_com_height(get_robot("a1"))
-    np.testing.assert_allclose(ref.pos[0, 2], hs * trot.com[keep][0, 2], rtol=1e-9)
+    np.testing.assert_allclose(ref.pos[1:, 2], hs * np.interp(ref.time[1:] + 0.264, trot.time,
+                               trot.com[:, 2]), rtol=1e-9)
     disp = np.linalg.norm(ref.pos[-1, :2] - ref.pos[0, :2])
     assert disp == pytest.approx(np.linalg.norm(trot.com[-1, :2] - trot.com[keep][0, :2]), rel=0.02)
     # stance feet sit on the ground and do not slide
@@ -53,17 +58,16 @@ def test_reference_from_trot(trot):
 
 
 def test_velocity_scale_and_height_cap(trot):
-    base = from_rollout(trot, "mini_cheetah")
-    half = from_rollout(trot, "mini_cheetah", velocity_scale=0.5, max_height=0.2)
+    base = from_rollout(trot, "mini_cheetah", **RAW)
+    half = from_rollout(trot, "mini_cheetah", velocity_scale=0.5, max_height=0.2, **RAW)
     np.testing.assert_allclose(half.vel[:, :2], 0.5 * base.vel[:, :2], atol=1e-12)
     np.testing.assert_allclose(half.pos[:, :2], 0.5 * base.pos[:, :2], atol=1e-12)
     assert half.pos[:, 2].max() <= 0.2 + 1e-12
     assert np.all(half.vel[half.pos[:, 2] >= 0.2 - 1e-12, 2] == 0)
     np.testing.assert_array_equal(half.contact, base.contact)
     np.testing.assert_allclose(half.eul, base.eul)
-    unscaled = from_rollout(trot, "mini_cheetah", height_scale=1.0)
-    keep = trot.time >= 0.25 - 1e-9
-    assert unscaled.pos[0, 2] == pytest.approx(trot.com[keep][0, 2])
+    unscaled = from_rollout(trot, "mini_cheetah", height_scale=1.0, **RAW)
+    assert unscaled.pos[1, 2] == pytest.approx(np.interp(0.264 + 0.011, trot.time, trot.com[:, 2]))
 
 
 def test_options_checked(trot):
@@ -93,3 +97,170 @@ def test_reference_cli(trot, tmp_path, capsys):
     rc = main(["reference", "--rollout", str(bad), "--out", str(tmp_path / "y.npz")])
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and "cannot read roll-out" in err[-1] and not (tmp_path / "y.npz").exists()
+
+
+def test_lead_in_stand_then_blend(trot):
+    from quadretarget.reference.from_rollout import (
+        RolloutReferenceOptions,
+        _flags_at,
+        centred_footprint,
+        from_rollout_info,
+        stance_intervals,
+    )
+
+    mc = get_robot("mini_cheetah")
+    opts = RolloutReferenceOptions()
+    ref, info = from_rollout_info(trot, mc, opts)
+    n_lead = int(round(opts.stand_time / ref.dt))
+    assert info.lead_time == pytest.approx(n_lead * ref.dt)
+    assert info.rollout_time_offset == pytest.approx(info.source_start - info.lead_time)
+    # the stand: four feet at the CoM-centred nominal footprint, everything still
+    stand = slice(0, n_lead)
+    assert ref.contact[stand].all()
+    for name in ("vel", "omega", "eul"):
+        assert np.abs(getattr(ref, name)[stand]).max() < 1e-12, name
+    assert np.abs(ref.pos[stand, :2]).max() < 1e-12
+    feet_c = centred_footprint(mc)
+    z_stand = -feet_c[:, 2].min() + mc.foot_radius
+    np.testing.assert_allclose(ref.pos[stand, 2], z_stand, atol=1e-12)
+    np.testing.assert_allclose(ref.foot_rel[0, :, :2], feet_c[:, :2], atol=1e-12)
+    np.testing.assert_allclose(ref.foot_rel[0, :, 2], mc.foot_radius - z_stand, atol=1e-12)
+    # the source takes over at a phase boundary of its schedule with >= 2 stance legs
+    first = ref.contact[n_lead]
+    assert first.sum() >= 2
+    keep = np.flatnonzero(trot.time >= opts.start_time - 1e-9)
+    ivs = stance_intervals(trot, keep, debounce(trot.contact)[keep], substep=True)
+    at = _flags_at(ivs, np.array([info.source_start - 1e-6, info.source_start + 1e-6]))
+    np.testing.assert_array_equal(first, at[1])
+    assert not np.array_equal(at[0], at[1])  # a boundary of the source's schedule
+    # legs standing on into the first phase keep the stand's foothold
+    feet = ref.pos[:, None, :] + ref.foot_rel
+    for leg in np.flatnonzero(first):
+        np.testing.assert_allclose(feet[n_lead, leg], feet[0, leg], atol=1e-12)
+    # velocities ramp up monotonically in weight: after the blend they are the source's
+    n_blend = int(np.ceil(opts.blend_time / ref.dt))
+    after = np.arange(n_lead + n_blend + 1, len(ref.time) - 1)
+    tau = info.source_start + ref.time[after] - info.lead_time
+    yaw0 = np.interp(info.source_start, trot.time, np.unwrap(trot.eul[:, 0]))
+    c, s = np.cos(-yaw0), np.sin(-yaw0)
+    vx = np.interp(tau, trot.time, trot.com_vel[:, 0])
+    vy = np.interp(tau, trot.time, trot.com_vel[:, 1])
+    np.testing.assert_allclose(ref.vel[after, 0], c * vx - s * vy, atol=1e-9)
+    np.testing.assert_allclose(ref.vel[after, 1], s * vx + c * vy, atol=1e-9)
+    blend = slice(n_lead, n_lead + n_blend)
+    speed_src = np.hypot(np.interp(info.source_start + ref.time[blend] - info.lead_time, trot.time,
+                                   trot.com_vel[:, 0]),
+                         np.interp(info.source_start + ref.time[blend] - info.lead_time, trot.time,
+                                   trot.com_vel[:, 1]))
+    assert np.all(np.linalg.norm(ref.vel[blend, :2], axis=1) <= speed_src + 1e-12)
+    # positions are consistent with the velocities (trapezoid integral, source's own sampling)
+    fd = np.diff(ref.pos[:, :2], axis=0) / ref.dt
+    mid = 0.5 * (ref.vel[1:, :2] + ref.vel[:-1, :2])
+    assert np.abs(fd - mid).mean() < 0.03
+    assert abs(np.trapezoid(ref.vel[:, 0], ref.time) - ref.pos[-1, 0]) < 0.05 * abs(ref.pos[-1, 0])
+    # height blends from the stand to the (scaled) source; vertical velocity matches it as
+    # well as the source's own sampled velocity matches its 30 Hz positions
+    fdz = np.diff(ref.pos[:, 2]) / ref.dt
+    err = np.abs(fdz - 0.5 * (ref.vel[1:, 2] + ref.vel[:-1, 2]))
+    hs = nominal_com_height(mc) / nominal_com_height(get_robot("a1"))
+    vz = hs * trot.com_vel[:, 2]
+    src_err = np.abs(np.diff(hs * trot.com[:, 2]) / trot.dt - 0.5 * (vz[1:] + vz[:-1]))
+    assert err.mean() < 1.5 * src_err.mean() + 1e-3
+    # no lead-in: starts moving at once
+    ref0 = from_rollout(trot, mc, stand_time=0.0, blend_time=0.0)
+    assert np.linalg.norm(ref0.vel[0, :2]) > 0.1 and ref0.duration < ref.duration
+
+
+def test_clean_schedule_rules():
+    from quadretarget.reference.from_rollout import clean_schedule, schedule_stats
+
+    F, T = False, True
+    # a double tap (1-node gap inside FR's stance) and a 1-node graze of HR are removed
+    c = np.array([[T, F, F, T]] * 4 + [[F, F, F, T]] + [[T, F, F, T]] * 4 + [[F, T, T, F]] * 3
+                 + [[F, T, F, F]] + [[F, T, T, F]] * 3 + [[T, F, F, T]] * 3)
+    c[5, 2] = True  # HR touches for one node during FR-HL stance
+    out = clean_schedule(c, 2)
+    assert out[:9, 0].all() and not out[:9, 2].any() and out[9:16, 2].all()
+    # two legs' transitions one node apart: the 1-node phase takes the side with more support
+    c = np.array([[T, F, F, T]] * 4 + [[T, F, F, F]] + [[F, F, F, F]] * 3 + [[F, T, T, F]] * 4)
+    out = clean_schedule(c, 2)
+    np.testing.assert_array_equal(out[4], [T, F, F, T])
+    c = np.array([[T, F, F, T]] * 4 + [[T, T, F, T]] + [[F, T, T, F]] * 4)
+    np.testing.assert_array_equal(clean_schedule(c, 2)[4], [T, F, F, T])  # a tie: the earlier
+    # one-leg phases up to max_single nodes join the neighbour with more (or fewer) legs
+    c = np.array([[F, T, T, F]] * 6 + [[F, F, T, F]] * 4 + [[F, F, F, F]] * 3 + [[T, F, F, T]] * 6)
+    sup = clean_schedule(c, 2, single_nodes=5)
+    np.testing.assert_array_equal(sup[6:10], np.tile([F, T, T, F], (4, 1)))
+    fl = clean_schedule(c, 2, single_nodes=5, single_to="flight")
+    assert not fl[6:10].any()
+    assert clean_schedule(c, 2, single_nodes=3)[6:10, 1].sum() == 0  # 4 nodes > 3: kept
+    # nodes before `first` are left alone, and the stats count what they see
+    c = np.array([[T, T, T, T]] * 3 + [[F, T, T, F]] * 1 + [[F, F, F, F]] * 4)
+    np.testing.assert_array_equal(clean_schedule(c, 2, first=3)[:3], c[:3])
+    st = schedule_stats(c, 0.011)
+    assert st["phases"] == 3 and st["phases_below_2_nodes"] == 1
+    assert st["share_stance_legs"] == [0.5, 0.0, 0.125, 0.0, 0.375]
+
+
+def test_schedule_cleanup_and_reach_on_trot(trot):
+    from quadretarget.reference.from_rollout import (
+        RolloutReferenceOptions,
+        _reach_ok,
+        from_rollout_info,
+        schedule_stats,
+    )
+
+    mc = get_robot("mini_cheetah")
+    opts = RolloutReferenceOptions()
+    ref, info = from_rollout_info(trot, mc, opts)
+    n_lead = int(round(opts.stand_time / ref.dt))
+    after = schedule_stats(ref.contact[n_lead:], ref.dt)
+    assert after == info.schedule_after
+    d = ref.schedule.end - ref.schedule.start
+    assert d[1:-1].min() >= opts.min_phase - 1e-9  # no phase shorter than 2 nodes
+    one = ref.schedule.contacts.sum(axis=1) == 1
+    assert np.all(d[1:-1][one[1:-1]] > opts.max_single_stance - 1e-9)
+    # the 30 Hz flags alone had many one-leg nodes (HR and HL landing or lifting alone)
+    assert info.schedule_before["share_stance_legs"][1] > 0.1
+    assert after["share_stance_legs"][1] < 0.05
+    # every stance foothold is on the ground and within reach at its first and last node
+    feet = ref.pos[:, None, :] + ref.foot_rel
+    rot = np.array([_rz(e) for e in ref.eul])
+    for leg in range(4):
+        x = np.concatenate([[0], ref.contact[:, leg].astype(int), [0]])
+        edges = np.flatnonzero(np.diff(x))
+        for k0, k1 in zip(edges[::2], edges[1::2], strict=True):
+            assert np.allclose(feet[k0:k1, leg, 2], mc.foot_radius)
+            for k in (k0, k1 - 1):
+                p = rot[k].T @ (feet[k, leg] - ref.pos[k]) + mc.com_offset
+                assert _reach_ok(mc, leg, p, opts.max_leg_extension + 1e-6), (leg, k)
+    assert 0 < info.footholds and 0 <= info.footholds_clipped <= info.footholds
+
+
+def test_substep_timing(trot):
+    from quadretarget.reference.from_rollout import stance_intervals
+
+    keep = np.flatnonzero(trot.time >= 0.25 - 1e-9)
+    c30 = debounce(trot.contact)[keep]
+    coarse = stance_intervals(trot, keep, c30, substep=False)
+    fine = stance_intervals(trot, keep, c30, substep=True)
+    moved = 0
+    for leg in range(4):
+        assert len(coarse[leg]) == len(fine[leg])
+        for (a0, a1), (b0, b1) in zip(coarse[leg], fine[leg], strict=True):
+            # each change moves back into the policy step before it, where the raw 1 kHz
+            # contact changed (the first interval may start at the kept record's start)
+            assert a0 - trot.dt - 1e-9 <= b0 <= a0 + 1e-9 and a1 - trot.dt - 1e-9 <= b1 <= a1 + 1e-9
+            j = int(round((b0 + 0.5 * trot.sub_dt) / trot.sub_dt)) - 1
+            if b0 < a0 - 1e-9:
+                assert trot.sub_contact[j, leg] and not trot.sub_contact[j - 1, leg]
+            moved += (b0 < a0 - 1e-9) + (b1 < a1 - 1e-9)
+    assert moved > 10
+
+
+def _rz(eul):
+    y, p, r = eul
+    cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])

@@ -1,9 +1,12 @@
 """``quadretarget reference``: turn a policy roll-out into a reference for a target robot.
 
 ``quadretarget reference --rollout DIR --target mini_cheetah [--velocity-scale S]
-[--max-height H] [--height-scale auto|K] [--dt DT] [--start-time T] --out FILE`` writes
-the :class:`quadretarget.reference.Reference` as ``.npz`` (atomically; with ``--csv DIR``
-also in the original CSV format).
+[--max-height H] [--height-scale auto|K] [--dt DT] [--start-time T] [--stand-time S]
+[--blend-time S] [--min-phase S] [--max-single-stance S] [--max-leg-extension F]
+[--policy-rate-timing] --out FILE`` writes the :class:`quadretarget.reference.Reference`
+as ``.npz`` (atomically; with ``--csv DIR`` also in the original CSV format) and prints a
+JSON summary with the contact-schedule statistics before and after the clean-up. The
+paper's Laikago pace: ``--velocity-scale 0.5 --height-scale 1 --max-height 0.28``.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ def _height_scale(text: str) -> float | None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from quadretarget.reference.from_rollout import RolloutReferenceOptions
+
     parser.add_argument("--rollout", required=True, help="roll-out directory or rollout.npz")
     parser.add_argument("--target", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument(
@@ -51,6 +56,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=0.25,
         help="roll-out time dropped at the start, s (the policy warm-up)",
     )
+    d = RolloutReferenceOptions()
+    parser.add_argument("--stand-time", type=float, default=d.stand_time,
+                        help="lead-in standing on four feet, s (default: %(default)s)")
+    parser.add_argument("--blend-time", type=float, default=d.blend_time,
+                        help="source motion blended in over this, s (default: %(default)s)")
+    parser.add_argument("--min-phase", type=float, default=d.min_phase,
+                        help="shorter contact phases are merged, s (default: %(default)s)")
+    parser.add_argument("--max-single-stance", type=float, default=d.max_single_stance,
+                        help="one-leg phases up to this long join the neighbour with more"
+                        " support, s (default: %(default)s; 0: keep them)")
+    parser.add_argument("--max-leg-extension", type=float, default=d.max_leg_extension,
+                        help="stance feet within this fraction of thigh + calf (default: %(default)s)")
+    parser.add_argument("--policy-rate-timing", action="store_true",
+                        help="time contact changes at the 30 Hz policy steps only")
     parser.add_argument("--debounce-window", type=int, default=5)
     parser.add_argument("--debounce-threshold", type=float, default=0.5)
     parser.add_argument("--out", required=True, help="output .npz")
@@ -58,7 +77,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout
+    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout_info
     from quadretarget.robots import get_robot
 
     if not str(args.out).endswith(".npz"):
@@ -72,8 +91,14 @@ def run(args: argparse.Namespace) -> int:
         max_height=args.max_height,
         debounce_window=args.debounce_window,
         debounce_threshold=args.debounce_threshold,
+        stand_time=args.stand_time,
+        blend_time=args.blend_time,
+        min_phase=args.min_phase,
+        max_single_stance=args.max_single_stance,
+        max_leg_extension=args.max_leg_extension,
+        substep_timing=not args.policy_rate_timing,
     )
-    ref = from_rollout(args.rollout, target, opts)
+    ref, meta = from_rollout_info(args.rollout, target, opts)
     ref.save_npz(args.out)
     if args.csv:
         ref.to_csv(args.csv)
@@ -86,6 +111,12 @@ def run(args: argparse.Namespace) -> int:
         "mean_height": round(float(ref.pos[:, 2].mean()), 4),
         "mean_speed": round(float(np.linalg.norm(ref.vel[:, :2], axis=1).mean()), 4),
         "source": ref.source,
+        "lead_time_s": round(meta.lead_time, 4),
+        "rollout_time_offset_s": round(meta.rollout_time_offset, 4),
+        "schedule_before": meta.schedule_before,
+        "schedule_after": meta.schedule_after,
+        "footholds": meta.footholds,
+        "footholds_clipped": meta.footholds_clipped,
     }
     print(json.dumps(info))
     print(f"wrote {args.out}", file=sys.stderr)

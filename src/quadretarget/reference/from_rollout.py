@@ -1,32 +1,63 @@
 """A policy roll-out (:class:`quadretarget.source.rollout.Rollout`) as a :class:`Reference`
-for a target robot.
+for a target robot, made trackable by the MPC from a standing start.
+
+Timeline. The reference begins with a **lead-in**: for ``stand_time`` (default 0.5 s) the
+target stands still on four feet at its nominal footprint, centred on the CoM (as the
+built-in gaits of :mod:`quadretarget.reference.gait` do), at its nominal CoM height, yaw 0.
+At reference time ``T_lead = stand_time`` (rounded to the step) the roll-out's contact
+schedule takes over at a phase boundary of the source schedule, ``source_start`` (the
+first boundary at or after ``start_time`` whose next phase has at least ``min_support``
+stance legs and lasts at least ``min_phase``): reference time ``t >= T_lead`` is roll-out
+time ``source_start + (t - T_lead)``. Over the next ``blend_time`` (default 0.75 s) the
+source's motion is blended in by a smoothstep weight ``w`` (0 -> 1): horizontal CoM
+velocity and yaw rate are ``w`` times the source's, positions and yaw are the integrals of
+the weighted source increments (so they stay consistent with the velocities), roll,
+pitch, CoM height and the swing joint angles blend from the standing values to the
+source's, and foothold offsets (see below) are scaled by ``w``. The metrics compare the
+robot with the whole reference, the lead-in included; :class:`RolloutReferenceInfo`
+gives the clock mapping (``rollout_time_offset``) for pictures of the source.
 
 Steps, all in the conventions of :mod:`quadretarget.reference.types`:
 
 1. Contacts: the roll-out's per-step raw toe contacts, debounced (paper: window 5,
-   threshold 0.5), then held between samples; phases from the result.
-2. Body state at the reference step ``dt`` (default 0.011 s, the MPC's node step),
-   interpolated linearly from the 30 Hz samples from ``start_time`` on (default: the end
-   of the policy's 0.25 s warm-up): Euler angles and body angular velocity as the source
-   did them; CoM height scaled by ``height_scale`` (default: the target's nominal CoM
-   height over the source's, both from the robot registry) and capped at ``max_height``;
-   horizontal CoM velocity scaled by ``velocity_scale`` and horizontal position its
-   integral (the source displacement times the scale, starting at x = y = 0).
-3. Swing joint angles: the source's canonical angles are the target's canonical angles
+   threshold 0.5). With ``substep_timing`` (default) each debounced touchdown and
+   lift-off is placed at the 1 kHz raw contact change inside the policy step where it
+   happened (the 30 Hz flags alone quantize every phase to 33 ms, turning a 7 ms offset
+   between the two legs of a trot pair into a 33 ms single-leg phase). The flags are then
+   sampled at the reference nodes (node intervals' midpoints).
+2. Schedule clean-up (``min_phase``, default 0.022 s = 2 nodes): per leg, swing gaps and
+   stances shorter than ``min_phase`` (double taps and grazes that survive the debounce)
+   are removed; then every phase of the combined schedule shorter than ``min_phase``
+   (two legs' transitions a node apart) takes the flags of the neighbouring phase with
+   more stance legs (the earlier one on a tie), i.e. the two transitions are snapped
+   together on the side of more support.
+3. Body state: Euler angles and body angular velocity as the source did them; CoM height
+   scaled by ``height_scale`` (default: the target's nominal CoM height over the
+   source's, both from the robot registry) and capped at ``max_height``; horizontal CoM
+   velocity and displacement scaled by ``velocity_scale``; everything expressed in the
+   source's heading frame at ``source_start`` (reference yaw 0, x = y = 0 at the stand).
+4. Swing joint angles: the source's canonical angles are the target's canonical angles
    (same convention for every robot), clipped to the target's joint limits.
-4. Stance footholds: for each stance, the source foothold's horizontal offset from the
-   source's nominal foot position (FK of its nominal pose, moved with the body; heading
-   frame, at mid-stance) is scaled by ``velocity_scale`` and placed at the target's nominal
-   foot position, on the ground (sphere centre at z = foot_radius); held fixed over
-   the stance, ``foot_rel`` = foothold - CoM. In swing, ``foot_rel`` follows the target's
-   FK of the swing angles.
+5. Stance footholds: each stance's source foothold (mean toe centre over its samples) as a
+   horizontal offset, in the source's heading frame at mid-stance, from the source's
+   nominal foot (nominal footprint centred on its CoM, moved with the body), scaled by
+   ``velocity_scale`` (and the blend weight), placed at the target's nominal foot
+   (footprint centred on the CoM) at mid-stance, on the ground (sphere centre at
+   z = foot_radius), held fixed over the stance; the stand's feet stay where they stood.
+   Reachability: at the first, middle and last node of each stance the foot, in the base
+   frame, must be solvable by :func:`~quadretarget.robots.kinematics.leg_ik` within the
+   joint limits with the hip-to-foot distance at most ``max_leg_extension`` of
+   thigh + calf; otherwise the foothold is pulled toward the nominal foot (bisection)
+   until it is. ``foot_rel`` = foothold - CoM. In swing, ``foot_rel`` follows the
+   target's FK of the swing angles.
 
-The paper's Laikago pace on the Mini Cheetah: ``velocity_scale=0.5, max_height=0.28``.
+The paper's Laikago pace on the Mini Cheetah: ``velocity_scale=0.5, height_scale=1.0,
+max_height=0.28`` (velocities halved, the height truncated at 0.28 m, not scaled).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +65,9 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots import Robot, get_robot
-from quadretarget.robots.kinematics import foot_position, foot_positions
+from quadretarget.robots.kinematics import foot_position, foot_positions, leg_ik
+
+PAPER_LAIKAGO = {"velocity_scale": 0.5, "height_scale": 1.0, "max_height": 0.28}
 
 
 @dataclass(frozen=True)
@@ -48,6 +81,14 @@ class RolloutReferenceOptions:
     max_height: float | None = None  # m, cap on the CoM height
     debounce_window: int = 5  # policy steps
     debounce_threshold: float = 0.5
+    stand_time: float = 0.5  # s, lead-in standing still on four feet (0: none)
+    blend_time: float = 0.75  # s, source motion blended in after the stand (0: a step)
+    min_support: int = 2  # stance legs in the first phase taken from the source
+    substep_timing: bool = True  # transitions timed by the 1 kHz raw contacts
+    min_phase: float = 0.022  # s, shorter phases are merged (0: no clean-up)
+    max_leg_extension: float = 0.95  # hip-to-foot distance / (thigh + calf) in stance
+    max_single_stance: float = 0.1  # s, one-leg phases up to this long join a neighbour
+    single_stance_merge: str = "support"  # into the neighbour with more ("support") or fewer ("flight") legs
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -60,11 +101,68 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"max height must be positive, got {self.max_height}")
         if not (np.isfinite(self.start_time) and self.start_time >= 0):
             raise QuadretargetError(f"start time must be >= 0, got {self.start_time}")
+        for name in ("stand_time", "blend_time", "min_phase"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v >= 0):
+                raise QuadretargetError(f"{name.replace('_', ' ')} must be >= 0, got {v}")
+        if int(self.min_support) != self.min_support or not 0 <= self.min_support <= 4:
+            raise QuadretargetError(f"min support must be 0..4 stance legs, got {self.min_support}")
+        if not (np.isfinite(self.max_leg_extension) and 0 < self.max_leg_extension <= 1):
+            raise QuadretargetError(f"max leg extension must be in (0, 1], got {self.max_leg_extension}")
+
+
+@dataclass(frozen=True)
+class RolloutReferenceInfo:
+    """What :func:`from_rollout_info` did besides the reference.
+
+    lead_time: s, reference time at which the source motion starts (the stand's length);
+    source_start: s, the roll-out time shown at reference time ``lead_time``;
+    rollout_time_offset: roll-out time = reference time + this (for t >= lead_time);
+    blend_time: s; schedule_before / schedule_after: :func:`schedule_stats` of the gait part
+    (t >= lead_time) from the 30 Hz debounced flags alone / after timing and clean-up;
+    footholds: number of stances with a foothold from the source; footholds_clipped: how
+    many of them were pulled in to stay within reach."""
+
+    lead_time: float
+    source_start: float
+    rollout_time_offset: float
+    blend_time: float
+    schedule_before: dict = field(default_factory=dict)
+    schedule_after: dict = field(default_factory=dict)
+    footholds: int = 0
+    footholds_clipped: int = 0
 
 
 def nominal_com_height(robot: Robot) -> float:
     """CoM height of ``robot`` standing at its nominal pose, m."""
     return float(robot.nominal_height + robot.com_offset[2])
+
+
+def centred_footprint(robot: Robot) -> np.ndarray:
+    """Nominal feet (4,3) relative to the CoM, body axes, the horizontal footprint centred
+    on the CoM (as the built-in gaits)."""
+    feet = foot_positions(robot, robot.nominal_q) - robot.com_offset
+    feet[:, :2] -= feet[:, :2].mean(axis=0)
+    return feet
+
+
+def schedule_stats(contact: np.ndarray, dt: float) -> dict:
+    """Share of nodes with 0..4 stance legs, phase count, the three shortest phases (s) and
+    the number of phases shorter than two nodes, of flags (T,4) at step ``dt``."""
+    c = np.asarray(contact, dtype=bool)
+    if len(c) == 0:
+        return {"nodes": 0, "share_stance_legs": [0.0] * 5, "phases": 0, "shortest_s": [],
+                "phases_below_2_nodes": 0}
+    n = c.sum(axis=1)
+    change = np.flatnonzero(np.any(c[1:] != c[:-1], axis=1)) + 1
+    lengths = np.diff(np.concatenate([[0], change, [len(c)]]))
+    return {
+        "nodes": int(len(c)),
+        "share_stance_legs": [round(float(np.mean(n == k)), 4) for k in range(5)],
+        "phases": int(len(lengths)),
+        "shortest_s": [round(float(v * dt), 4) for v in np.sort(lengths)[:3]],
+        "phases_below_2_nodes": int(np.sum(lengths < 2)),
+    }
 
 
 def _rot_zyx(eul: np.ndarray) -> np.ndarray:
@@ -84,10 +182,127 @@ def _rot_zyx(eul: np.ndarray) -> np.ndarray:
     return R
 
 
+def _rot2(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def _interp(t_new: np.ndarray, t: np.ndarray, a: np.ndarray) -> np.ndarray:
     flat = a.reshape(len(t), -1)
     out = np.stack([np.interp(t_new, t, flat[:, j]) for j in range(flat.shape[1])], axis=1)
     return out.reshape((len(t_new),) + a.shape[1:])
+
+
+def _runs(x: np.ndarray) -> list[tuple[int, int]]:
+    """[i0, i1) of every run of True in a 1-D bool array."""
+    d = np.diff(np.concatenate([[0], x.astype(int), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+def stance_intervals(ro, idx: np.ndarray, contact_src: np.ndarray, substep: bool) -> list[list]:
+    """Per leg, the debounced stances of the kept samples ``idx`` as [t_down, t_up) in
+    roll-out time, s; with ``substep`` each transition inside the record is moved to the
+    last change of the 1 kHz raw contact within its policy step."""
+    t = ro.time[idx]
+    dt = float(ro.dt)
+    rep = int(round(dt / ro.sub_dt)) if ro.sub_dt > 0 else 0
+    sub_ok = substep and rep > 0 and len(ro.sub_contact) == ro.steps * rep
+
+    def refine(k: int, leg: int, value: bool) -> float:
+        """Time of the change of ``leg`` to ``value`` seen at roll-out step k."""
+        step = int(idx[k])
+        if not sub_ok or step == 0:
+            return float(t[k])
+        w = ro.sub_contact[(step - 1) * rep : step * rep, leg]
+        other = np.flatnonzero(w != value)
+        j = int(other[-1]) + 1 if len(other) else 0
+        return float(ro.sub_time[(step - 1) * rep + j] - 0.5 * ro.sub_dt)
+
+    out = []
+    for leg in range(4):
+        legs = []
+        for i0, i1 in _runs(contact_src[:, leg]):
+            t0 = float(t[0]) if i0 == 0 else refine(i0, leg, True)
+            t1 = float(t[-1] + dt) if i1 >= len(t) else refine(i1, leg, False)
+            legs.append([t0, max(t1, t0)])
+        out.append(legs)
+    return out
+
+
+def _flags_at(intervals: list[list], tau: np.ndarray) -> np.ndarray:
+    c = np.zeros((len(tau), 4), dtype=bool)
+    for leg, ivs in enumerate(intervals):
+        for t0, t1 in ivs:
+            c[:, leg] |= (tau >= t0) & (tau < t1)
+    return c
+
+
+def clean_schedule(contact: np.ndarray, min_nodes: int, first: int = 0,
+                   single_nodes: int = 0, single_to: str = "support") -> np.ndarray:
+    """Flags (T,4) with no run shorter than ``min_nodes`` from node ``first`` on (see the
+    module docstring, step 2); nodes before ``first`` are kept."""
+    c = np.array(contact, dtype=bool)
+    if (min_nodes < 2 and single_nodes < 1) or len(c) - first < 2:
+        return c
+    n = len(c)
+    # per leg: fill short swing gaps, then drop short stances (interior runs only)
+    for leg in range(4):
+        for value in (False, True):
+            x = c[:, leg]
+            for i0, i1 in _runs(x == value):
+                if i1 - i0 < min_nodes and i0 > first and i1 < n:
+                    x[i0:i1] = not value
+    # combined: snap near-simultaneous transitions of different legs together
+    while True:
+        change = np.flatnonzero(np.any(c[1:] != c[:-1], axis=1)) + 1
+        bounds = np.concatenate([[0], change, [n]])
+        lengths = np.diff(bounds)
+        legs = np.array([c[b].sum() for b in bounds[:-1]])
+        cand = [i for i in range(len(lengths)) if bounds[i] >= first and 0 < i < len(lengths) - 1
+                and (lengths[i] < min_nodes or (legs[i] == 1 and lengths[i] <= single_nodes))]
+        if not cand:
+            return c
+        i = min(cand, key=lambda j: (lengths[j], j))
+        prev, nxt = c[bounds[i - 1]], c[bounds[i + 1]]
+        more = nxt if nxt.sum() > prev.sum() else prev
+        if lengths[i] >= min_nodes and single_to == "flight":  # a one-leg phase
+            more = nxt if nxt.sum() < prev.sum() else prev
+        c[bounds[i] : bounds[i + 1]] = more
+
+
+def _choose_start(intervals: list[list], t_lo: float, t_hi: float, min_support: int,
+                  min_phase: float) -> float:
+    """First source phase boundary in [t_lo, t_hi) after which the flags have at least
+    ``min_support`` stance legs for at least ``min_phase`` (t_lo itself if none)."""
+    edges = sorted({t for ivs in intervals for iv in ivs for t in iv if t_lo - 1e-12 <= t < t_hi})
+    cand = [t_lo] + edges
+    probe = max(min_phase, 1e-6)
+    for t0 in cand:
+        span = np.linspace(t0 + 1e-9, t0 + probe, 8)
+        f = _flags_at(intervals, span)
+        if np.all(f.sum(axis=1) >= min_support) and np.all(f == f[0]):
+            return float(t0)
+    return float(t_lo)
+
+
+def _reach_ok(tgt: Robot, leg: int, p_base: np.ndarray, max_ext: float) -> bool:
+    try:
+        q = leg_ik(tgt, leg, p_base)
+    except QuadretargetError:
+        return False
+    s = slice(3 * leg, 3 * leg + 3)
+    if np.any(q < tgt.joint_lower[s] - 1e-9) or np.any(q > tgt.joint_upper[s] + 1e-9):
+        return False
+    l1, l2 = tgt.link_lengths["thigh"], tgt.link_lengths["calf"]
+    d = np.sqrt(max(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(q[2]), 0.0))
+    return bool(d <= max_ext * (l1 + l2) + 1e-12)
+
+
+def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w(x) = 3x^2 - 2x^3 on [0,1] (clamped) and dw/dx."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x), 6 * x * (1 - x)
 
 
 def from_rollout(
@@ -98,9 +313,19 @@ def from_rollout(
 ) -> Reference:
     """Reference for ``target`` from a roll-out (a :class:`Rollout`, its ``.npz`` or its
     directory). ``overrides`` are fields of :class:`RolloutReferenceOptions`."""
+    return from_rollout_info(rollout, target, options, **overrides)[0]
+
+
+def from_rollout_info(  # noqa: C901
+    rollout,
+    target: Robot | str = "mini_cheetah",
+    options: RolloutReferenceOptions | None = None,
+    **overrides,
+) -> tuple[Reference, RolloutReferenceInfo]:
+    """As :func:`from_rollout`, also returning a :class:`RolloutReferenceInfo`."""
     from dataclasses import replace
 
-    from quadretarget.source.contacts import debounce, stances
+    from quadretarget.source.contacts import debounce
     from quadretarget.source.rollout import Rollout
 
     opts = options or RolloutReferenceOptions()
@@ -116,6 +341,7 @@ def from_rollout(
     ro: Rollout = rollout
     tgt = target if isinstance(target, Robot) else get_robot(target)
     src = get_robot(ro.robot)
+    dt = opts.dt
 
     # -- samples kept, contacts -----------------------------------------------------------
     keep = ro.time >= opts.start_time - 1e-9
@@ -124,20 +350,46 @@ def from_rollout(
             f"{where}: nothing left after start_time {opts.start_time} s (roll-out is {ro.time[-1]:.3f} s)"
         )
     if ro.fell:
-        end = ro.fell_step
-        keep &= np.arange(ro.steps) < end
+        keep &= np.arange(ro.steps) < ro.fell_step
         if keep.sum() < 2:
             raise QuadretargetError(f"{where}: the policy fell before start_time")
     idx = np.flatnonzero(keep)
-    t_src = ro.time[idx] - ro.time[idx[0]]
+    t_src = ro.time[idx]
     contact_src = debounce(ro.contact, opts.debounce_window, opts.debounce_threshold)[idx]
     if not contact_src.any():
         raise QuadretargetError(f"{where}: no foot is ever in contact after debouncing")
+    intervals = stance_intervals(ro, idx, contact_src, opts.substep_timing)
+    t_end = float(t_src[-1])
+    min_nodes = int(np.ceil(opts.min_phase / dt - 1e-9)) if opts.min_phase > 0 else 0
+    tau0 = _choose_start(intervals, float(t_src[0]), t_end - 1.0 * dt, opts.min_support,
+                         max(opts.min_phase, dt))
 
-    n = int(np.floor(t_src[-1] / opts.dt + 1e-9)) + 1
-    time = np.arange(n) * opts.dt
-    hold = np.clip(np.searchsorted(t_src, time + 1e-9, side="right") - 1, 0, len(t_src) - 1)
-    contact = contact_src[hold]
+    # -- the reference's clock --------------------------------------------------------------
+    n_lead = int(round(opts.stand_time / dt))
+    n_gait = int(np.floor((t_end - tau0) / dt + 1e-9)) + 1
+    if n_gait < 2:
+        raise QuadretargetError(f"{where}: too short after its first usable phase")
+    n = n_lead + n_gait
+    time = np.arange(n) * dt
+    t_lead = n_lead * dt
+    tau = tau0 + (time - t_lead)  # source time of every node (before tau0 in the stand)
+    tau_c = np.clip(tau, t_src[0], t_end)
+    contact = np.ones((n, 4), dtype=bool)
+    contact[n_lead:] = _flags_at(intervals, tau[n_lead:] + 0.5 * dt)
+    hold = np.clip(np.searchsorted(t_src, tau[n_lead:] + 1e-9, side="right") - 1, 0, len(t_src) - 1)
+    before = schedule_stats(contact_src[hold], dt)
+    single = int(np.floor(opts.max_single_stance / dt + 1e-9))
+    contact = clean_schedule(contact, min_nodes, first=n_lead, single_nodes=single,
+                             single_to=opts.single_stance_merge)
+    if not contact[n_lead:].any():
+        raise QuadretargetError(f"{where}: no stance left after the schedule clean-up")
+
+    # -- blend weight -----------------------------------------------------------------------
+    if opts.blend_time > 0:
+        w, dw = _smoothstep((time - t_lead) / opts.blend_time)
+        dw = dw / opts.blend_time
+    else:
+        w, dw = (time >= t_lead).astype(float), np.zeros(n)
 
     # -- body state -------------------------------------------------------------------------
     hs = opts.height_scale
@@ -146,72 +398,104 @@ def from_rollout(
     c = opts.velocity_scale
     eul_src = ro.eul[idx].copy()
     eul_src[:, 0] = np.unwrap(eul_src[:, 0])
-    eul = _interp(time, t_src, eul_src)
-    omega = _interp(time, t_src, ro.omega[idx])
-    com = _interp(time, t_src, ro.com[idx])
-    com_vel = _interp(time, t_src, ro.com_vel[idx])
+    e_s = _interp(tau_c, t_src, eul_src)
+    om_s = _interp(tau_c, t_src, ro.omega[idx])
+    com_s = _interp(tau_c, t_src, ro.com[idx])
+    v_s = _interp(tau_c, t_src, ro.com_vel[idx])
+    yaw0 = float(np.interp(tau0, t_src, eul_src[:, 0]))
+    r0 = _rot2(-yaw0)
+    w_mid = np.concatenate([[0.0], 0.5 * (w[1:] + w[:-1])])
     pos = np.empty((n, 3))
     vel = np.empty((n, 3))
-    pos[:, :2] = c * (com[:, :2] - com[0, :2])
-    vel[:, :2] = c * com_vel[:, :2]
-    pos[:, 2] = hs * com[:, 2]
-    vel[:, 2] = hs * com_vel[:, 2]
+    d_xy = np.vstack([[0.0, 0.0], np.diff(com_s[:, :2], axis=0)]) @ r0.T
+    pos[:, :2] = c * np.cumsum(w_mid[:, None] * d_xy, axis=0)
+    vel[:, :2] = c * w[:, None] * (v_s[:, :2] @ r0.T)
+    z_src, vz_src = hs * com_s[:, 2], hs * v_s[:, 2]
     if opts.max_height is not None:
-        capped = pos[:, 2] > opts.max_height
-        pos[capped, 2] = opts.max_height
-        vel[capped, 2] = 0.0
+        capped = z_src > opts.max_height
+        z_src[capped] = opts.max_height
+        vz_src[capped] = 0.0
+    feet_c = centred_footprint(tgt)
+    z_stand = float(-feet_c[:, 2].min() + tgt.foot_radius)
+    pos[:, 2] = (1 - w) * z_stand + w * z_src
+    vel[:, 2] = w * vz_src + dw * (z_src - z_stand)
+    eul = np.empty((n, 3))
+    eul[:, 0] = np.cumsum(w_mid * np.concatenate([[0.0], np.diff(e_s[:, 0])]))
+    eul[:, 1:] = w[:, None] * e_s[:, 1:]
+    omega = w[:, None] * om_s
+    omega[:, 0] += dw * e_s[:, 2]  # d(w roll)/dt about body x (small angles)
+    omega[:, 1] += dw * e_s[:, 1]  # d(w pitch)/dt about body y
 
     # -- joints ---------------------------------------------------------------------------
-    joint = _interp(time, t_src, ro.joint[idx])
+    joint = (1 - w)[:, None] * tgt.nominal_q + w[:, None] * _interp(tau_c, t_src, ro.joint[idx])
     joint = np.clip(joint, tgt.joint_lower, tgt.joint_upper)
 
     # -- footholds ------------------------------------------------------------------------
     rot = _rot_zyx(eul)
     rot_src = _rot_zyx(eul_src)
-    body_src = ro.body_pos[idx]
+    com_src = ro.com[idx]
+    toe_src = ro.toe_pos[idx]
+    src_c = centred_footprint(src)
     feet = np.empty((n, 4, 3))
     for leg in range(4):
         q3 = joint[:, 3 * leg : 3 * leg + 3]
         fk = np.array([foot_position(tgt, leg, q) for q in q3]) - tgt.com_offset
         feet[:, leg] = np.einsum("tij,tj->ti", rot, fk)
-    toe_src = ro.toe_pos[idx]
-    anchor_src = foot_positions(src, src.nominal_q)  # (4,3) body frame
-    anchor_tgt = foot_positions(tgt, tgt.nominal_q)
-    for s in stances(t_src, contact_src, toe_src):
-        mid = (s.i0 + s.i1 - 1) // 2
-        hip_src = body_src[mid] + rot_src[mid] @ anchor_src[s.leg]
-        yaw = eul_src[mid, 0]
-        cz, sz = np.cos(yaw), np.sin(yaw)
-        d = s.foothold[:2] - hip_src[:2]
-        off = np.array([cz * d[0] + sz * d[1], -sz * d[0] + cz * d[1]])  # heading frame
-        # the same instant on the reference's clock
-        k = int(np.clip(np.searchsorted(time, t_src[mid] - 1e-9), 0, n - 1))
-        body_t = pos[k] - rot[k] @ tgt.com_offset
-        hip_t = body_t + rot[k] @ anchor_tgt[s.leg]
-        yk = eul[k, 0]
-        off_w = c * np.array(
-            [np.cos(yk) * off[0] - np.sin(yk) * off[1], np.sin(yk) * off[0] + np.cos(yk) * off[1]]
-        )
-        foothold = np.array([hip_t[0] + off_w[0], hip_t[1] + off_w[1], tgt.foot_radius])
-        sel = (hold >= s.i0) & (hold < s.i1)
-        feet[sel, s.leg] = foothold[None, :] - pos[sel]
+    n_hold, n_clip = 0, 0
+    for leg in range(4):
+        for k0, k1 in _runs(contact[:, leg]):
+            km = (k0 + k1 - 1) // 2
+            anchor = pos[km] + rot[km] @ feet_c[leg]
+            foothold = np.array([anchor[0], anchor[1], tgt.foot_radius])
+            if k0 >= n_lead:  # a stance of the source
+                lo, hi = tau[k0] - 0.5 * ro.dt, tau[k1 - 1] + dt + 0.5 * ro.dt
+                sel = (t_src >= lo) & (t_src <= hi) & contact_src[:, leg]
+                if sel.any():
+                    n_hold += 1
+                    i_m = int(np.argmin(np.abs(t_src - tau[km])))
+                    src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
+                    d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
+                    off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
+                    want = anchor[:2] + c * w[km] * (_rot2(eul[km, 0]) @ off)
+                    checks = [k0, km, k1 - 1]
+
+                    def fits(xy, checks=checks, leg=leg):
+                        p = np.array([xy[0], xy[1], tgt.foot_radius])
+                        return all(_reach_ok(tgt, leg, rot[k].T @ (p - pos[k]) + tgt.com_offset,
+                                             opts.max_leg_extension) for k in checks)
+
+                    if fits(want):
+                        foothold[:2] = want
+                    else:
+                        n_clip += 1
+                        a, b = 0.0, 1.0  # fraction of the offset kept
+                        for _ in range(12):
+                            mid = 0.5 * (a + b)
+                            if fits(anchor[:2] + mid * (want - anchor[:2])):
+                                a = mid
+                            else:
+                                b = mid
+                        foothold[:2] = anchor[:2] + a * (want - anchor[:2])
+            else:  # standing from the start: where the stand put the foot
+                foothold[:2] = (pos[0] + rot[0] @ feet_c[leg])[:2]
+            feet[k0:k1, leg] = foothold[None, :] - pos[k0:k1]
 
     schedule = ContactSchedule.from_samples(time, contact)
     desc = (
         f"rollout:{ro.robot} policy={Path(ro.policy).name} motion={Path(ro.motion).name} "
         f"velocity_scale={c:g} height_scale={hs:.4g}"
         + (f" max_height={opts.max_height:g}" if opts.max_height is not None else "")
+        + f" stand={t_lead:.3f}s blend={opts.blend_time:g}s source_start={tau0:.3f}s"
     )
-    return Reference(
-        robot=tgt.name,
-        time=time,
-        eul=eul,
-        pos=pos,
-        omega=omega,
-        vel=vel,
-        joint=joint.reshape(n, 12),
-        foot_rel=feet,
-        contact=contact,
-        schedule=schedule,
+    ref = Reference(
+        robot=tgt.name, time=time, eul=eul, pos=pos, omega=omega, vel=vel,
+        joint=joint.reshape(n, 12), foot_rel=feet, contact=contact, schedule=schedule,
         source=desc,
     )
+    info = RolloutReferenceInfo(
+        lead_time=t_lead, source_start=tau0, rollout_time_offset=tau0 - t_lead,
+        blend_time=opts.blend_time, schedule_before=before,
+        schedule_after=schedule_stats(contact[n_lead:], dt), footholds=n_hold,
+        footholds_clipped=n_clip,
+    )
+    return ref, info
