@@ -30,6 +30,9 @@ from quadretarget.robots.model import Robot
 from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
 
 GRAVITY = 9.81
+# warm-solve outcomes retried at once from the reference (the warm start was too far off)
+_RETRY = (SolveStatus.REGULARIZATION_FAILED, SolveStatus.NONFINITE,
+          SolveStatus.LINE_SEARCH_FAILED)
 
 
 class HKDMPC:
@@ -228,6 +231,8 @@ class HKDMPC:
         if cold:
             xbar, K = self._cold_guess(t, cflags, xr, ubar)
         res = solve(prob, x0, xbar, ubar, K, s.first_solver if cold else s.solver)
+        if not cold and res.status in _RETRY:
+            res = self._retry_from_reference(t, x0, cflags, xr, ur, res)
         if res.status is SolveStatus.NONFINITE:
             self._prev = None
         else:
@@ -239,6 +244,24 @@ class HKDMPC:
         self.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
         return self._plan(t, res, cflags, ms)
+
+    def _retry_from_reference(self, t, x0, cflags, xr, ur, failed: SolveResult) -> SolveResult:
+        """A warm solve that failed (typically: after a large state jump the shifted
+        feedback rolled out to a diverging trajectory, so the line search found no step,
+        Q_uu could not be regularized, or the roll-out overflowed): solve again at once
+        with the run-time budget from the cold guess (the reference tracked by LQR gains),
+        preset penalties and the reference as smoothness target. The retry is kept if it
+        is usable or the warm solve was non-finite; else the warm solve's result."""
+        N = self.N
+        prob = self.problem
+        self._reset_penalties(slice(None))
+        prob.par[:, L.P_UP] = ur
+        ubar = ur[:N].copy()
+        xbar, K = self._cold_guess(t, cflags, xr, ubar)
+        res = solve(prob, x0, xbar, ubar, K, self.settings.solver)
+        if res.status.usable or failed.status is SolveStatus.NONFINITE:
+            return res
+        return failed
 
     def _set_force_reference(self, x0: np.ndarray, xr: np.ndarray) -> None:
         """Vertical force reference: the static split (:mod:`.forces`) over the footholds.
