@@ -70,6 +70,7 @@ class Case:
     motion: str
     title: str
     velocity_scale: float = 1.0
+    height_scale: float | None = None  # None: target / source nominal CoM height
     max_height: float | None = None
 
 
@@ -78,7 +79,7 @@ CASES: tuple[Case, ...] = (
          "A1 trot -> Mini Cheetah"),
     Case("laikago_pace", "laikago", "policies/Laikago/dog_pace.zip",
          "motions/Laikago/dog_pace.txt", "Laikago pace -> Mini Cheetah (v x0.5, z <= 0.28 m)",
-         velocity_scale=0.5, max_height=0.28),
+         velocity_scale=0.5, height_scale=1.0, max_height=0.28),  # the paper's adjustment
     Case("a1_left_turn", "a1", "policies/A1/left_turn_01.zip", "motions/A1/left_turn0.txt",
          "A1 left turn -> Mini Cheetah"),
 )
@@ -227,7 +228,7 @@ def run_case(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.mpc import load_mpc_settings
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout
+    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout_info
     from quadretarget.robots import get_robot
     from quadretarget.source.env import env_config
     from quadretarget.source.rollout import run_rollout
@@ -236,7 +237,8 @@ def run_case(
     folder.mkdir(parents=True, exist_ok=True)
     mpc_settings = load_mpc_settings(load_control_settings().mpc_preset)
     horizon = mpc_settings.nodes * mpc_settings.dt
-    opts = RolloutReferenceOptions(velocity_scale=case.velocity_scale, max_height=case.max_height)
+    opts = RolloutReferenceOptions(velocity_scale=case.velocity_scale,
+                                   height_scale=case.height_scale, max_height=case.max_height)
     cfg = env_config(case.source)
     steps = _rollout_steps(duration, opts.start_time, cfg.dt, horizon)
 
@@ -248,9 +250,11 @@ def run_case(
     if ro.fell:
         prog.say(index, case.name, f"note: the source policy fell at step {ro.fell_step}"
                  f" ({ro.fell_reason})")
-    reference = from_rollout(ro, get_robot(TARGET), opts)
+    reference, info = from_rollout_info(ro, get_robot(TARGET), opts)
     reference.save_npz(folder / "reference.npz")
-    src_offset = float(ro.time[ro.time >= opts.start_time - 1e-9][0])  # roll-out time of t = 0
+    # roll-out time = reference time + offset once the lead-in is over (the replay clamps
+    # earlier times to the first recorded pose)
+    src_offset = float(info.rollout_time_offset)
     replay = PoseReplay.from_rollout(get_robot(case.source), ro)
     try:
         metrics = track_reference(
@@ -262,7 +266,8 @@ def run_case(
     metrics.update(
         case=case.name, source=case.source,
         policy=str(inputs.policy_path), motion=str(inputs.motion_path),
-        velocity_scale=case.velocity_scale, max_height=case.max_height,
+        velocity_scale=case.velocity_scale, height_scale=case.height_scale,
+        max_height=case.max_height, lead_time_s=float(info.lead_time),
         rollout_steps=int(ro.steps), rollout_fell=bool(ro.fell), rollout_wall_s=rollout_wall,
         source_offset_s=src_offset,
     )
@@ -600,7 +605,9 @@ def write_report(
             f"- policy `{case.policy}`, motion `{case.motion}`; roll-out {m['rollout_steps']}"
             f" steps{' (the source fell)' if m['rollout_fell'] else ''}; velocity scale"
             f" {case.velocity_scale:g}"
-            + (f", CoM height capped at {case.max_height:g} m" if case.max_height else ""),
+            + (f", height scale {case.height_scale:g}" if case.height_scale else "")
+            + (f", CoM height capped at {case.max_height:g} m" if case.max_height else "")
+            + f"; the reference opens with a {m['lead_time_s']:.2f} s stand and blend-in",
             f"- fell: {_fmt(e['fell'])}"
             + (f" at {e['survived_s']:.2f} s ({e['fall_reason']})" if e["fell"] else "")
             + f"; tracked {e['survived_s']:.2f} of {e['duration_s']:.2f} s",
