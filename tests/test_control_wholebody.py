@@ -59,10 +59,11 @@ def test_leg_gravity_holds_a_leg_in_the_air(robot):
     assert np.abs(body.leg_gravity(np.eye(3), q_down)[2::3]).max() < 0.05
 
 
-def test_articulated_inertia_is_what_mujoco_rotates_with(robot):
+@pytest.mark.parametrize("rotors", [False, True])
+def test_articulated_inertia_is_what_mujoco_rotates_with(robot, rotors):
     """A pure moment on the free-floating base, joints free (no dry friction, zero torque,
-    armature kept): MuJoCo's angular acceleration is I_art^-1 M, not lumped^-1 M."""
-    inertia = articulated_inertia(robot)
+    armature as asked): MuJoCo's angular acceleration is I_art^-1 M, not lumped^-1 M."""
+    inertia = articulated_inertia(robot, rotors=rotors)
     assert np.allclose(inertia, inertia.T) and np.all(np.linalg.eigvalsh(inertia) > 0)
     # the legs are not welded to the body: smaller than the composite inertia
     assert np.all(np.linalg.eigvalsh(robot.lumped_inertia - inertia) > -1e-9)
@@ -71,6 +72,8 @@ def test_articulated_inertia_is_what_mujoco_rotates_with(robot):
         m, d = sim.model, sim.data
         m.opt.gravity[:] = 0.0
         m.dof_frictionloss[:] = 0.0
+        if not rotors:
+            m.dof_armature[:] = 0.0
         sim.reset(np.array([0.0, 0.0, 1.0]), np.zeros(3), robot.nominal_q)
         base = m.jnt_bodyid[0]
         for moment in 0.1 * np.eye(3):

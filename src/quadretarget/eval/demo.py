@@ -14,6 +14,10 @@ DEMO_ROBOT = "mini_cheetah"
 DEMO_GAIT = "trot"
 DEMO_SPEED = 0.5  # m/s
 DEMO_DURATION = 20.0  # s
+# the gait runs one MPC horizon (42 x 0.011 s) longer than the demo tracks it: past the
+# end of a reference the MPC would plan on its last phase held forever (two diagonal feet
+# for 0.46 s), which tipped the robot over in the last 30 ms of the run
+DEMO_TAIL = 0.5  # s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -37,9 +41,10 @@ def run(args: argparse.Namespace) -> int:
     settings = load_control_settings(args.preset)
     _check_out(args.out)
     _check_duration(args.duration)
-    reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION)
+    reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION + DEMO_TAIL)
     validate_reference(reference, robot, f"built-in {DEMO_GAIT}")
-    metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
+    duration = DEMO_DURATION if args.duration is None else min(args.duration, DEMO_DURATION)
+    metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,
                       settings=settings, latency=args.latency, video=args.video,
                       title=f"demo: {DEMO_GAIT} {DEMO_SPEED} m/s, {robot.name} ({args.sim})")
     _print_summary(metrics, args.out)
