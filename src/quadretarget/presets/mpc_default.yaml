@@ -4,7 +4,12 @@ dt: 0.011                 # s, forward Euler step (paper)
 nodes: 42                 # horizon 0.462 s (paper)
 q_default: [0.0, -0.8, 1.8]   # swing joint angles after lift-off, canonical (paper)
 weights:
-  eul: [10.0, 5.0, 5.0]   # yaw pitch roll
+  # pitch 8 (paper-era trot 5): a trotting leg cycle (forward high in swing, backward
+  # low in stance) turns the base nose-up at about 0.05 rad/s with no net angular
+  # momentum, a drift the single rigid body cannot see. Built-in trot, 20 s, pitch RMS:
+  # 5 -> 0.070 MuJoCo / 0.087 PyBullet, 8 -> 0.061 / 0.076, 15 -> 0.046 / 0.059, but at
+  # 10 and above 84-node replans under state noise fail (test_mpc_trot noisy test)
+  eul: [10.0, 8.0, 5.0]  # yaw pitch roll
   pos: [0.0, 0.0, 20.0]   # CoM x y z (world)
   omega: [0.1, 0.1, 0.5]  # body angular velocity
   vel: [4.0, 4.0, 10.0]   # CoM velocity (world)
