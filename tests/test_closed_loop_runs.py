@@ -13,7 +13,6 @@ import pytest
 
 from quadretarget.cli import main
 from quadretarget.control.settings import load_control_settings
-from quadretarget.control.wholebody import mpc_robot
 from quadretarget.eval.closed_loop import run_closed_loop
 from quadretarget.eval.metrics import RMS_KEYS, compute_metrics
 from quadretarget.mpc import HKDMPC, load_mpc_settings
@@ -28,7 +27,7 @@ LATENCY = 0.006  # s, fixed policy lag: reproducible runs
 def _run(reference, kind, duration):
     robot = get_robot("mini_cheetah")
     settings = load_control_settings()
-    mpc = HKDMPC(mpc_robot(robot), reference, load_mpc_settings(settings.mpc_preset))
+    mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(kind, robot, control_dt=settings.control_dt)
     try:
         return run_closed_loop(robot, reference, sim, mpc, settings, duration=duration,

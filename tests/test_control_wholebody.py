@@ -3,12 +3,16 @@ checked against the registry, finite differences and MuJoCo's own dynamics."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
 
-from quadretarget.control.wholebody import WholeBody, articulated_inertia, mpc_robot
+from quadretarget.control.wholebody import WholeBody
+from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
+from quadretarget.robots.inertia import articulated_inertia
 from quadretarget.sim import make_simulator
 from quadretarget.sim.base import rot_from_quat
 
@@ -87,8 +91,13 @@ def test_articulated_inertia_is_what_mujoco_rotates_with(robot, rotors):
         sim.close()
 
 
-def test_mpc_robot_only_changes_the_inertia(robot):
-    r = mpc_robot(robot)
-    assert np.allclose(r.lumped_inertia, articulated_inertia(robot))
-    assert r.total_mass == robot.total_mass and np.allclose(r.com_offset, robot.com_offset)
-    assert r.name == robot.name
+def test_mpc_model_uses_the_articulated_inertia(robot):
+    from quadretarget.mpc import HKDMPC, load_mpc_settings
+
+    ref = make_gait(robot, "trot", speed=0.3, duration=1.0)
+    mpc = HKDMPC(robot, ref)
+    assert np.allclose(mpc.model_robot.lumped_inertia, articulated_inertia(robot))
+    assert mpc.model_robot.total_mass == robot.total_mass
+    assert np.allclose(mpc.model_robot.com_offset, robot.com_offset)
+    composite = dataclasses.replace(load_mpc_settings(), body_inertia="composite")
+    assert HKDMPC(robot, ref, composite).model_robot is robot

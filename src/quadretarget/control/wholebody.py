@@ -11,9 +11,9 @@
   trotting the legs move the Mini Cheetah's CoM about 6 mm back on average (legs are
   more than half its mass), so moments planned about the nominal point are off by
   ``6 mm x m g`` = 0.5 N m of pitch.
-- :func:`articulated_inertia` / :func:`mpc_robot`: the rotational inertia of the MPC's
-  rigid body. The measured CoM above goes with the inertia the base really shows when the
-  legs are torque-controlled (its articulated-body inertia), not the locked composite one.
+The MPC's rigid body takes the inertia the base really shows when the legs are
+torque-controlled (:func:`quadretarget.robots.inertia.articulated_inertia`), to go with the
+measured CoM above.
 """
 
 from __future__ import annotations
@@ -81,46 +81,3 @@ class WholeBody:
         self.v[self.iv] = self.sign * np.asarray(qd12, dtype=float)
         self._pin.centerOfMass(self.model, self.data, self.q, self.v)
         return self.data.com[0].copy(), self.data.vcom[0].copy()
-
-
-def articulated_inertia(
-    robot: Robot, q12: np.ndarray | None = None, rotors: bool = False
-) -> np.ndarray:
-    """(3, 3) kg m^2, base frame: the rotational inertia the floating base presents to a
-    pure moment when every joint is free (torque-controlled legs), at ``q12`` (default
-    ``robot.nominal_q``).
-
-    This is the angular part of the base's articulated-body inertia, ``(S M^-1 S^T)^-1``
-    with ``S`` selecting the base angular velocity from the free-flyer mass matrix ``M``
-    (with ``rotors``, the joint diagonal plus ``robot.armature``).
-    The locked composite inertia (``robot.lumped_inertia``) treats the legs as welded to
-    the body; with force-controlled stance legs and compliant swing legs they are not: for
-    the Mini Cheetah the composite roll inertia is 0.125 kg m^2, this one 0.021 (0.032
-    with the rotors; the original controller used 0.027), and in MuJoCo the body rolled
-    5 times faster than an MPC with the composite inertia predicted.
-    """
-    import pinocchio as pin
-
-    body = WholeBody(robot)
-    q = robot.nominal_q if q12 is None else q12
-    body._set_q(np.eye(3), np.asarray(q, dtype=float), np.zeros(3))
-    M = pin.crba(body.model, body.data, body.q)
-    M = np.triu(M) + np.triu(M, 1).T
-    if rotors:
-        M[body.iv, body.iv] += np.asarray(robot.armature, dtype=float)  # reflected rotors
-    inv = np.linalg.inv(M)
-    inertia = np.linalg.inv(inv[3:6, 3:6])
-    return 0.5 * (inertia + inertia.T)
-
-
-def mpc_robot(robot: Robot) -> Robot:
-    """``robot`` with ``lumped_inertia`` replaced by :func:`articulated_inertia` (without
-    the rotors): the single-rigid-body model the HKD-MPC is built for.
-
-    Without the rotors because it tracks better: built-in trot, MuJoCo, 20 s, fixed lag 4 /
-    8 ms: roll RMS 0.017 / 0.009 rad against 0.063 / 0.037 with them (a slowly growing
-    roll oscillation); PyBullet, which has no rotor inertia, does not care (0.011 both).
-    """
-    import dataclasses
-
-    return dataclasses.replace(robot, lumped_inertia=articulated_inertia(robot))

@@ -133,7 +133,6 @@ def execute(
     from tqdm import tqdm
 
     from quadretarget.control.settings import load_control_settings
-    from quadretarget.control.wholebody import mpc_robot
     from quadretarget.eval.closed_loop import run_closed_loop
     from quadretarget.eval.metrics import compute_metrics
     from quadretarget.eval.plots import plot_tracking
@@ -146,7 +145,7 @@ def execute(
     _check_duration(duration)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
-    mpc = HKDMPC(mpc_robot(robot), reference, load_mpc_settings(settings.mpc_preset))
+    mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt)
     tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-", dir=out.resolve().parent))
     recorder = None

@@ -10,6 +10,7 @@ constrained on the terminal state.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -25,6 +26,7 @@ from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
 from quadretarget.robots import get_robot
+from quadretarget.robots.inertia import articulated_inertia
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
 from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
@@ -33,6 +35,13 @@ GRAVITY = 9.81
 # warm-solve outcomes retried at once from the reference (the warm start was too far off)
 _RETRY = (SolveStatus.REGULARIZATION_FAILED, SolveStatus.NONFINITE,
           SolveStatus.LINE_SEARCH_FAILED)
+
+
+def _rigid_body_robot(robot: Robot, body_inertia: str) -> Robot:
+    """``robot`` as the HKD model sees it: ``lumped_inertia`` is the model's body inertia."""
+    if body_inertia == "composite":
+        return robot
+    return dataclasses.replace(robot, lumped_inertia=articulated_inertia(robot))
 
 
 class HKDMPC:
@@ -54,7 +63,8 @@ class HKDMPC:
         s = self.settings
         self.N = s.nodes
         self.dt = s.dt
-        self.problem = HKDProblem(load_library(self.robot), self.N, s.constraints.rules)
+        self.model_robot = _rigid_body_robot(self.robot, s.body_inertia)
+        self.problem = HKDProblem(load_library(self.model_robot), self.N, s.constraints.rules)
         self._prev: tuple[float, np.ndarray, SolveResult] | None = None
         self.last_result: SolveResult | None = None
         self._build_constant_weights()

@@ -65,6 +65,10 @@ class MPCSettings:
 
     dt: float = 0.011
     nodes: int = 42
+    # rigid-body inertia of the model: "articulated" (what the base shows with torque-
+    # controlled legs, robots.inertia.articulated_inertia) or "composite" (legs welded,
+    # robot.lumped_inertia)
+    body_inertia: str = "articulated"
     q_default: Vec3 = (0.0, -0.8, 1.8)  # swing joints after lift-off (canonical, rad)
     weights: Weights = dataclasses.field(default_factory=Weights)
     terminal: Terminal = dataclasses.field(default_factory=Terminal)
@@ -77,6 +81,8 @@ class MPCSettings:
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.nodes >= 2):
             raise ValueError("dt must be > 0 and nodes >= 2")
+        if self.body_inertia not in ("articulated", "composite"):
+            raise ValueError(f"body_inertia must be articulated or composite, got {self.body_inertia!r}")
         if len(self.terminal.body_scale) != 12:
             raise ValueError("terminal.body_scale needs 12 entries")
 

@@ -2,6 +2,7 @@
 # (paper-era trot weights, constraint and solver settings) unless noted.
 dt: 0.011                 # s, forward Euler step (paper)
 nodes: 42                 # horizon 0.462 s (paper)
+body_inertia: articulated # rigid-body inertia: articulated (legs torque-controlled) or composite
 q_default: [0.0, -0.8, 1.8]   # swing joint angles after lift-off, canonical (paper)
 weights:
   # pitch 8 (paper-era trot 5): a trotting leg cycle (forward high in swing, backward
