@@ -1,8 +1,5 @@
-"""Short closed-loop runs (2-3 s) of HKD-MPC + the 500 Hz low level in MuJoCo on the
-built-in trot and the authors' A1 trot CSV reference; determinism; the CLI's files.
-
-(PyBullet does not track either reference yet: its runs fall after about 2 s; see the
-closed-loop notes in the report. Its short stance test is in test_control_lowlevel.py.)"""
+"""Short closed-loop runs (3 s) of HKD-MPC + the 500 Hz low level in MuJoCo and PyBullet
+on the built-in trot and the authors' A1 trot CSV reference; determinism; the CLI's files."""
 
 from __future__ import annotations
 
@@ -50,14 +47,16 @@ def _check_tracking(log, duration):
     return m
 
 
-def test_builtin_trot_short():
+@pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
+def test_builtin_trot_short(kind):
     ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=4.0)
-    _check_tracking(_run(ref, "mujoco", 3.0), 3.0)
+    _check_tracking(_run(ref, kind, 3.0), 3.0)
 
 
-def test_authors_a1_trot_short(shared_dir):
+@pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
+def test_authors_a1_trot_short(shared_dir, kind):
     ref = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", "mini_cheetah")
-    _check_tracking(_run(ref, "mujoco", 3.0), 3.0)
+    _check_tracking(_run(ref, kind, 3.0), 3.0)
 
 
 def test_fixed_latency_runs_are_deterministic():

@@ -28,6 +28,11 @@ class SimParams:
       mujoco_dt: default MuJoCo physics step, s.
       pybullet_dt: default PyBullet physics step, s.
       pybullet_solver_iterations: PyBullet constraint-solver iterations per step.
+      pybullet_spinning_friction: PyBullet spinning (torsional) friction of every robot
+        link, replacing a URDF ``<contact>`` value (the Mini Cheetah's toes carry 0.3,
+        which locks a stance foot's rotation about the contact normal: planned +3 N lateral
+        stance forces came out as -28..+19 N and the trot fell within 2 s). MuJoCo's
+        condim-3 contacts have no torsional friction; 0 keeps the two simulators alike.
     """
 
     foot_friction: float = 1.0
@@ -39,6 +44,7 @@ class SimParams:
     mujoco_dt: float = 0.001
     pybullet_dt: float = 0.001
     pybullet_solver_iterations: int = 50
+    pybullet_spinning_friction: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.foot_friction <= 5.0:
@@ -47,6 +53,8 @@ class SimParams:
             raise ValueError("contact_timeconst and contact_dampratio must be positive")
         if self.mujoco_dt <= 0 or self.pybullet_dt <= 0:
             raise ValueError("mujoco_dt and pybullet_dt must be positive")
+        if self.pybullet_spinning_friction < 0:
+            raise ValueError("pybullet_spinning_friction must be >= 0")
         if self.pybullet_solver_iterations < 1:
             raise ValueError("pybullet_solver_iterations must be >= 1")
 

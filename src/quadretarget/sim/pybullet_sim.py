@@ -137,7 +137,8 @@ class PybulletSimulator(Simulator):
     def _configure_dynamics(self) -> None:
         c, rid, p = self._client, self._robot_id, self.params
         for link in [-1, *self._links]:
-            c.changeDynamics(rid, link, lateralFriction=p.foot_friction)
+            c.changeDynamics(rid, link, lateralFriction=p.foot_friction,
+                             spinningFriction=p.pybullet_spinning_friction)
         for link, full in _urdf_inertias(self.robot.urdf_path).items():
             good = physical_inertia(full)
             if not np.array_equal(good, full) and link in self._link_index_by_name():
