@@ -14,7 +14,7 @@ from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
 from quadretarget.robots.inertia import articulated_inertia
 from quadretarget.sim import make_simulator
-from quadretarget.sim.base import rot_from_quat
+from quadretarget.spatial import rot_from_quat
 
 
 @pytest.fixture(scope="module")

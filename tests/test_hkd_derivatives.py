@@ -14,7 +14,6 @@ import pytest
 
 from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
-from quadretarget.hkd.frames import rotation_matrix
 from quadretarget.hkd.symbolic import (
     HKDSymbolic,
     relaxed_barrier,
@@ -25,6 +24,7 @@ from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.solver import Derivatives
 from quadretarget.solver.fdcheck import assert_jacobian, fd_jacobian
+from quadretarget.spatial import rot_zyx
 
 CONTACTS = [(1, 0, 0, 1), (0, 1, 1, 0), (1, 1, 1, 1), (0, 0, 0, 0), (1, 1, 0, 1)]
 
@@ -39,7 +39,7 @@ def _sample(rng, robot, c):
     eul = rng.normal(0, 0.15, 3)
     p = np.array([0.1, -0.05, 0.27]) + rng.normal(0, 0.02, 3)
     q = robot.nominal_q + rng.normal(0, 0.2, 12)
-    R = rotation_matrix(eul)
+    R = rot_zyx(eul)
     feet = p + (foot_positions(robot, q) - robot.com_offset) @ R.T
     feet[:, 2] = robot.foot_radius + rng.normal(0, 0.003, 4)
     qd = np.where(np.asarray(c, bool)[:, None], feet, q.reshape(4, 3)).ravel()
@@ -165,7 +165,7 @@ def test_casadi_feet_match_numpy_kinematics(sym):
     rng = np.random.default_rng(5)
     robot = sym.robot
     x, _u, _par = _sample(rng, robot, (0, 0, 0, 0))
-    R = rotation_matrix(x[0:3])
+    R = rot_zyx(x[0:3])
     want = x[3:6] + (foot_positions(robot, x[12:24]) - robot.com_offset) @ R.T
     np.testing.assert_allclose(np.array(sym.feet(x)).T, want, atol=1e-12)
 

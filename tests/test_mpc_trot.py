@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 
 from quadretarget.errors import QuadretargetError
-from quadretarget.hkd.frames import rotation_matrix
 from quadretarget.mpc import HKDMPC, Plan, measured_state
 from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
+from quadretarget.spatial import rot_zyx
 
 T_TROT = 2.05  # s, inside the steady trot of the built-in gait (after stand and ramp)
 
@@ -39,7 +39,7 @@ def _touchdown_heights(mpc: HKDMPC, plan: Plan) -> list[float]:
         for leg in range(4):
             if not flags[k - 1, leg] and flags[k, leg]:
                 x = res.xs[k]
-                R = rotation_matrix(x[0:3])
+                R = rot_zyx(x[0:3])
                 q = x[12:24]
                 foot = x[3:6] + R @ (foot_positions(robot, q)[leg] - robot.com_offset)
                 out.append(foot[2] - robot.foot_radius)
@@ -134,7 +134,7 @@ def test_measured_state_uses_full_fk_for_stance(robot):
     p, eul = np.array([0.0, 0.0, 0.3]), np.array([0.3, 0.05, -0.04])
     c = np.array([True, False, False, True])
     x = measured_state(robot, p, eul, np.zeros(3), np.zeros(3), q, None, c)
-    feet = p + (foot_positions(robot, q) - robot.com_offset) @ rotation_matrix(eul).T
+    feet = p + (foot_positions(robot, q) - robot.com_offset) @ rot_zyx(eul).T
     np.testing.assert_allclose(x[12:15], feet[0])  # z not zeroed
     np.testing.assert_allclose(x[15:18], q[3:6])
     np.testing.assert_allclose(x[21:24], feet[3])

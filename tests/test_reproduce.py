@@ -22,7 +22,7 @@ from quadretarget.eval.snapshots import (
 )
 from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
-from quadretarget.sim.base import quat_from_eul, rot_from_quat
+from quadretarget.spatial import quat_from_eul, rot_from_quat
 
 
 def _png(path: Path) -> np.ndarray:

@@ -12,7 +12,6 @@ from scipy.spatial import ConvexHull
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots import get_robot
-from quadretarget.sim.base import rot_from_quat
 from quadretarget.sim.collision import (
     fibonacci_directions,
     hull_error,
@@ -22,6 +21,7 @@ from quadretarget.sim.collision import (
     write_hull_obj,
 )
 from quadretarget.sim.pybullet_sim import PybulletSimulator
+from quadretarget.spatial import rot_from_quat
 
 
 def _collision_meshes(urdf: Path) -> list[Path]:

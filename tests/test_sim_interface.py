@@ -8,7 +8,8 @@ import pytest
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots import get_robot
 from quadretarget.sim import SimulationError, make_simulator
-from quadretarget.sim.base import compute_n_substeps, eul_from_rot, quat_from_eul, rot_from_quat
+from quadretarget.sim.base import compute_n_substeps
+from quadretarget.spatial import eul_from_rot, quat_from_eul, rot_from_quat
 
 SIMS = ["mujoco", "pybullet"]
 

@@ -8,8 +8,8 @@ import math
 import numpy as np
 import pytest
 
+from quadretarget import quat
 from quadretarget.errors import QuadretargetError
-from quadretarget.source import quat
 from quadretarget.source.motion import load_motion
 
 

@@ -406,6 +406,7 @@ def run_baseline_case(
 ) -> dict[str, Any]:
     """The A1 policy directly on the Mini Cheetah in PyBullet; writes ``out/baseline/``
     (``video.mp4`` too with ``video``: the recorded poses replayed at 20 frames/s)."""
+    from quadretarget import quat
     from quadretarget.eval.snapshots import (
         FRAME_SIZE,
         PoseReplay,
@@ -414,7 +415,6 @@ def run_baseline_case(
         snapshot_times,
     )
     from quadretarget.robots import get_robot
-    from quadretarget.source import quat
     from quadretarget.source.baseline import baseline_env, run_baseline
 
     folder = out / case.name

@@ -18,7 +18,6 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
-from quadretarget.hkd.frames import rotation_matrix, wrap_to_pi
 from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
 from quadretarget.mpc.forces import GRAVITY as FORCE_GRAVITY
 from quadretarget.mpc.forces import static_vertical_forces
@@ -30,6 +29,7 @@ from quadretarget.robots.inertia import articulated_inertia
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
 from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
+from quadretarget.spatial import rot_zyx, wrap_to_pi
 
 GRAVITY = 9.81
 # warm-solve outcomes retried at once from the reference (the warm start was too far off)
@@ -311,7 +311,7 @@ class HKDMPC:
         )
 
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:
-        R = rotation_matrix(x[0:3])
+        R = rot_zyx(x[0:3])
         q = x[12:24]
         return x[3:6] + (foot_positions(self.robot, q) - self.robot.com_offset) @ R.T
 

@@ -80,9 +80,9 @@ def measured_state(
             raise QuadretargetError(f"measured state part has shape {a.shape} (need {s}) or NaN")
     p, e, w, v, qj = arrs
     if feet_world is None:
-        from quadretarget.hkd.frames import rotation_matrix
+        from quadretarget.spatial import rot_zyx
 
-        R = rotation_matrix(e)
+        R = rot_zyx(e)
         feet_world = p + (foot_positions(robot, qj) - robot.com_offset) @ R.T
     feet = np.asarray(feet_world, dtype=float).reshape(4, 3)
     c = np.asarray(contact, dtype=bool).reshape(4)

@@ -18,6 +18,7 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
+from quadretarget.spatial import rot_zyx
 
 CONTACT_FILE = "contact_post.csv"
 STATE_FILE = "state_post.csv"
@@ -83,7 +84,7 @@ def read_csv_reference(directory: str | Path, robot: str = "mini_cheetah") -> Re
     eul[:, 0] = np.unwrap(eul[:, 0])
     joint = np.where(contact[:, :, None], target.nominal_q.reshape(4, 3), qd)
     foot_rel = qd.copy()
-    rot = _rotations(eul)
+    rot = rot_zyx(eul)
     for leg in range(4):
         swing = ~contact[:, leg]
         for k in np.flatnonzero(swing):
@@ -96,11 +97,6 @@ def read_csv_reference(directory: str | Path, robot: str = "mini_cheetah") -> Re
     )
 
 
-def _rotations(eul: np.ndarray) -> np.ndarray:
-    """Body->world rotations [T,3,3] for ZYX Euler angles [T,3] (yaw, pitch, roll)."""
-    from scipy.spatial.transform import Rotation
-
-    return Rotation.from_euler("ZYX", eul).as_matrix()
 
 
 def write_csv_reference(ref: Reference, directory: str | Path) -> Path:

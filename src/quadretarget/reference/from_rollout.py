@@ -66,6 +66,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import foot_position, foot_positions, leg_ik
+from quadretarget.spatial import rot_zyx
 
 PAPER_LAIKAGO = {"velocity_scale": 0.5, "height_scale": 1.0, "max_height": 0.28}
 
@@ -165,21 +166,6 @@ def schedule_stats(contact: np.ndarray, dt: float) -> dict:
     }
 
 
-def _rot_zyx(eul: np.ndarray) -> np.ndarray:
-    """Body->world rotations (T,3,3) for [yaw, pitch, roll] (T,3)."""
-    y, p, r = eul[:, 0], eul[:, 1], eul[:, 2]
-    cy, sy, cp, sp, cr, sr = np.cos(y), np.sin(y), np.cos(p), np.sin(p), np.cos(r), np.sin(r)
-    R = np.empty((len(eul), 3, 3))
-    R[:, 0, 0] = cy * cp
-    R[:, 0, 1] = cy * sp * sr - sy * cr
-    R[:, 0, 2] = cy * sp * cr + sy * sr
-    R[:, 1, 0] = sy * cp
-    R[:, 1, 1] = sy * sp * sr + cy * cr
-    R[:, 1, 2] = sy * sp * cr - cy * sr
-    R[:, 2, 0] = -sp
-    R[:, 2, 1] = cp * sr
-    R[:, 2, 2] = cp * cr
-    return R
 
 
 def _rot2(yaw: float) -> np.ndarray:
@@ -431,8 +417,8 @@ def from_rollout_info(  # noqa: C901
     joint = np.clip(joint, tgt.joint_lower, tgt.joint_upper)
 
     # -- footholds ------------------------------------------------------------------------
-    rot = _rot_zyx(eul)
-    rot_src = _rot_zyx(eul_src)
+    rot = rot_zyx(eul)
+    rot_src = rot_zyx(eul_src)
     com_src = ro.com[idx]
     toe_src = ro.toe_pos[idx]
     src_c = centred_footprint(src)

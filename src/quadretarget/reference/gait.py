@@ -15,6 +15,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
+from quadretarget.spatial import rot_zyx
 
 # two alternating stance patterns per gait, legs FR, FL, HR, HL
 PATTERNS: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
@@ -96,7 +97,7 @@ def make_gait(
     omega = np.stack([np.zeros(n), np.zeros(n), wz], axis=1)
 
     # stance footholds: under the hip at touchdown, half a stance length ahead
-    rot = np.stack([_rot_z(y) for y in yaw])  # [n,3,3]
+    rot = rot_zyx(np.stack([yaw, np.zeros(n), np.zeros(n)], axis=1))  # [n,3,3]
     foot_rel = np.einsum("kij,lj->kli", rot, feet_base)  # nominal placement (while swinging)
     foot_rel[:, :, 2] = robot.foot_radius - z_com
     for i in range(schedule.n_phases):
@@ -111,7 +112,7 @@ def make_gait(
                 k_end = min(n, int(round(schedule.end[j] / dt)) + 1)
                 j += 1
             t_stance = (k_end - 1 - k0) * dt
-            hold = pos[k0] + _rot_z(yaw[k0]) @ feet_base[leg] + 0.5 * vel[k0] * t_stance
+            hold = pos[k0] + rot[k0] @ feet_base[leg] + 0.5 * vel[k0] * t_stance
             hold[2] = robot.foot_radius
             foot_rel[k0:k_end, leg] = hold - pos[k0:k_end]
     joint = np.tile(robot.nominal_q, (n, 1))
@@ -120,8 +121,3 @@ def make_gait(
         foot_rel=foot_rel, contact=contact, schedule=schedule,
         source=f"gait:{gait} speed={speed:g} yaw_rate={yaw_rate:g} height={z_com:.3f}",
     )
-
-
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import abc
 import dataclasses
-import math
 from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.spatial import eul_from_rot, quat_from_eul, rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
@@ -79,45 +79,6 @@ class SimState:
     foot_contact: np.ndarray
     body_contact: bool
     tau: np.ndarray
-
-
-# --------------------------------------------------------------------------- rotations
-
-
-def quat_from_eul(eul: np.ndarray) -> np.ndarray:
-    """(3,) [yaw, pitch, roll] ZYX -> (4,) quaternion [w, x, y, z] of Rz Ry Rx."""
-    y, p, r = (0.5 * float(a) for a in eul)
-    cy, sy, cp, sp, cr, sr = (
-        math.cos(y), math.sin(y), math.cos(p), math.sin(p), math.cos(r), math.sin(r)
-    )
-    return np.array(
-        [
-            cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-        ]
-    )
-
-
-def rot_from_quat(quat: np.ndarray) -> np.ndarray:
-    """(4,) [w, x, y, z] (normalized here) -> (3, 3) rotation matrix."""
-    w, x, y, z = np.asarray(quat, dtype=float) / np.linalg.norm(quat)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
-def eul_from_rot(R: np.ndarray) -> np.ndarray:
-    """(3, 3) body->world rotation -> (3,) [yaw, pitch, roll] with R = Rz Ry Rx."""
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    pitch = math.asin(max(-1.0, min(1.0, -R[2, 0])))
-    roll = math.atan2(R[2, 1], R[2, 2])
-    return np.array([yaw, pitch, roll])
 
 
 # --------------------------------------------------------------------------- rates

@@ -36,11 +36,13 @@ import pybullet_data
 from pybullet_utils import bullet_client
 
 from quadretarget.errors import QuadretargetError
-from quadretarget.sim.base import Simulator, rot_from_quat
+from quadretarget.quat import multiply as quat_multiply_xyzw
+from quadretarget.sim.base import Simulator
 from quadretarget.sim.collision import hull_urdf
 from quadretarget.sim.mjcf import physical_inertia
 from quadretarget.sim.mujoco_sim import FOOT_ZONE
 from quadretarget.sim.params import SimParams, sim_params
+from quadretarget.spatial import quat_from_rot, rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
@@ -177,7 +179,7 @@ class PybulletSimulator(Simulator):
         c.restoreState(stateId=self._initial_state)
         R = rot_from_quat(quat)
         com_world = base_pos + R @ self._com_pos
-        orn = _quat_mul_xyzw(_xyzw(quat), self._com_orn)
+        orn = quat_multiply_xyzw(_xyzw(quat), self._com_orn)
         c.resetBasePositionAndOrientation(rid, com_world.tolist(), orn.tolist())
         c.resetBaseVelocity(rid, [0, 0, 0], [0, 0, 0])
         for j, qj in zip(self._joints, q_urdf):
@@ -213,7 +215,7 @@ class PybulletSimulator(Simulator):
         offset = R @ self._com_pos
         pos = np.array(com) - offset
         vel = np.array(v_com) - _cross(w_world, offset)
-        quat = _quat_from_rot(R)
+        quat = quat_from_rot(R)
         omega = R.T @ w_world
         q = np.array([s[0] for s in states])
         qd = np.array([s[1] for s in states])
@@ -325,36 +327,3 @@ def _wxyz(q_xyzw: np.ndarray) -> np.ndarray:
 
 def _xyzw(q_wxyz: np.ndarray) -> np.ndarray:
     return np.array([q_wxyz[1], q_wxyz[2], q_wxyz[3], q_wxyz[0]], dtype=float)
-
-
-def _quat_mul_xyzw(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return np.array(
-        [
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz,
-        ]
-    )
-
-
-def _quat_from_rot(R: np.ndarray) -> np.ndarray:
-    """(3,3) rotation -> (4,) [w, x, y, z] with w >= 0."""
-    tr = R[0, 0] + R[1, 1] + R[2, 2]
-    if tr > 0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = [0.25 * s, (R[2, 1] - R[1, 2]) / s, (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s]
-    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
-        q = [(R[2, 1] - R[1, 2]) / s, 0.25 * s, (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s]
-    elif R[1, 1] > R[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
-        q = [(R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s, 0.25 * s, (R[1, 2] + R[2, 1]) / s]
-    else:
-        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
-        q = [(R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s]
-    q = np.array(q)
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadretarget import quat
 from quadretarget.errors import QuadretargetError
-from quadretarget.source import quat
 from quadretarget.source.env import OBS_DIM, SourceEnv, env_config
 from quadretarget.source.motion import load_motion
 from quadretarget.source.policy import load_ppo_zip

@@ -27,9 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quadretarget import quat
 from quadretarget.config import load_preset
 from quadretarget.errors import QuadretargetError
-from quadretarget.source import quat
 from quadretarget.source.motion import JOINTS, POS, ROT, MotionClip
 
 OBS_DIM = 160

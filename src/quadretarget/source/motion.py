@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadretarget import quat
 from quadretarget.errors import QuadretargetError
-from quadretarget.source import quat
 
 FRAME_SIZE = 19
 POS = slice(0, 3)

@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
+from quadretarget import quat
 from quadretarget.errors import QuadretargetError
-from quadretarget.source import quat
 from quadretarget.source.contacts import classify_gait, debounce, stride_period
 from quadretarget.source.env import ACT_DIM, OBS_DIM, SourceEnv, SourceEnvConfig, env_config
 from quadretarget.source.motion import MotionClip, load_motion
