@@ -19,7 +19,7 @@ stand:
   kd: [2.0, 2.0, 2.0]         # N m s/rad
 swing:
   height: 0.07                # m, h of the swing curve (0.06-0.08)
-  kp: [700.0, 700.0, 100.0]   # N/m, Cartesian PD, body axes
+  kp: [700.0, 700.0, 400.0]   # N/m, Cartesian PD, body axes
   kd: [7.0, 7.0, 7.0]         # N s/m
   joint_damping: 0.15         # N m s/rad (0.1-0.2)
   foothold_window: 0.04       # s, moving average of the MPC foothold

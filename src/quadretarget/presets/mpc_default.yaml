@@ -10,10 +10,10 @@ weights:
   # momentum, a drift the single rigid body cannot see. Built-in trot, 20 s, pitch RMS:
   # 5 -> 0.070 MuJoCo / 0.087 PyBullet, 8 -> 0.061 / 0.076, 15 -> 0.046 / 0.059, but at
   # 10 and above 84-node replans under state noise fail (test_mpc_trot noisy test)
-  eul: [10.0, 8.0, 5.0]  # yaw pitch roll
+  eul: [10.0, 20.0, 20.0]  # yaw pitch roll
   pos: [0.0, 0.0, 20.0]   # CoM x y z (world)
-  omega: [0.1, 0.1, 0.5]  # body angular velocity
-  vel: [4.0, 4.0, 10.0]   # CoM velocity (world)
+  omega: [0.5, 0.1, 0.5]  # body angular velocity
+  vel: [10.0, 1.0, 10.0]   # CoM velocity (world)
   swing_joint: [0.5, 0.5, 0.5]   # abad hip knee of a swinging leg
   foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference (the code: lateral only)
   # force / joint-velocity regularization: the paper-era trot used 0.2 / 0.5, pace 0.1 /
@@ -21,7 +21,7 @@ weights:
   # the attitude weights (a 1 N deviation cost as much as 0.2 rad of roll), and the swing
   # joint velocities' 0.5 made the MPC sink the body 1.5 cm and trot 15 % slow in its own
   # model (fewer joint radians to reach the ground): one set for every motion.
-  force: 0.02             # N^-2 vs the static vertical split
+  force: 0.005            # N^-2 vs the static vertical split
   joint_velocity: 0.05    # (rad/s)^-2 of a swinging leg
   smooth_force: 0.0       # toward the previous solution (paper: "smoothness")
   smooth_joint_velocity: 0.0
