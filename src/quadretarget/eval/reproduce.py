@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import write_text_atomic
 
 TARGET = "mini_cheetah"
 TARGET_SIM = "mujoco"
@@ -660,10 +661,7 @@ def update_readme(readme: Path, out: Path) -> None:
     head, rest = text.split(README_BEGIN, 1)
     tail = rest.split(README_END, 1)[1]
     new = head + README_BEGIN + "\n" + "\n".join(body).strip() + "\n" + README_END + tail
-    fd, tmp = tempfile.mkstemp(dir=readme.resolve().parent, suffix=".md")
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        f.write(new)
-    os.replace(tmp, readme)
+    write_text_atomic(readme, new)
 
 
 # --------------------------------------------------------------------------- command

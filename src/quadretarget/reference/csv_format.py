@@ -10,13 +10,12 @@ CoM (world axes), swing ``qd`` = joint angles (canonical convention).
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import write_text_atomic
 from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.spatial import rot_zyx
 
@@ -116,8 +115,5 @@ def write_csv_reference(ref: Reference, directory: str | Path) -> Path:
         x = np.concatenate([r["eul"], r["pos"], r["omega"], r["vel"], qd.reshape(-1, 12)], axis=1)
         lines_s.extend(f"{i}," + ",".join(repr(float(v)) for v in row) for row in x)
     for name, lines in ((CONTACT_FILE, lines_c), (STATE_FILE, lines_s)):
-        fd, tmp = tempfile.mkstemp(dir=directory)
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write("\n".join(lines) + "\n")
-        os.replace(tmp, directory / name)
+        write_text_atomic(directory / name, "\n".join(lines) + "\n")
     return directory

@@ -9,14 +9,13 @@ on the ground has z = robot.foot_radius.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import save_npz_atomic
 
 STATE_DIM = 24
 
@@ -183,23 +182,13 @@ class Reference:
     # -- persistence -----------------------------------------------------------------------
     def save_npz(self, path: str | Path) -> Path:
         """Write to ``path`` (.npz) atomically."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
-        os.close(fd)
-        try:
-            np.savez(
-                tmp, format="quadretarget.Reference/1", robot=self.robot, source=self.source,
-                time=self.time, eul=self.eul, pos=self.pos, omega=self.omega, vel=self.vel,
-                joint=self.joint, foot_rel=self.foot_rel, contact=self.contact,
-                phase_contacts=self.schedule.contacts, phase_start=self.schedule.start,
-                phase_end=self.schedule.end,
-            )
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+        return save_npz_atomic(
+            path, format="quadretarget.Reference/1", robot=self.robot, source=self.source,
+            time=self.time, eul=self.eul, pos=self.pos, omega=self.omega, vel=self.vel,
+            joint=self.joint, foot_rel=self.foot_rel, contact=self.contact,
+            phase_contacts=self.schedule.contacts, phase_start=self.schedule.start,
+            phase_end=self.schedule.end,
+        )
 
     @classmethod
     def load_npz(cls, path: str | Path) -> Reference:

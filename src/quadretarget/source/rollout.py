@@ -15,8 +15,6 @@ inertial frame turned z-up. *CoM* is the whole-body centre of mass (all PyBullet
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import time as _time
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -25,6 +23,7 @@ import numpy as np
 
 from quadretarget import quat
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import save_npz_atomic, write_text_atomic
 from quadretarget.source.contacts import classify_gait, debounce, stride_period
 from quadretarget.source.env import ACT_DIM, OBS_DIM, SourceEnv, SourceEnvConfig, env_config
 from quadretarget.source.motion import MotionClip, load_motion
@@ -88,17 +87,7 @@ class Rollout:
 
     def save_npz(self, path: str | Path) -> Path:
         """Write atomically to ``path``."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(suffix=".npz", dir=path.parent)
-        os.close(fd)
-        try:
-            np.savez_compressed(tmp, format=FORMAT, **asdict(self))
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return path
+        return save_npz_atomic(path, compressed=True, format=FORMAT, **asdict(self))
 
     @classmethod
     def load_npz(cls, path: str | Path) -> Rollout:
@@ -374,10 +363,5 @@ def write_rollout_dir(ro: Rollout, out: str | Path) -> tuple[Path, Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     npz = ro.save_npz(out / "rollout.npz")
-    fd, tmp = tempfile.mkstemp(suffix=".json", dir=out)
-    with os.fdopen(fd, "w", encoding="utf-8") as f:
-        json.dump(ro.summary(), f, indent=2)
-        f.write("\n")
-    js = out / "summary.json"
-    os.replace(tmp, js)
+    js = write_text_atomic(out / "summary.json", json.dumps(ro.summary(), indent=2) + "\n")
     return npz, js
