@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from quadretarget.control.settings import ControlSettings, load_control_settings
-from quadretarget.control.swing import swing_point
+from quadretarget.control.swing import swing_point, swing_state
 from quadretarget.errors import QuadretargetError
 
 P0 = np.array([0.1, -0.1, 0.015])
@@ -36,6 +36,18 @@ def test_swing_velocity_is_the_derivative():
         assert np.allclose((p_plus - p_minus) / (2 * eps), v, atol=1e-6)
 
 
+def test_swing_acceleration_is_the_derivative_of_velocity():
+    T, h, eps = 0.2, 0.07, 1e-6
+    for t in np.linspace(0.005, T - 0.005, 23):
+        if abs(t - T / 2) < 2 * eps:
+            continue
+        _, v_plus, _ = swing_state(P0, P1, h, T, t + eps)
+        _, v_minus, _ = swing_state(P0, P1, h, T, t - eps)
+        _, _, a = swing_state(P0, P1, h, T, t)
+        assert np.allclose((v_plus - v_minus) / (2 * eps), a, atol=1e-4)
+    assert np.allclose(swing_state(P0, P1, h, T, T + 0.1)[2], 0.0)
+
+
 def test_swing_clips_outside_the_window():
     p, v = swing_point(P0, P1, 0.07, 0.2, 0.5)
     assert np.allclose(p, P1) and np.allclose(v, 0.0)
@@ -47,7 +59,9 @@ def test_default_preset_matches_the_facts():
     s = load_control_settings("control_default")
     assert s == dataclasses.replace(s)  # frozen, comparable
     assert s.control_dt == 0.002 and s.replan_ticks == 11
-    assert s.swing.kp == (700.0, 700.0, 100.0) and s.swing.kd == (7.0, 7.0, 7.0)
+    # x, y stiffness as in the facts; z 100 -> 400 N/m (feet landed 24 ms late)
+    assert s.swing.kp[:2] == (700.0, 700.0) and s.swing.kd == (7.0, 7.0, 7.0)
+    assert s.swing_joint_state in ("measured", "planned")
     assert s.stand.kp == (100.0, 50.0, 50.0)
     assert 0.06 <= s.swing.height <= 0.08
 

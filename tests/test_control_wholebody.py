@@ -101,3 +101,26 @@ def test_mpc_model_uses_the_articulated_inertia(robot):
     assert np.allclose(mpc.model_robot.com_offset, robot.com_offset)
     composite = dataclasses.replace(load_mpc_settings(), body_inertia="composite")
     assert HKDMPC(robot, ref, composite).model_robot is robot
+
+
+def test_leg_mass_is_the_joint_block_of_the_mass_matrix(robot):
+    """Per leg: symmetric positive definite, and qd^T M qd equals twice the kinetic energy
+    of that leg alone moving, base at rest (Pinocchio's full mass matrix + armature)."""
+    import pinocchio as pin
+
+    body = WholeBody(robot)
+    q = np.asarray(robot.nominal_q, dtype=float) + 0.1
+    mass = body.leg_mass(q)
+    full = pin.crba(body.model, body.data, body.q)
+    full = np.triu(full) + np.triu(full, 1).T
+    rng = np.random.default_rng(0)
+    for leg in range(4):
+        m = mass[leg]
+        assert np.allclose(m, m.T) and np.all(np.linalg.eigvalsh(m) > 0)
+        qd = np.zeros(12)
+        qd[3 * leg : 3 * leg + 3] = rng.normal(size=3)
+        v = np.zeros(body.model.nv)
+        v[body.iv] = body.sign * qd
+        e_full = v @ full @ v + qd @ (np.asarray(robot.armature) * qd)
+        e_leg = qd[3 * leg : 3 * leg + 3] @ m @ qd[3 * leg : 3 * leg + 3]
+        assert e_leg == pytest.approx(e_full, rel=1e-9)

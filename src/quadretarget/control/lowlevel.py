@@ -28,7 +28,7 @@ import numpy as np
 
 from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
-from quadretarget.control.swing import swing_point
+from quadretarget.control.swing import swing_state
 from quadretarget.control.wholebody import WholeBody
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -95,7 +95,14 @@ class LowLevelController:
         self._swinging = np.zeros(4, dtype=bool)
         self._p0 = np.zeros((4, 3))
         self._t0 = np.zeros(4)
-        self._t1 = np.zeros(4)
+        self._t1 = np.full(4, -np.inf)
+        self._landed = np.zeros(4, dtype=bool)  # touched down early in this swing window
+        sw = settings.swing
+        self.feedforward = sw.feedforward
+        self.lead = sw.touchdown_lead
+        self.reach_time = sw.reach_time
+        self.reach_speed = sw.reach_speed
+        self.early_phase = sw.early_contact_phase
         self.last_swing_target = np.full((4, 3), np.nan)
 
     # ------------------------------------------------------------------ stand-up
@@ -149,34 +156,65 @@ class LowLevelController:
         forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
         force = np.empty((4, 3))
         damping = np.empty(4)
+        contact = np.asarray(state.foot_contact, dtype=bool)
+        ff_legs = []
         for leg in range(4):
-            window = None if stance[leg] else self._swing_window(leg, t)
-            if window is None:
-                self._swinging[leg] = False
+            swing = False
+            if stance[leg]:
+                # late touchdown: keep reaching down until contact (at most reach_time)
+                swing = (self.reach_time > 0.0 and self._swinging[leg] and not contact[leg]
+                         and t < self._t1[leg] + self.reach_time)
+            else:
+                window = self._swing_window(leg, t)
+                if window is not None:
+                    if abs(window[1] - self._t1[leg]) > 1e-9:  # a new swing
+                        self._swinging[leg] = True
+                        self._landed[leg] = False
+                        self._p0[leg] = state.base_pos + R @ pos[leg]
+                        self._t0[leg] = t
+                        self._t1[leg] = window[1]
+                    elif (self._swinging[leg] and contact[leg] and self.early_phase < 1.0
+                          and t - self._t0[leg]
+                          >= self.early_phase * (self._t1[leg] - self._t0[leg])):
+                        self._landed[leg] = True  # early touchdown: stand from here
+                    swing = self._swinging[leg] and not self._landed[leg]
+            if not swing:
+                self._swinging[leg] = bool(self._swinging[leg] and not stance[leg]
+                                           and not self._landed[leg])
                 force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
                 damping[leg] = self.stance_damping
                 continue
-            restart = not self._swinging[leg]
-            if restart:
-                self._swinging[leg] = True
-                self._p0[leg] = state.base_pos + R @ pos[leg]
-                self._t0[leg] = t
-                self._t1[leg] = window[1]
+            restart = self._fh_n[leg] == 0 or t <= self._t0[leg] + 1e-12
             target = np.array(plan.footholds[leg], dtype=float)
             if not np.all(np.isfinite(target)):
                 target = self._p0[leg].copy()
             target[2] = self.touchdown_z
             p1 = self._foothold(leg, target, restart)
             self.last_swing_target[leg] = p1
-            duration = max(self._t1[leg] - self._t0[leg], self.settings.control_dt)
-            p_des, v_des = swing_point(
-                self._p0[leg], p1, self.settings.swing.height, duration, t - self._t0[leg]
+            duration = max(self._t1[leg] - self._t0[leg] - self.lead, self.settings.control_dt)
+            tau_s = t - self._t0[leg]
+            p_des, v_des, a_des = swing_state(
+                self._p0[leg], p1, self.settings.swing.height, duration, tau_s
             )
+            if tau_s > duration and self.reach_speed > 0.0:  # past the curve: reach down
+                p_des[2] -= self.reach_speed * (tau_s - duration)
+                v_des[2] = -self.reach_speed
             r_des = Rt @ (p_des - state.base_pos)
             rdot_des = Rt @ v_des + still[leg]
             force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
             damping[leg] = self.swing_damping
-        tau = (np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd).reshape(12)
+            if self.feedforward:
+                ff_legs.append((leg, Rt @ a_des))
+        tau = np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd
+        if ff_legs:
+            mass = self.body.leg_mass(state.q)
+            for leg, acc in ff_legs:
+                try:
+                    qdd = np.linalg.solve(jac[leg], acc)
+                except np.linalg.LinAlgError:
+                    continue
+                tau[leg] += mass[leg] @ qdd
+        tau = tau.reshape(12)
         if self.gravity:
             tau += self.body.leg_gravity(R, state.q)
         tau += self.friction * np.tanh(state.qd / self.friction_velocity) + self.viscous * state.qd

@@ -43,12 +43,25 @@ class SwingSettings:
     joint_damping: float = 0.15  # N m s/rad
     foothold_window: float = 0.04  # s, moving average of the MPC foothold
     touchdown_depth: float = 0.0  # m, touchdown target below the foot-on-ground height
+    # add the leg's inertia (joint-space mass block, rotors included) times the curve's
+    # acceleration: tau += M_l J_l^-1 R^T a_des
+    feedforward: bool = False
+    touchdown_lead: float = 0.0  # s, the curve reaches the foothold this long before touchdown
+    # a scheduled stance foot not yet on the ground keeps the swing law, its target going
+    # on down at reach_speed, for at most reach_time s (0: switch to stance at once)
+    reach_time: float = 0.0  # s
+    reach_speed: float = 0.0  # m/s
+    # a swing foot that touches the ground past this fraction of its swing stands (the
+    # stance law, with the MPC's force, zero for a leg it plans swinging); >= 1: never
+    early_contact_phase: float = 1.0
 
     def __post_init__(self) -> None:
         _triple("kp", self.kp)
         _triple("kd", self.kd)
         if not 0.0 < self.height < 0.5:
             raise ValueError("swing height must be in (0, 0.5) m")
+        if self.touchdown_lead < 0 or self.reach_time < 0 or self.reach_speed < 0:
+            raise ValueError("touchdown_lead, reach_time and reach_speed must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -84,6 +97,9 @@ class ControlSettings:
     # (robot.joint_damping) while walking: tau += f_c tanh(qd / friction_velocity) + b qd
     joint_friction_compensation: bool = True
     friction_velocity: float = 0.05  # rad/s, smoothing of sign(qd)
+    # the swing legs' joint angles in the MPC's measured state: "measured", or "planned"
+    # (the plan in use predicts them; the low level swings along its own curve)
+    swing_joint_state: str = "measured"
     stand: StandSettings = field(default_factory=StandSettings)
     swing: SwingSettings = field(default_factory=SwingSettings)
     stance: StanceSettings = field(default_factory=StanceSettings)
@@ -94,6 +110,8 @@ class ControlSettings:
             raise ValueError("control_dt, replan_ticks and reference_mass must be positive")
         if self.friction_velocity <= 0:
             raise ValueError("friction_velocity must be positive")
+        if self.swing_joint_state not in ("measured", "planned"):
+            raise ValueError("swing_joint_state must be 'measured' or 'planned'")
 
 
 def load_control_settings(name: str = "control_default") -> ControlSettings:

@@ -12,34 +12,51 @@ from __future__ import annotations
 import numpy as np
 
 
-def _bezier(s: float) -> tuple[float, float]:
-    """Cubic Bezier blend b(s) = 3 s^2 - 2 s^3 and its derivative db/ds, s clipped to [0, 1]."""
-    s = min(max(s, 0.0), 1.0)
-    return 3.0 * s * s - 2.0 * s * s * s, 6.0 * s * (1.0 - s)
+def _bezier(s: float) -> tuple[float, float, float]:
+    """b(s) = 3 s^2 - 2 s^3, db/ds and d2b/ds2, s clipped to [0, 1] (derivatives 0 outside)."""
+    if s <= 0.0:
+        return 0.0, 0.0, 0.0
+    if s >= 1.0:
+        return 1.0, 0.0, 0.0
+    return 3.0 * s * s - 2.0 * s * s * s, 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
+
+
+def swing_state(
+    p0: np.ndarray, p1: np.ndarray, height: float, duration: float, t: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Desired foot position (3,) m, velocity (3,) m/s and acceleration (3,) m/s^2, world,
+    ``t`` s after lift-off.
+
+    ``t`` outside [0, duration] is clipped (before lift-off: at p0; after touchdown: at p1,
+    at rest).
+    """
+    if duration <= 0.0:
+        raise ValueError("swing duration must be positive")
+    s = t / duration
+    b, db, ddb = _bezier(s)
+    pos = np.empty(3)
+    vel = np.empty(3)
+    acc = np.empty(3)
+    d = p1[:2] - p0[:2]
+    pos[:2] = p0[:2] + d * b
+    vel[:2] = d * db / duration
+    acc[:2] = d * ddb / duration**2
+    top = p0[2] + height
+    if s < 0.5:
+        bz, dbz, ddbz = _bezier(2.0 * s)
+        lo, dz = p0[2], top - p0[2]
+    else:
+        bz, dbz, ddbz = _bezier(2.0 * s - 1.0)
+        lo, dz = top, p1[2] - top
+    pos[2] = lo + dz * bz
+    vel[2] = dz * dbz * 2.0 / duration
+    acc[2] = dz * ddbz * 4.0 / duration**2
+    return pos, vel, acc
 
 
 def swing_point(
     p0: np.ndarray, p1: np.ndarray, height: float, duration: float, t: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Desired foot position (3,) m and velocity (3,) m/s, world, ``t`` s after lift-off.
-
-    ``t`` outside [0, duration] is clipped (before lift-off: at p0; after touchdown: at p1).
-    """
-    if duration <= 0.0:
-        raise ValueError("swing duration must be positive")
-    s = t / duration
-    b, db = _bezier(s)
-    pos = np.empty(3)
-    vel = np.empty(3)
-    pos[:2] = p0[:2] + (p1[:2] - p0[:2]) * b
-    vel[:2] = (p1[:2] - p0[:2]) * db / duration if 0.0 < s < 1.0 else 0.0
-    top = p0[2] + height
-    if s < 0.5:
-        bz, dbz = _bezier(2.0 * s)
-        pos[2] = p0[2] + (top - p0[2]) * bz
-        vel[2] = (top - p0[2]) * dbz * 2.0 / duration if s > 0.0 else 0.0
-    else:
-        bz, dbz = _bezier(2.0 * s - 1.0)
-        pos[2] = top + (p1[2] - top) * bz
-        vel[2] = (p1[2] - top) * dbz * 2.0 / duration if s < 1.0 else 0.0
+    """Desired foot position (3,) m and velocity (3,) m/s, world (:func:`swing_state`)."""
+    pos, vel, _ = swing_state(p0, p1, height, duration, t)
     return pos, vel

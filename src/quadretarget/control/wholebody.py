@@ -44,6 +44,7 @@ class WholeBody:
         self.sign = np.asarray(robot.joint_sign, dtype=float)
         self.q = pin.neutral(self.model)
         self.v = np.zeros(self.model.nv)
+        self.armature = np.asarray(robot.armature, dtype=float)
 
     def _set_q(self, R: np.ndarray, q12: np.ndarray, base_pos: np.ndarray | None = None) -> None:
         pin = self._pin
@@ -63,6 +64,21 @@ class WholeBody:
         self._set_q(R, q12)
         g = self._pin.computeGeneralizedGravity(self.model, self.data, self.q)
         return self.sign * g[self.iv]
+
+    def leg_mass(self, q12: np.ndarray) -> np.ndarray:
+        """(4, 3, 3) kg m^2: per leg its joints' block of the joint-space mass matrix
+        (rotor armature on the diagonal), project convention: the inertia a leg's own
+        joint torques accelerate while the base is held still (swing feed-forward)."""
+        self._set_q(np.eye(3), q12)
+        m = self._pin.crba(self.model, self.data, self.q)
+        out = np.empty((4, 3, 3))
+        for leg in range(4):
+            iv = self.iv[3 * leg : 3 * leg + 3]
+            blk = m[np.ix_(iv, iv)]
+            blk = np.triu(blk) + np.triu(blk, 1).T  # crba fills the upper triangle
+            sg = self.sign[3 * leg : 3 * leg + 3]
+            out[leg] = sg[:, None] * blk * sg[None, :] + np.diag(self.armature[3 * leg : 3 * leg + 3])
+        return out
 
     def com(
         self, base_pos: np.ndarray, R: np.ndarray, base_vel: np.ndarray, omega: np.ndarray,

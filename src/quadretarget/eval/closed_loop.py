@@ -131,14 +131,46 @@ def measured_state(
     return x
 
 
+def planned_swing_joints(plan: Any, t: float, leg: int) -> np.ndarray | None:
+    """(3,) joint angles of swing leg ``leg`` at ``t`` in ``plan`` (linear between nodes),
+    or None where the plan does not have it swinging then."""
+    if plan is None:
+        return None
+    u = (t - float(plan.t0)) / float(plan.dt)
+    k = int(np.floor(u + 1e-9))
+    n = len(plan.contacts)
+    if k < 0 or k >= n or plan.contacts[k, leg]:
+        return None
+    j = slice(12 + 3 * leg, 15 + 3 * leg)
+    a = np.asarray(plan.states[k, j], dtype=float)
+    if k + 1 < n and plan.contacts[k + 1, leg]:
+        return a  # touches down at the next node: its entry holds a foot position
+    b = np.asarray(plan.states[k + 1, j], dtype=float)
+    return a + (b - a) * min(max(u - k, 0.0), 1.0)
+
+
 def _mpc_state(
-    mpc: Any, robot: Robot, state: SimState, t: float, body: WholeBody | None = None
+    mpc: Any, robot: Robot, state: SimState, t: float, body: WholeBody | None = None,
+    plan: Any = None,
 ) -> np.ndarray:
-    """The MPC's measured state at ``t``: stance flags as the MPC's node 0 expects them."""
+    """The MPC's measured state at ``t``: stance flags as the MPC's node 0 expects them.
+
+    With ``plan`` (the plan in use), a swinging leg's joint angles are the plan's own
+    prediction for ``t`` instead of the measured ones: the low level swings the foot along
+    its own curve, not the MPC's joint plan, so measured swing angles feed back a foot
+    that the MPC then tries to bring down (by lowering the body) for its touchdown.
+    """
     contact = mpc.contact_at(t) if hasattr(mpc, "contact_at") else None
     if contact is None:
         raise TypeError("the MPC must provide contact_at(t)")
-    return measured_state(robot, state, np.asarray(contact, dtype=bool), body)
+    contact = np.asarray(contact, dtype=bool)
+    x = measured_state(robot, state, contact, body)
+    if plan is not None:
+        for leg in np.flatnonzero(~contact):
+            q = planned_swing_joints(plan, t, int(leg))
+            if q is not None:
+                x[12 + 3 * leg : 15 + 3 * leg] = q
+    return x
 
 
 def start_pose(
@@ -237,7 +269,8 @@ def run_closed_loop(  # noqa: C901
             t = i * dt
             stance = np.asarray(reference.contact_at(t), dtype=bool)
             if i % settings.replan_ticks == 0 and pending is None:
-                x = _mpc_state(mpc, robot, state, t, low.body)
+                x = _mpc_state(mpc, robot, state, t, low.body,
+                               plan if settings.swing_joint_state == "planned" else None)
                 w0 = _time.perf_counter()
                 new = mpc.solve(t, x)
                 ms = (_time.perf_counter() - w0) * 1e3

@@ -1,0 +1,37 @@
+"""The MPC's measured state in the closed loop: swing-leg joint angles from the plan."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+from quadretarget.eval.closed_loop import planned_swing_joints
+
+
+def _plan():
+    n = 4
+    contacts = np.ones((n, 4), dtype=bool)
+    contacts[1:3, 0] = False  # leg 0 swings on nodes 1 and 2, lands at node 3
+    states = np.zeros((n + 1, 24))
+    states[1, 12:15] = [0.0, -0.8, 1.8]
+    states[2, 12:15] = [0.1, -0.6, 1.4]
+    states[3, 12:15] = [0.2, 0.1, 0.015]  # a foot position once standing
+    return SimpleNamespace(t0=1.0, dt=0.01, contacts=contacts, states=states)
+
+
+def test_planned_swing_joints_interpolate_between_swing_nodes():
+    plan = _plan()
+    q = planned_swing_joints(plan, 1.015, 0)
+    assert np.allclose(q, [0.05, -0.7, 1.6])
+    # the last swing node before touchdown holds (the next entry is a foot position)
+    assert np.allclose(planned_swing_joints(plan, 1.025, 0), [0.1, -0.6, 1.4])
+
+
+def test_planned_swing_joints_none_where_the_plan_has_the_leg_standing():
+    plan = _plan()
+    assert planned_swing_joints(plan, 1.005, 0) is None  # stance at node 0
+    assert planned_swing_joints(plan, 1.015, 1) is None  # another leg, standing
+    assert planned_swing_joints(plan, 0.9, 0) is None  # before the plan
+    assert planned_swing_joints(plan, 2.0, 0) is None  # after it
+    assert planned_swing_joints(None, 1.015, 0) is None
