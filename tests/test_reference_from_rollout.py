@@ -22,7 +22,7 @@ def trot(shared_dir):
 
 
 RAW = dict(stand_time=0.0, blend_time=0.0, min_phase=0.0, substep_timing=False, min_support=0,
-           max_single_stance=0.0, max_leg_extension=1.0)
+           max_single_stance=0.0, max_leg_extension=1.0, level_body=False)
 
 
 def test_reference_from_trot(trot):
@@ -109,7 +109,7 @@ def test_lead_in_stand_then_blend(trot):
     )
 
     mc = get_robot("mini_cheetah")
-    opts = RolloutReferenceOptions()
+    opts = RolloutReferenceOptions(level_body=False)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -264,3 +264,20 @@ def _rz(eul):
     return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
                      [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
                      [-sp, cp * sr, cp * cr]])
+
+
+def test_level_body_is_the_authors_post_processing(trot):
+    """Default: roll and pitch zero, velocity along the heading, one CoM height after the
+    blend; positions still integrate the velocities; yaw and the schedule as without it."""
+    ref = from_rollout(trot, "mini_cheetah")
+    raw = from_rollout(trot, "mini_cheetah", level_body=False)
+    assert np.all(ref.eul[:, 1:] == 0) and np.all(ref.omega[:, :2] == 0)
+    np.testing.assert_allclose(ref.eul[:, 0], raw.eul[:, 0])
+    np.testing.assert_array_equal(ref.contact, raw.contact)
+    yaw = ref.eul[:, 0]
+    lateral = -np.sin(yaw) * ref.vel[:, 0] + np.cos(yaw) * ref.vel[:, 1]
+    np.testing.assert_allclose(lateral, 0.0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(ref.pos[:, :2], axis=0),
+                               0.5 * (ref.vel[1:, :2] + ref.vel[:-1, :2]) * ref.dt, atol=1e-12)
+    after = ref.time >= 0.5 + 0.75 + 1e-9
+    assert np.ptp(ref.pos[after, 2]) < 1e-12 and np.all(ref.vel[after, 2] == 0)

@@ -36,6 +36,11 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    source's, both from the robot registry) and capped at ``max_height``; horizontal CoM
    velocity and displacement scaled by ``velocity_scale``; everything expressed in the
    source's heading frame at ``source_start`` (reference yaw 0, x = y = 0 at the stand).
+   With ``level_body`` (default), as the authors' post-processing of their A1 trot did
+   (roll, pitch, lateral and vertical velocity zeroed): the body is kept level, moves
+   along its heading at the source's (scaled) forward speed and at one CoM height (the
+   source's mean, scaled and capped); the roll, pitch, sway and bounce that the source
+   robot's own dynamics made are not asked of the target. Yaw follows the source.
 4. Swing joint angles: the source's canonical angles are the target's canonical angles
    (same convention for every robot), clipped to the target's joint limits.
 5. Stance footholds: each stance's source foothold (mean toe centre over its samples) as a
@@ -89,6 +94,7 @@ class RolloutReferenceOptions:
     min_phase: float = 0.022  # s, shorter phases are merged (0: no clean-up)
     max_leg_extension: float = 0.95  # hip-to-foot distance / (thigh + calf) in stance
     max_single_stance: float = 0.1  # s, one-leg phases up to this long join a neighbour
+    level_body: bool = True  # the authors' post-processing: no roll/pitch, sway or bounce
     single_stance_merge: str = "support"  # into the neighbour with more ("support") or fewer ("flight") legs
 
     def __post_init__(self) -> None:
@@ -302,6 +308,25 @@ def from_rollout(
     return from_rollout_info(rollout, target, options, **overrides)[0]
 
 
+def _level(pos, vel, eul, omega, w, dw, z_stand, n_lead, dt) -> None:
+    """In place: the body level (roll = pitch = 0), moving along its heading at the forward
+    speed (no lateral velocity in the heading frame), at one CoM height (the mean over the
+    source motion; no vertical velocity but the blend's): what the authors' post-processing
+    did to their A1 trot reference (shared/facts/hkd-mpc.md, reference format)."""
+    yaw = eul[:, 0]
+    cy, sy = np.cos(yaw), np.sin(yaw)
+    forward = cy * vel[:, 0] + sy * vel[:, 1]
+    vel[:, 0], vel[:, 1] = forward * cy, forward * sy
+    pos[0, :2] = 0.0
+    pos[1:, :2] = np.cumsum(0.5 * (vel[1:, :2] + vel[:-1, :2]) * dt, axis=0)
+    z_level = float(np.mean(pos[n_lead:, 2] - (1 - w[n_lead:]) * z_stand) /
+                    max(float(np.mean(w[n_lead:])), 1e-9))
+    pos[:, 2] = (1 - w) * z_stand + w * z_level
+    vel[:, 2] = dw * (z_level - z_stand)
+    eul[:, 1:] = 0.0
+    omega[:, :2] = 0.0
+
+
 def from_rollout_info(  # noqa: C901
     rollout,
     target: Robot | str = "mini_cheetah",
@@ -411,6 +436,8 @@ def from_rollout_info(  # noqa: C901
     omega = w[:, None] * om_s
     omega[:, 0] += dw * e_s[:, 2]  # d(w roll)/dt about body x (small angles)
     omega[:, 1] += dw * e_s[:, 1]  # d(w pitch)/dt about body y
+    if opts.level_body:
+        _level(pos, vel, eul, omega, w, dw, z_stand, n_lead, dt)
 
     # -- joints ---------------------------------------------------------------------------
     joint = (1 - w)[:, None] * tgt.nominal_q + w[:, None] * _interp(tau_c, t_src, ro.joint[idx])
