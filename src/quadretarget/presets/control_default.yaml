@@ -32,6 +32,12 @@ swing:
   joint_damping: 0.15         # N m s/rad (0.1-0.2)
   foothold_window: 0.04       # s, moving average of the MPC foothold
   touchdown_depth: 0.0        # m below the foot-on-ground height
+  # + leg mass block x the curve's acceleration (M_l J_l^-1 R^T a_des). With the planned
+  # swing joints, MuJoCo 20 s at 3/6 ms lag, off -> on: built-in trot vx 0.050 -> 0.014,
+  # pitch 0.014 -> 0.008; pace roll 0.087/0.108 -> 0.056/0.073; A1 trot roll-out vx
+  # 0.19 -> 0.077 (passes); A1 left turn fell at 2-5 s -> runs 20 s (roll 0.079/0.090,
+  # vy 0.168/0.157); Laikago pace roll 0.125/0.148 -> 0.099/0.123
+  feedforward: true
 stance:
   kd: [7.0, 7.0, 7.0]         # N s/m
   joint_damping: 0.0          # N m s/rad
