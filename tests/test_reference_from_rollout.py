@@ -267,10 +267,10 @@ def _rz(eul):
 
 
 def test_level_body_is_the_authors_post_processing(trot):
-    """Default: roll and pitch zero, velocity along the heading, one CoM height after the
-    blend; positions still integrate the velocities; yaw and the schedule as without it."""
-    ref = from_rollout(trot, "mini_cheetah")
-    raw = from_rollout(trot, "mini_cheetah", level_body=False)
+    """level_body: roll and pitch zero, velocity along the heading, one CoM height after
+    the blend; positions still integrate the velocities; yaw and the schedule as without."""
+    ref = from_rollout(trot, "mini_cheetah", level_body=True)
+    raw = from_rollout(trot, "mini_cheetah")
     assert np.all(ref.eul[:, 1:] == 0) and np.all(ref.omega[:, :2] == 0)
     np.testing.assert_allclose(ref.eul[:, 0], raw.eul[:, 0])
     np.testing.assert_array_equal(ref.contact, raw.contact)

@@ -70,9 +70,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="stance feet within this fraction of thigh + calf (default: %(default)s)")
     parser.add_argument("--policy-rate-timing", action="store_true",
                         help="time contact changes at the 30 Hz policy steps only")
-    parser.add_argument("--keep-body-motion", action="store_true",
-                        help="keep the source's roll, pitch, lateral sway and bounce (default:"
-                             " level them, as the authors' post-processing did)")
+    parser.add_argument("--level-body", action="store_true",
+                        help="level the body: no roll, pitch, lateral sway or bounce (as the"
+                             " authors' post-processing of their trot did)")
     parser.add_argument("--debounce-window", type=int, default=5)
     parser.add_argument("--debounce-threshold", type=float, default=0.5)
     parser.add_argument("--out", required=True, help="output .npz")
@@ -100,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
         max_single_stance=args.max_single_stance,
         max_leg_extension=args.max_leg_extension,
         substep_timing=not args.policy_rate_timing,
-        level_body=not args.keep_body_motion,
+        level_body=args.level_body,
     )
     ref, meta = from_rollout_info(args.rollout, target, opts)
     ref.save_npz(args.out)

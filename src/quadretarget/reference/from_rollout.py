@@ -36,7 +36,7 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    source's, both from the robot registry) and capped at ``max_height``; horizontal CoM
    velocity and displacement scaled by ``velocity_scale``; everything expressed in the
    source's heading frame at ``source_start`` (reference yaw 0, x = y = 0 at the stand).
-   With ``level_body`` (default), as the authors' post-processing of their A1 trot did
+   With ``level_body`` (off by default), as the authors' post-processing of their A1 trot did
    (roll, pitch, lateral and vertical velocity zeroed): the body is kept level, moves
    along its heading at the source's (scaled) forward speed and at one CoM height (the
    source's mean, scaled and capped); the roll, pitch, sway and bounce that the source
@@ -94,7 +94,7 @@ class RolloutReferenceOptions:
     min_phase: float = 0.022  # s, shorter phases are merged (0: no clean-up)
     max_leg_extension: float = 0.95  # hip-to-foot distance / (thigh + calf) in stance
     max_single_stance: float = 0.1  # s, one-leg phases up to this long join a neighbour
-    level_body: bool = True  # the authors' post-processing: no roll/pitch, sway or bounce
+    level_body: bool = False  # the authors' post-processing: no roll/pitch, sway or bounce
     single_stance_merge: str = "support"  # into the neighbour with more ("support") or fewer ("flight") legs
 
     def __post_init__(self) -> None:
