@@ -281,3 +281,26 @@ def test_level_body_is_the_authors_post_processing(trot):
                                0.5 * (ref.vel[1:, :2] + ref.vel[:-1, :2]) * ref.dt, atol=1e-12)
     after = ref.time >= 0.5 + 0.75 + 1e-9
     assert np.ptp(ref.pos[after, 2]) < 1e-12 and np.all(ref.vel[after, 2] == 0)
+
+
+def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
+    """At mid-stance a foothold's lateral offset (heading frame) from the CoM is the same at
+    half speed (the stance width is kept), while the fore-aft ones differ (shorter
+    strides). Footholds pulled in for reach may move in both: 90 % must agree."""
+    from quadretarget.reference.from_rollout import _runs
+
+    full = from_rollout(trot, "mini_cheetah", **RAW)
+    half = from_rollout(trot, "mini_cheetah", velocity_scale=0.5, **RAW)
+    same_width, forward_differs, total = 0, 0, 0
+    for leg in range(4):
+        for k0, k1 in _runs(full.contact[:, leg]):
+            km = (k0 + k1 - 1) // 2
+            c, s = np.cos(full.eul[km, 0]), np.sin(full.eul[km, 0])
+            a, b = full.foot_rel[km, leg], half.foot_rel[km, leg]
+            lateral = (-s * a[0] + c * a[1]) - (-s * b[0] + c * b[1])
+            forward = (c * a[0] + s * a[1]) - (c * b[0] + s * b[1])
+            same_width += abs(lateral) < 1e-9
+            forward_differs += abs(forward) > 1e-6
+            total += 1
+    assert total > 10
+    assert same_width >= 0.9 * total and forward_differs >= 0.5 * total

@@ -45,8 +45,10 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    (same convention for every robot), clipped to the target's joint limits.
 5. Stance footholds: each stance's source foothold (mean toe centre over its samples) as a
    horizontal offset, in the source's heading frame at mid-stance, from the source's
-   nominal foot (nominal footprint centred on its CoM, moved with the body), scaled by
-   ``velocity_scale`` (and the blend weight), placed at the target's nominal foot
+   nominal foot (nominal footprint centred on its CoM, moved with the body), its fore-aft
+   part scaled by ``velocity_scale`` (a slower gait takes shorter strides, not a wider or
+   narrower stance: the lateral part is kept) and both by the blend weight, placed at the
+   target's nominal foot
    (footprint centred on the CoM) at mid-stance, on the ground (sphere centre at
    z = foot_radius), held fixed over the stance; the stand's feet stay where they stood.
    Reachability: at the first, middle and last node of each stance the foot, in the base
@@ -469,7 +471,7 @@ def from_rollout_info(  # noqa: C901
                     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
                     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
                     off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
-                    want = anchor[:2] + c * w[km] * (_rot2(eul[km, 0]) @ off)
+                    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([c, 1.0])))
                     checks = [k0, km, k1 - 1]
 
                     def fits(xy, checks=checks, leg=leg):
