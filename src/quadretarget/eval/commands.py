@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import shutil
 import sys
@@ -20,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.eval.checks import check_duration, check_out_dir, json_safe
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
@@ -89,29 +89,10 @@ def validate_reference(ref: Reference, robot: Robot, where: str = "reference") -
         )
 
 
-def _check_out(out: str | Path) -> Path:
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise QuadretargetError(f"--out {p} exists and is not a directory")
-    parent = p.resolve().parent
-    if not parent.exists():
-        raise QuadretargetError(f"--out {p}: parent directory {parent} does not exist")
-    return p
 
 
-def _check_duration(duration: float | None) -> None:
-    if duration is not None and not (math.isfinite(duration) and duration > 0):
-        raise QuadretargetError(f"--duration must be a positive number of seconds, got {duration}")
 
 
-def _json_safe(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_safe(x) for x in v]
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 # --------------------------------------------------------------------------- running
@@ -141,8 +122,8 @@ def execute(
     from quadretarget.sim import make_simulator
 
     settings = settings or load_control_settings()
-    out = _check_out(out)
-    _check_duration(duration)
+    out = check_out_dir(out)
+    check_duration(duration)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
@@ -180,7 +161,7 @@ def execute(
             target=robot.name, sim=sim_kind, reference=str(getattr(reference, "source", "")),
             latency_s=latency,
         )
-        (tmp / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
+        (tmp / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
         log.save_npz(str(tmp / "log.npz"))
         plot_tracking(log, tmp / "tracking.png", title=title or f"{robot.name} ({sim_kind})")
         out.mkdir(parents=True, exist_ok=True)
@@ -201,8 +182,8 @@ def run(args: argparse.Namespace) -> int:
     robot = get_robot(args.target)
     reference = load_reference(args.reference, robot)
     settings = load_control_settings(args.preset)
-    _check_out(args.out)
-    _check_duration(args.duration)
+    check_out_dir(args.out)
+    check_duration(args.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
                       settings=settings, latency=args.latency, video=args.video)
     _print_summary(metrics, args.out)

@@ -28,19 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.control.settings import load_control_settings
-    from quadretarget.eval.commands import (
-        _check_duration,
-        _check_out,
-        execute,
-        validate_reference,
-    )
+    from quadretarget.eval.checks import check_duration, check_out_dir
+    from quadretarget.eval.commands import execute, validate_reference
     from quadretarget.reference.gait import make_gait
     from quadretarget.robots import get_robot
 
     robot = get_robot(DEMO_ROBOT)
     settings = load_control_settings(args.preset)
-    _check_out(args.out)
-    _check_duration(args.duration)
+    check_out_dir(args.out)
+    check_duration(args.duration)
     reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION + DEMO_TAIL)
     validate_reference(reference, robot, f"built-in {DEMO_GAIT}")
     duration = DEMO_DURATION if args.duration is None else min(args.duration, DEMO_DURATION)

@@ -48,6 +48,7 @@ from typing import Any
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.eval.checks import check_duration, check_out_dir, json_safe
 from quadretarget.fileio import write_text_atomic
 
 TARGET = "mini_cheetah"
@@ -151,23 +152,8 @@ def parse_cases(text: str) -> list[str]:
     return [n for n in CASE_NAMES if n in names]
 
 
-def _check_out(out: str | Path) -> Path:
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise QuadretargetError(f"--out {p} exists and is not a directory")
-    parent = p.resolve().parent
-    if not parent.is_dir():
-        raise QuadretargetError(f"--out {p}: parent directory {parent} does not exist")
-    return p
 
 
-def _check_duration(duration: float) -> float:
-    d = float(duration)
-    if not (math.isfinite(d) and d > 0):
-        raise QuadretargetError(f"--duration must be a positive number of seconds, got {duration}")
-    if d > 600:
-        raise QuadretargetError(f"--duration {d} s is too long (at most 600 s)")
-    return d
 
 
 @dataclasses.dataclass
@@ -280,7 +266,7 @@ def run_case(
         rollout_steps=int(ro.steps), rollout_fell=bool(ro.fell), rollout_wall_s=rollout_wall,
         source_offset_s=src_offset,
     )
-    (folder / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
+    (folder / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
     return metrics
 
 
@@ -393,7 +379,7 @@ def track_reference(  # noqa: C901
                      [target_frames.get(j, fell_note) for j in range(len(snap_t))]))
         compose_snapshots(rows, snap_t, folder / "snapshots.png", title=title)
         metrics["render_s"] = render_s[0] + _time.perf_counter() - r0
-        (folder / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
+        (folder / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
         return metrics
     finally:
         if recorder is not None:
@@ -487,29 +473,19 @@ def run_baseline_case(
         "min_height_m": float(res.base_height.min()),
         "snapshot_replay_height_dev_m": replay_dev,
     }
-    (folder / "metrics.json").write_text(json.dumps(_json_safe(metrics), indent=2) + "\n")
+    (folder / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
     return metrics
 
 
 # --------------------------------------------------------------------------- report
 
 
-def _json_safe(v: Any) -> Any:
-    if isinstance(v, dict):
-        return {k: _json_safe(x) for k, x in v.items()}
-    if isinstance(v, (list, tuple)):
-        return [_json_safe(x) for x in v]
-    if isinstance(v, (np.floating, np.integer)):
-        v = v.item()
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    return v
 
 
 def summary_entry(m: dict[str, Any]) -> dict[str, Any]:
     """The ``summary.json`` entry of one case's metrics."""
     sm = m.get("solve_ms", {})
-    return _json_safe({
+    return json_safe({
         "fell": bool(m["fell"]),
         "fall_reason": m.get("fall_reason", ""),
         "survived_s": m["survived_s"],
@@ -679,8 +655,8 @@ def reproduce(
     t0 = _time.perf_counter()
     names = list(cases) if cases is not None else list(CASE_NAMES)
     parse_cases(",".join(names))
-    out = _check_out(out)
-    duration = _check_duration(duration)
+    out = check_out_dir(out)
+    duration = check_duration(duration, max_s=600.0)
     data_dir = resolve_data_dir(data)
     inputs = load_inputs(data_dir, names)
     prog = _Progress(quiet, len(names))
