@@ -63,7 +63,12 @@ def test_default_preset_matches_the_facts():
     assert s.swing.kp[:2] == (700.0, 700.0) and s.swing.kd == (7.0, 7.0, 7.0)
     assert s.swing_joint_state in ("measured", "planned")
     assert s.stand.kp == (100.0, 50.0, 50.0)
-    assert 0.06 <= s.swing.height <= 0.08
+    # departures from the facts, each measured on the three retargeted policies (issue 6):
+    # a lower swing (facts 0.06-0.08 m), no foothold averaging (facts 40 ms), a stiffer
+    # stance damping (facts 7 N s/m); with the facts' values the A1 left turn's lateral
+    # velocity RMS was 0.17 m/s, with these 0.14
+    assert s.swing.height == 0.04 and s.swing.foothold_window == 0.002
+    assert s.stance.kd == (15.0, 15.0, 15.0)
 
 
 def test_preset_rejects_unknown_and_bad_values(tmp_path):

@@ -26,11 +26,11 @@ stand:
   kp: [100.0, 50.0, 50.0]     # N m/rad
   kd: [2.0, 2.0, 2.0]         # N m s/rad
 swing:
-  height: 0.07                # m, h of the swing curve (0.06-0.08)
+  height: 0.04                # m, h of the swing curve (facts 0.06-0.08; 0.04: A1 left turn vy RMS 0.17 -> 0.14)
   kp: [700.0, 700.0, 400.0]   # N/m, Cartesian PD, body axes
   kd: [7.0, 7.0, 7.0]         # N s/m
   joint_damping: 0.15         # N m s/rad (0.1-0.2)
-  foothold_window: 0.04       # s, moving average of the MPC foothold
+  foothold_window: 0.002      # s, moving average of the MPC foothold (facts 0.04; one tick: the turn's footholds move with its yaw)
   touchdown_depth: 0.0        # m below the foot-on-ground height
   # + leg mass block x the curve's acceleration (M_l J_l^-1 R^T a_des). With the planned
   # swing joints, MuJoCo 20 s at 3/6 ms lag, off -> on: built-in trot vx 0.050 -> 0.014,
@@ -39,7 +39,7 @@ swing:
   # vy 0.168/0.157); Laikago pace roll 0.125/0.148 -> 0.099/0.123
   feedforward: true
 stance:
-  kd: [7.0, 7.0, 7.0]         # N s/m
+  kd: [15.0, 15.0, 15.0]      # N s/m (facts 7)
   joint_damping: 0.0          # N m s/rad
 fall:
   max_tilt_deg: 40.0
