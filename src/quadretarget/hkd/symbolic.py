@@ -14,11 +14,11 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from quadretarget.constants import GRAVITY
 from quadretarget.hkd import layout as L
 from quadretarget.robots.kinematics import casadi_foot_position
 from quadretarget.robots.model import Robot
 
-GRAVITY = 9.81
 BIG = 1e6  # "no constraint" value of the per-node minimum slack
 
 

@@ -15,11 +15,11 @@ import time
 
 import numpy as np
 
+from quadretarget.constants import GRAVITY
 from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
-from quadretarget.mpc.forces import GRAVITY as FORCE_GRAVITY
 from quadretarget.mpc.forces import static_vertical_forces
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
@@ -31,7 +31,6 @@ from quadretarget.robots.model import Robot
 from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
 from quadretarget.spatial import rot_zyx, wrap_to_pi
 
-GRAVITY = 9.81
 # warm-solve outcomes retried at once from the reference (the warm start was too far off)
 _RETRY = (SolveStatus.REGULARIZATION_FAILED, SolveStatus.NONFINITE,
           SolveStatus.LINE_SEARCH_FAILED)
@@ -287,7 +286,7 @@ class HKDMPC:
         # solves, which only the rows with 3-4 stance feet need
         cf = c.astype(float)
         n = cf.sum(axis=1)
-        weight = mass * FORCE_GRAVITY
+        weight = mass * GRAVITY
         equal = cf * (weight / np.maximum(n, 1.0))[:, None]
         total = equal.sum(axis=1)
         fz = equal * np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)[:, None]

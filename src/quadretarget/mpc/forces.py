@@ -14,7 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
-GRAVITY = 9.81
+from quadretarget.constants import GRAVITY
+
 _EQUAL_PULL = 1e-5  # m^2: weight of "stay close to the equal split" against moment balance
 _SWING_LOCK = 1e6  # pins swing-leg forces to zero in the KKT system
 

@@ -35,6 +35,7 @@ import pybullet
 import pybullet_data
 from pybullet_utils import bullet_client
 
+from quadretarget.constants import GRAVITY
 from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator
@@ -77,7 +78,7 @@ class PybulletSimulator(Simulator):
             numSolverIterations=self.params.pybullet_solver_iterations,
             deterministicOverlappingPairs=1,
         )
-        c.setGravity(0, 0, -9.81)
+        c.setGravity(0, 0, -GRAVITY)
         self._plane = c.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"))
         c.changeDynamics(self._plane, -1, lateralFriction=1.0)
         self._robot_id = self._load_robot()
