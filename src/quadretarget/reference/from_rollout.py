@@ -72,7 +72,12 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots import Robot, get_robot
-from quadretarget.robots.kinematics import foot_position, foot_positions, leg_ik
+from quadretarget.robots.kinematics import (
+    centred_footprint,
+    foot_position,
+    leg_ik,
+    nominal_com_height,
+)
 from quadretarget.spatial import rot_zyx
 
 PAPER_LAIKAGO = {"velocity_scale": 0.5, "height_scale": 1.0, "max_height": 0.28}
@@ -142,17 +147,8 @@ class RolloutReferenceInfo:
     footholds_clipped: int = 0
 
 
-def nominal_com_height(robot: Robot) -> float:
-    """CoM height of ``robot`` standing at its nominal pose, m."""
-    return float(robot.nominal_height + robot.com_offset[2])
 
 
-def centred_footprint(robot: Robot) -> np.ndarray:
-    """Nominal feet (4,3) relative to the CoM, body axes, the horizontal footprint centred
-    on the CoM (as the built-in gaits)."""
-    feet = foot_positions(robot, robot.nominal_q) - robot.com_offset
-    feet[:, :2] -= feet[:, :2].mean(axis=0)
-    return feet
 
 
 def schedule_stats(contact: np.ndarray, dt: float) -> dict:

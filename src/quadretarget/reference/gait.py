@@ -13,7 +13,7 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.types import ContactSchedule, Reference
-from quadretarget.robots.kinematics import foot_positions
+from quadretarget.robots.kinematics import centred_footprint, nominal_com_height
 from quadretarget.robots.model import Robot
 from quadretarget.spatial import rot_zyx
 
@@ -55,12 +55,8 @@ def make_gait(
         raise QuadretargetError("gait parameters must be finite")
     if gait == "turn" and yaw_rate == 0.0:
         yaw_rate = DEFAULT_TURN_RATE
-    # Nominal footprint relative to the CoM: the stance pattern is centred on the CoM (not on
-    # the base), so that every support line of the gait passes under the CoM; the heights
-    # are those of the nominal pose.
-    feet_base = foot_positions(robot, robot.nominal_q) - robot.com_offset  # [4,3] rel. CoM
-    feet_base[:, :2] -= feet_base[:, :2].mean(axis=0)
-    z_com = float(-feet_base[:, 2].min() + robot.foot_radius) if height is None else float(height)
+    feet_base = centred_footprint(robot)  # [4,3] relative to the CoM
+    z_com = nominal_com_height(robot) if height is None else float(height)
 
     n = int(np.ceil(duration / dt - 1e-9)) + 1
     time = np.arange(n) * dt

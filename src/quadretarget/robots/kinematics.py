@@ -67,6 +67,21 @@ def foot_positions(robot: Robot, q12: np.ndarray) -> np.ndarray:
     return np.stack([foot_position(robot, leg, q12[3 * leg : 3 * leg + 3]) for leg in range(4)])
 
 
+def centred_footprint(robot: Robot) -> np.ndarray:
+    """Nominal feet [4,3] relative to the whole-body CoM, base axes, with the horizontal
+    footprint centred on the CoM (so that every support line of a symmetric gait passes
+    under it, even where the URDF's CoM is off the base's centre); heights as at the
+    nominal pose."""
+    feet = foot_positions(robot, robot.nominal_q) - robot.com_offset
+    feet[:, :2] -= feet[:, :2].mean(axis=0)
+    return feet
+
+
+def nominal_com_height(robot: Robot) -> float:
+    """CoM height of ``robot`` standing at its nominal pose (feet on the ground), m."""
+    return float(robot.nominal_height + robot.com_offset[2])
+
+
 def leg_ik(
     robot: Robot, leg: int, p_base: np.ndarray, q_init: np.ndarray | None = None,
     tol: float = 1e-10, max_iter: int = 60,
