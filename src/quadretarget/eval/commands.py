@@ -16,8 +16,6 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
 from quadretarget.errors import QuadretargetError
 from quadretarget.eval.checks import check_duration, check_out_dir, json_safe
 
@@ -25,10 +23,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
-
-HORIZON_NODES = 42  # MPC horizon (shared/facts/hkd-mpc.md, "MPC timing")
-HORIZON_DT = 0.011  # s
-
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
@@ -57,36 +51,30 @@ def _common_arguments(parser: argparse.ArgumentParser) -> None:
 # --------------------------------------------------------------------------- input
 
 
-def load_reference(path: str | Path, robot: Robot) -> Reference:
+def load_reference(path: str | Path, robot: Robot, settings: ControlSettings) -> Reference:
     """Read a reference for ``robot`` (``quadretarget.reference.load_reference``: a .npz,
     a roll-out directory or an original CSV directory) and check it can be tracked."""
     from quadretarget.reference import load_reference as read_reference
 
     ref = read_reference(path, robot)
-    validate_reference(ref, robot, str(path))
+    validate_reference(ref, robot, settings, str(path))
     return ref
 
 
-def validate_reference(ref: Reference, robot: Robot, where: str = "reference") -> None:
-    """Raise :class:`QuadretargetError` unless ``ref`` can be tracked by ``robot``."""
-    if getattr(ref, "robot", robot.name) != robot.name:
+def validate_reference(
+    ref: Reference, robot: Robot, settings: ControlSettings, where: str = "reference"
+) -> None:
+    """Raise :class:`QuadretargetError` unless ``robot`` can track ``ref`` with the MPC of
+    ``settings``: made for that robot and at least one horizon long (NaN and schedules
+    without stance are refused when a :class:`Reference` is made)."""
+    from quadretarget.mpc import load_mpc_settings
+
+    if ref.robot != robot.name:
         raise QuadretargetError(
             f"{where} is a reference for {ref.robot!r}, not for target {robot.name!r}"
             " (make one with `quadretarget reference --target`)"
         )
-    for name in ("time", "eul", "pos", "omega", "vel", "joint", "foot_rel"):
-        a = np.asarray(getattr(ref, name), dtype=float)
-        if not np.all(np.isfinite(a)):
-            raise QuadretargetError(f"{where}: field {name} holds NaN or inf")
-    contacts = np.asarray(ref.schedule.contacts, dtype=bool)
-    if contacts.size == 0 or not contacts.any():
-        raise QuadretargetError(f"{where}: the contact schedule has no stance at all")
-    horizon = HORIZON_NODES * HORIZON_DT
-    if float(ref.duration) < horizon - 1e-9:
-        raise QuadretargetError(
-            f"{where} lasts {float(ref.duration):.3f} s, shorter than one MPC horizon"
-            f" ({HORIZON_NODES} x {HORIZON_DT} s = {horizon:.3f} s)"
-        )
+    ref.require_duration(load_mpc_settings(settings.mpc_preset).horizon, where=where)
 
 
 
@@ -180,8 +168,8 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.robots import get_robot
 
     robot = get_robot(args.target)
-    reference = load_reference(args.reference, robot)
     settings = load_control_settings(args.preset)
+    reference = load_reference(args.reference, robot, settings)
     check_out_dir(args.out)
     check_duration(args.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,

@@ -38,7 +38,7 @@ def run(args: argparse.Namespace) -> int:
     check_out_dir(args.out)
     check_duration(args.duration)
     reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION + DEMO_TAIL)
-    validate_reference(reference, robot, f"built-in {DEMO_GAIT}")
+    validate_reference(reference, robot, settings, f"built-in {DEMO_GAIT}")
     duration = DEMO_DURATION if args.duration is None else min(args.duration, DEMO_DURATION)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,
                       settings=settings, latency=args.latency, video=args.video,

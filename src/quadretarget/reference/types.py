@@ -140,10 +140,12 @@ class Reference:
         """Covered time span, s (from time[0] to the end of the last phase)."""
         return float(max(self.time[-1], self.schedule.end[-1]) - self.time[0])
 
-    def require_duration(self, seconds: float, what: str = "one MPC horizon") -> None:
+    def require_duration(
+        self, seconds: float, what: str = "one MPC horizon", where: str = "reference"
+    ) -> None:
         if self.duration < seconds - 1e-9:
             raise QuadretargetError(
-                f"reference is {self.duration:.3f} s long, shorter than {what} ({seconds:.3f} s)"
+                f"{where} is {self.duration:.3f} s long, shorter than {what} ({seconds:.3f} s)"
             )
 
     def contact_at(self, t: np.ndarray | float) -> np.ndarray:
