@@ -1,0 +1,32 @@
+"""Record the golden closed-loop logs (run once, before a refactor; see test_golden.py).
+
+    .venv/bin/python tests/golden/record.py ../shared
+
+Two 4 s runs on the Mini Cheetah in MuJoCo with a fixed 3 ms policy lag: the built-in
+trot (0.5 m/s) and the A1 trot policy's roll-out turned into a reference. Every field of
+the log that does not depend on the wall clock is stored, every STRIDE-th tick.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE.parent))
+
+from golden_cases import STRIDE, run_case  # noqa: E402
+
+
+def main() -> None:
+    shared = Path(sys.argv[1])
+    for name in ("builtin_trot", "a1_trot_rollout"):
+        arrays = run_case(name, shared)
+        np.savez_compressed(HERE / f"{name}.npz", **arrays)
+        print(name, {k: v.shape for k, v in arrays.items()}, "stride", STRIDE)
+
+
+if __name__ == "__main__":
+    main()

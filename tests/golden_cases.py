@@ -1,0 +1,61 @@
+"""The two golden closed-loop runs (4 s, MuJoCo, fixed 3 ms lag) and the log fields kept.
+
+Shared by ``golden/record.py`` (which wrote ``golden/*.npz`` before the architecture
+redesign) and ``test_golden.py`` (which asserts that the current code reproduces them).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+DURATION = 4.0  # s
+LATENCY = 0.003  # s, fixed policy lag
+STRIDE = 5  # every 5th control tick is stored
+TICK_FIELDS = ("time", "com", "com_vel", "eul", "omega", "base_pos", "q", "qd", "tau",
+               "foot_contact", "stance", "ref_state", "plan_age")
+REPLAN_FIELDS = ("replan_time", "solve_ok")
+SCALARS = ("fell", "survived_s", "sim_s")
+
+
+def _reference(name: str, shared: Path):
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    target = get_robot("mini_cheetah")
+    if name == "builtin_trot":
+        return make_gait(target, "trot", speed=0.5, duration=DURATION + 1.0)
+    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout
+    from quadretarget.source.rollout import run_rollout
+
+    data = shared / "data"
+    opts = RolloutReferenceOptions()
+    steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
+    ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
+                     steps, progress=False)
+    return from_rollout(ro, target, opts)
+
+
+def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
+    """The stored arrays of golden run ``name`` with the code as it is now."""
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.closed_loop import run_closed_loop
+    from quadretarget.mpc import HKDMPC, load_mpc_settings
+    from quadretarget.robots import get_robot
+    from quadretarget.sim import make_simulator
+
+    ref = _reference(name, shared)
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    mpc = HKDMPC(robot, ref, load_mpc_settings(settings.mpc_preset))
+    sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
+    try:
+        log = run_closed_loop(robot, ref, sim, mpc, settings, duration=DURATION,
+                              latency=LATENCY)
+    finally:
+        sim.close()
+    out = {f: np.asarray(getattr(log, f))[::STRIDE] for f in TICK_FIELDS}
+    out.update({f: np.asarray(getattr(log, f)) for f in REPLAN_FIELDS})
+    out.update({f: np.asarray(getattr(log, f)) for f in SCALARS})
+    return out

@@ -1,0 +1,38 @@
+"""Behaviour kept across refactors: two 4 s closed-loop runs match the logs recorded
+before the architecture redesign (``golden/*.npz``, written by ``golden/record.py``) to
+1e-9 in every field that does not depend on the wall clock."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from golden_cases import run_case
+
+GOLDEN = Path(__file__).resolve().parent / "golden"
+
+
+def _compare(name: str, shared: Path) -> None:
+    with np.load(GOLDEN / f"{name}.npz") as g:
+        want = {k: g[k] for k in g.files}
+    got = run_case(name, shared)
+    assert set(got) == set(want)
+    for key, w in want.items():
+        a = np.asarray(got[key])
+        assert a.shape == w.shape, f"{name}.{key}: shape {a.shape} != {w.shape}"
+        if w.dtype == bool:
+            assert np.array_equal(a, w), f"{name}.{key} differs"
+        else:
+            np.testing.assert_allclose(a, w, rtol=0, atol=1e-9, err_msg=f"{name}.{key}")
+
+
+@pytest.mark.slow
+def test_golden_builtin_trot():
+    _compare("builtin_trot", Path("."))
+
+
+@pytest.mark.slow
+def test_golden_a1_trot_rollout(shared_dir):
+    _compare("a1_trot_rollout", shared_dir)
