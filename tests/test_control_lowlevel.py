@@ -10,7 +10,7 @@ import pytest
 
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController, swing_intervals
-from quadretarget.control.settings import FallSettings, load_control_settings
+from quadretarget.control.settings import load_control_settings
 from quadretarget.eval.closed_loop import com_state, measured_state, start_pose
 from quadretarget.reference import ContactSchedule
 from quadretarget.reference.gait import make_gait
@@ -125,4 +125,5 @@ def test_fall_detector():
     assert detect_fall(low, robot.nominal_height, f, check_height=False) is None
     touching = dataclasses.replace(ok, body_contact=True)
     assert "body" in detect_fall(touching, robot.nominal_height, f)
-    assert detect_fall(touching, robot.nominal_height, FallSettings(body_contact=False)) is None
+    no_body = dataclasses.replace(f, body_contact=False)
+    assert detect_fall(touching, robot.nominal_height, no_body) is None

@@ -6,8 +6,10 @@ import dataclasses
 
 import numpy as np
 import pytest
+import yaml
 
-from quadretarget.control.settings import ControlSettings, load_control_settings
+from quadretarget.config import preset_path, read_yaml
+from quadretarget.control.settings import load_control_settings
 from quadretarget.control.swing import swing_point, swing_state
 from quadretarget.errors import QuadretargetError
 
@@ -57,11 +59,11 @@ def test_swing_clips_outside_the_window():
 
 def test_default_preset_matches_the_facts():
     s = load_control_settings("control_default")
-    assert s == dataclasses.replace(s)  # frozen, comparable
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.swing.height = 0.07  # type: ignore[misc]
     assert s.control_dt == 0.002 and s.replan_ticks == 11
     # x, y stiffness as in the facts; z 100 -> 400 N/m (feet landed 24 ms late)
     assert s.swing.kp[:2] == (700.0, 700.0) and s.swing.kd == (7.0, 7.0, 7.0)
-    assert s.swing_joint_state in ("measured", "planned")
     assert s.stand.kp == (100.0, 50.0, 50.0)
     # departures from the facts, each measured on the three retargeted policies (issue 6):
     # a lower swing (facts 0.06-0.08 m), no foothold averaging (facts 40 ms), a stiffer
@@ -72,11 +74,14 @@ def test_default_preset_matches_the_facts():
 
 
 def test_preset_rejects_unknown_and_bad_values(tmp_path):
+    data = read_yaml(preset_path("control_default"))
     bad = tmp_path / "control_bad.yaml"
-    bad.write_text("swing:\n  hieght: 0.07\n")
+    data["swing"]["hieght"] = 0.07
+    bad.write_text(yaml.safe_dump(data))
     with pytest.raises(QuadretargetError, match="hieght"):
         load_control_settings(str(bad))
-    bad.write_text("swing:\n  kp: [1, 2]\n")
+    del data["swing"]["hieght"]
+    data["swing"]["kp"] = [1, 2]
+    bad.write_text(yaml.safe_dump(data))
     with pytest.raises(QuadretargetError, match="3 numbers"):
         load_control_settings(str(bad))
-    assert isinstance(ControlSettings(), ControlSettings)

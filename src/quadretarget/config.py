@@ -2,7 +2,9 @@
 
 Presets shipped with the package live in ``quadretarget/presets/``; ``load_preset(Cls,
 "name")`` reads ``presets/name.yaml`` (or a path) and builds ``Cls`` from it, recursing into
-nested dataclass fields. A misspelled key is an error, not a silent default.
+nested dataclass fields. A misspelled key is an error, not a silent default; so is a
+missing key of a field that has no default (the control and MPC settings have none: their
+preset is the only source of their values).
 """
 
 from __future__ import annotations
@@ -57,6 +59,9 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
             f"unknown key(s) {', '.join(unknown)} in {where or cls.__name__}"
             f" (allowed: {', '.join(fields)})"
         )
+    missing = [n for n, f in fields.items() if n not in data and _required(f)]
+    if missing:
+        raise QuadretargetError(f"missing key(s) {', '.join(missing)} in {where or cls.__name__}")
     kwargs: dict[str, Any] = {}
     for name, value in data.items():
         ftype = hints[name]
@@ -69,6 +74,11 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
         return cls(**kwargs)
     except (TypeError, ValueError) as exc:
         raise QuadretargetError(f"invalid {where or cls.__name__}: {exc}") from None
+
+
+def _required(f: dataclasses.Field[Any]) -> bool:
+    """True if dataclass field ``f`` has neither a default nor a default factory."""
+    return f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
 
 
 def load_preset(cls: type[T], name: str | Path) -> T:

@@ -6,7 +6,8 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
 
 - swing:  ``tau_l = J_l^T (Kp (r_des - r) + Kd (rdot_des - J_l qd_l)) - b_sw qd_l``, with
   ``r_des = R^T (p_des - p_base)``, ``rdot_des = R^T (v_des - v_base) - omega x r`` from the
-  Bezier swing curve (world) between lift-off and the MPC foothold (40 ms moving average);
+  Bezier swing curve (world) between lift-off and the MPC foothold (moving average over
+  ``swing.foothold_window``);
 - stance: ``tau_l = J_l^T (-R^T f_l + Kd (rdot_st - J_l qd_l)) - b_st qd_l``, with ``f_l`` the
   MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
   body-frame velocity of a foot that stays put on the ground;
@@ -96,13 +97,7 @@ class LowLevelController:
         self._p0 = np.zeros((4, 3))
         self._t0 = np.zeros(4)
         self._t1 = np.full(4, -np.inf)
-        self._landed = np.zeros(4, dtype=bool)  # touched down early in this swing window
-        sw = settings.swing
-        self.feedforward = sw.feedforward
-        self.lead = sw.touchdown_lead
-        self.reach_time = sw.reach_time
-        self.reach_speed = sw.reach_speed
-        self.early_phase = sw.early_contact_phase
+        self.feedforward = settings.swing.feedforward
         self.last_swing_target = np.full((4, 3), np.nan)
 
     # ------------------------------------------------------------------ stand-up
@@ -156,31 +151,20 @@ class LowLevelController:
         forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
         force = np.empty((4, 3))
         damping = np.empty(4)
-        contact = np.asarray(state.foot_contact, dtype=bool)
         ff_legs = []
         for leg in range(4):
             swing = False
-            if stance[leg]:
-                # late touchdown: keep reaching down until contact (at most reach_time)
-                swing = (self.reach_time > 0.0 and self._swinging[leg] and not contact[leg]
-                         and t < self._t1[leg] + self.reach_time)
-            else:
+            if not stance[leg]:
                 window = self._swing_window(leg, t)
                 if window is not None:
                     if abs(window[1] - self._t1[leg]) > 1e-9:  # a new swing
                         self._swinging[leg] = True
-                        self._landed[leg] = False
                         self._p0[leg] = state.base_pos + R @ pos[leg]
                         self._t0[leg] = t
                         self._t1[leg] = window[1]
-                    elif (self._swinging[leg] and contact[leg] and self.early_phase < 1.0
-                          and t - self._t0[leg]
-                          >= self.early_phase * (self._t1[leg] - self._t0[leg])):
-                        self._landed[leg] = True  # early touchdown: stand from here
-                    swing = self._swinging[leg] and not self._landed[leg]
+                    swing = self._swinging[leg]
             if not swing:
-                self._swinging[leg] = bool(self._swinging[leg] and not stance[leg]
-                                           and not self._landed[leg])
+                self._swinging[leg] = bool(self._swinging[leg] and not stance[leg])
                 force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
                 damping[leg] = self.stance_damping
                 continue
@@ -191,14 +175,11 @@ class LowLevelController:
             target[2] = self.touchdown_z
             p1 = self._foothold(leg, target, restart)
             self.last_swing_target[leg] = p1
-            duration = max(self._t1[leg] - self._t0[leg] - self.lead, self.settings.control_dt)
+            duration = max(self._t1[leg] - self._t0[leg], self.settings.control_dt)
             tau_s = t - self._t0[leg]
             p_des, v_des, a_des = swing_state(
                 self._p0[leg], p1, self.settings.swing.height, duration, tau_s
             )
-            if tau_s > duration and self.reach_speed > 0.0:  # past the curve: reach down
-                p_des[2] -= self.reach_speed * (tau_s - duration)
-                v_des[2] = -self.reach_speed
             r_des = Rt @ (p_des - state.base_pos)
             rdot_des = Rt @ v_des + still[leg]
             force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])

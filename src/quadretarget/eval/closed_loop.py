@@ -269,8 +269,7 @@ def run_closed_loop(  # noqa: C901
             t = i * dt
             stance = np.asarray(reference.contact_at(t), dtype=bool)
             if i % settings.replan_ticks == 0 and pending is None:
-                x = _mpc_state(mpc, robot, state, t, low.body,
-                               plan if settings.swing_joint_state == "planned" else None)
+                x = _mpc_state(mpc, robot, state, t, low.body, plan)
                 w0 = _time.perf_counter()
                 new = mpc.solve(t, x)
                 ms = (_time.perf_counter() - w0) * 1e3

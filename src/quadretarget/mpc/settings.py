@@ -1,4 +1,9 @@
-"""Typed MPC settings, read from ``presets/mpc_*.yaml`` (unknown keys are rejected)."""
+"""Typed MPC settings, read from ``presets/mpc_*.yaml`` (unknown and missing keys are rejected).
+
+The preset is the only source of these numbers: no field of :class:`MPCSettings`,
+:class:`Weights`, :class:`Terminal` or :class:`Constraints` has a default. Code that needs a
+variant loads the preset and ``dataclasses.replace``-s what it changes.
+"""
 
 from __future__ import annotations
 
@@ -22,16 +27,16 @@ class Weights:
     smooth_force, smooth_joint_velocity: pull toward the previous solution.
     """
 
-    eul: Vec3 = (10.0, 5.0, 5.0)
-    pos: Vec3 = (0.0, 0.0, 20.0)
-    omega: Vec3 = (0.1, 0.1, 0.5)
-    vel: Vec3 = (4.0, 4.0, 10.0)
-    swing_joint: Vec3 = (0.5, 0.5, 0.5)
-    foot: Vec3 = (0.0, 20.0, 0.0)
-    force: float = 0.2
-    joint_velocity: float = 0.5
-    smooth_force: float = 0.0
-    smooth_joint_velocity: float = 0.0
+    eul: Vec3
+    pos: Vec3
+    omega: Vec3
+    vel: Vec3
+    swing_joint: Vec3
+    foot: Vec3
+    force: float
+    joint_velocity: float
+    smooth_force: float
+    smooth_joint_velocity: float
 
 
 @dataclasses.dataclass(frozen=True)
@@ -39,44 +44,42 @@ class Terminal:
     """Terminal weights: ``scale * state_scale * Q`` (24 entries: body 12, then per leg
     joint weights of a swinging leg), and the foot regularization times ``foot_scale``."""
 
-    scale: float = 20.0
-    body_scale: tuple[float, ...] = (0.5, 0.5, 0.5, 0, 0, 15, 1, 0.5, 1, 1, 1, 1)
-    joint_scale: float = 0.5
-    foot_scale: float = 20.0
+    scale: float
+    body_scale: tuple[float, ...]
+    joint_scale: float
+    foot_scale: float
 
 
 @dataclasses.dataclass(frozen=True)
 class Constraints:
     """Friction pyramid and swing clearance (relaxed barrier), touchdown (AL)."""
 
-    friction_mu: float = 0.6
-    friction_eps: float = 0.1
-    friction_delta: float = 1.0  # N
-    clearance_eps: float = 0.1
-    clearance_delta: float = 0.01  # m
-    touchdown_sigma: float = 100.0
-    touchdown_lambda: float = 0.0
-    rules: PenaltyRules = dataclasses.field(default_factory=PenaltyRules)
+    friction_mu: float
+    friction_eps: float
+    friction_delta: float  # N
+    clearance_eps: float
+    clearance_delta: float  # m
+    touchdown_sigma: float
+    touchdown_lambda: float
+    rules: PenaltyRules
 
 
 @dataclasses.dataclass(frozen=True)
 class MPCSettings:
     """Everything the HKD-MPC needs besides the robot and the reference."""
 
-    dt: float = 0.011
-    nodes: int = 42
+    dt: float
+    nodes: int
     # rigid-body inertia of the model: "articulated" (what the base shows with torque-
     # controlled legs, robots.inertia.articulated_inertia) or "composite" (legs welded,
     # robot.lumped_inertia)
-    body_inertia: str = "articulated"
-    q_default: Vec3 = (0.0, -0.8, 1.8)  # swing joints after lift-off (canonical, rad)
-    weights: Weights = dataclasses.field(default_factory=Weights)
-    terminal: Terminal = dataclasses.field(default_factory=Terminal)
-    constraints: Constraints = dataclasses.field(default_factory=Constraints)
-    solver: DDPSettings = dataclasses.field(default_factory=DDPSettings)
-    first_solver: DDPSettings = dataclasses.field(
-        default_factory=lambda: DDPSettings(max_outer=15, max_inner=10)
-    )
+    body_inertia: str
+    q_default: Vec3  # swing joints after lift-off (canonical, rad)
+    weights: Weights
+    terminal: Terminal
+    constraints: Constraints
+    solver: DDPSettings
+    first_solver: DDPSettings  # the first (cold) solve's budget
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.nodes >= 2):

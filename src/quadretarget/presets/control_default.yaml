@@ -11,14 +11,14 @@ leg_gravity_compensation: true
 # The joints' dry friction and viscous damping (robot registry) are added while walking.
 joint_friction_compensation: true
 friction_velocity: 0.05   # rad/s, tanh smoothing of sign(qd)
-# swing legs' joint angles in the MPC's measured state: "planned" = the plan in use
-# predicts them (the low level swings along its own Bezier curve, not the MPC's joint
-# plan; measured angles fed back a foot that the MPC then tried to bring down for its
-# touchdown by moving the body). MuJoCo, 20 s, 3/6 ms lag, measured -> planned: built-in
-# trot pitch 0.051 -> 0.014 (vx 0.016 -> 0.050, it walks a little slow), A1 CSV pitch
-# 0.031 -> 0.018, A1 trot roll-out falls at 1.6 s -> runs 20 s (roll 0.069), Laikago pace
-# roll-out runs 20 s at both lags (measured: falls at 19.6 s at 6 ms).
-swing_joint_state: planned
+# The swing legs' joint angles in the MPC's measured state are always the plan in use's
+# prediction (the low level swings along its own Bezier curve, not the MPC's joint plan;
+# measured angles fed back a foot that the MPC then tried to bring down for its touchdown
+# by moving the body). The measured alternative (former key swing_joint_state) was
+# deleted; MuJoCo, 20 s, 3/6 ms lag, measured -> planned: built-in trot pitch 0.051 ->
+# 0.014 (vx 0.016 -> 0.050, it walks a little slow), A1 CSV pitch 0.031 -> 0.018, A1 trot
+# roll-out falls at 1.6 s -> runs 20 s (roll 0.069), Laikago pace roll-out runs 20 s at
+# both lags (measured: falls at 19.6 s at 6 ms).
 stand:
   start_q: [0.0, -1.3, 2.6]   # crouched start, rad (abad, hip, knee)
   duration: 1.0               # s, joint-PD interpolation to the nominal pose
