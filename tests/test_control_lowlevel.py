@@ -1,5 +1,5 @@
 """Low level in both simulators: stand-up by joint PD, stance by J^T of given forces; swing
-windows from a schedule; the fall detector."""
+windows from a schedule; the model/data split; the fall detector."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from quadretarget.control.fall import detect_fall
-from quadretarget.control.lowlevel import LowLevelController, swing_intervals
+from quadretarget.control.lowlevel import LowLevelController, LowLevelModel, swing_intervals
 from quadretarget.control.settings import load_control_settings
+from quadretarget.core import state as hkd_state
 from quadretarget.eval.closed_loop import com_state, measured_state, start_pose
 from quadretarget.reference import ContactSchedule
 from quadretarget.reference.gait import make_gait
@@ -80,7 +81,8 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
         assert np.all(np.abs(state.eul[1:]) < 0.03) and np.linalg.norm(vel) < 0.05
         assert detect_fall(state, robot.nominal_height, settings.fall) is None
         x = measured_state(robot, state, np.array([True, False, True, False]))
-        assert np.allclose(x[12:15], state.foot_pos[0]) and np.allclose(x[15:18], state.q[3:6])
+        assert np.allclose(x[hkd_state.leg(0)], state.foot_pos[0])  # stance: the foot
+        assert np.allclose(x[hkd_state.leg(1)], state.q.reshape(4, 3)[1])  # swing: the joints
     finally:
         sim.close()
 
@@ -127,3 +129,80 @@ def test_fall_detector():
     assert "body" in detect_fall(touching, robot.nominal_height, f)
     no_body = dataclasses.replace(f, body_contact=False)
     assert detect_fall(touching, robot.nominal_height, no_body) is None
+
+
+class _SwingPlan:
+    """One-entry plan with given footholds and the static vertical split as forces."""
+
+    def __init__(self, robot, footholds):
+        self.forces = np.zeros((1, 4, 3))
+        self.forces[0, :, 2] = robot.total_mass * 9.81 / 4
+        self.footholds = np.asarray(footholds, dtype=float)
+
+    def at(self, t):
+        return 0
+
+
+def _trot_inputs(robot, n):
+    """A standing state, a trot reference, a plan with footholds 5 cm ahead, tick times."""
+    sim = make_simulator("mujoco", robot, control_dt=0.002)
+    try:
+        sim.reset(np.array([0, 0, robot.nominal_height]), np.zeros(3), robot.nominal_q)
+        state = sim.state()
+    finally:
+        sim.close()
+    ref = make_gait(robot, "trot", duration=1.0)
+    plan = _SwingPlan(robot, state.foot_pos + np.array([0.05, 0.0, 0.0]))
+    times = [0.45 + k * 0.002 for k in range(n)]  # stand, then a swing of each diagonal
+    return state, ref, plan, times
+
+
+def test_one_model_serves_independent_runs():
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    state, ref, plan, times = _trot_inputs(robot, 150)
+    model = LowLevelModel(robot, settings)
+    a, b = model.create_data(ref.schedule), model.create_data(ref.schedule)
+    kp = model.swing_kp.copy()
+    # interleaved: run a one tick ahead of b, on the same model
+    ta, tb = [], []
+    for k, t in enumerate(times):
+        ta.append(model.track_torque(a, t, state, plan, ref.contact_at(t)))
+        if k:
+            tp = times[k - 1]
+            tb.append(model.track_torque(b, tp, state, plan, ref.contact_at(tp)))
+    # a wrapper of its own (own model and data) gives the same torques, bit for bit
+    alone = LowLevelController(robot, settings, ref.schedule)
+    tc = [alone.track_torque(t, state, plan, ref.contact_at(t)) for t in times]
+    assert all(np.array_equal(x, y) for x, y in zip(ta, tc))
+    assert all(np.array_equal(x, y) for x, y in zip(tb, tc[:-1]))
+    # the run swung legs (some torque differs from stance), its state is in the data only
+    swung = ~np.asarray(ref.contact_at(times[-1]), dtype=bool)
+    assert swung.any() and np.all(np.isfinite(a.t1[swung]))
+    assert np.all(np.isfinite(a.last_swing_target[swung]))
+    assert np.allclose(a.last_swing_target[swung, :2], plan.footholds[swung, :2])
+    assert np.array_equal(model.swing_kp, kp)
+    fresh = model.create_data(ref.schedule)
+    assert np.all(np.isneginf(fresh.t1)) and np.all(np.isnan(fresh.last_swing_target))
+
+
+def test_the_model_is_immutable():
+    robot = get_robot("mini_cheetah")
+    names = ("nominal_q", "joint_friction", "joint_damping")
+    before = [getattr(robot, n).flags.writeable for n in names]
+    model = LowLevelModel(robot, load_control_settings())
+    # the model froze copies: the robot's own arrays keep their flags
+    assert [getattr(robot, n).flags.writeable for n in names] == before
+    with pytest.raises(AttributeError, match="immutable"):
+        model.swing_kp = np.zeros(3)
+    with pytest.raises(AttributeError, match="immutable"):
+        del model.settings
+    for name in ("stand_kp", "stand_kd", "swing_kp", "swing_kd", "stance_kd", "friction",
+                 "viscous", "nominal_q"):
+        with pytest.raises(ValueError):
+            getattr(model, name)[0] = 1.0
+    # gains are the preset's, scaled by mass
+    s = model.settings
+    scale = robot.total_mass / s.reference_mass
+    assert np.allclose(model.stance_kd, np.array(s.stance.kd) * scale)
+    assert model.n_average == max(1, round(s.swing.foothold_window / s.control_dt))

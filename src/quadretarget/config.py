@@ -65,7 +65,7 @@ def from_dict(cls: type[T], data: dict[str, Any], where: str = "") -> T:
     kwargs: dict[str, Any] = {}
     for name, value in data.items():
         ftype = hints[name]
-        if dataclasses.is_dataclass(ftype) and isinstance(value, dict):
+        if isinstance(ftype, type) and dataclasses.is_dataclass(ftype) and isinstance(value, dict):
             value = from_dict(ftype, value, f"{where or cls.__name__}.{name}")
         elif isinstance(value, list):
             value = tuple(tuple(v) if isinstance(v, list) else v for v in value)

@@ -19,10 +19,22 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
   the swing feet low.
 
 Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
+
+Model/Data, after Crocoddyl: :class:`LowLevelModel` is the fixed description (robot,
+settings, mass-scaled gains, leg kinematics, whole-body model) and never changes after
+construction; :class:`LowLevelData` (``model.create_data(schedule)``) owns everything one
+run changes (the schedule's swing windows, the current swing's lift-off point and times,
+the foothold moving-average buffer, the last swing target). ``model.track_torque(data,
+...)`` reads the model and updates the data; one model serves any number of runs.
+:class:`LowLevelController` holds one of each for the closed loop.
+
+The whole-body model's Pinocchio workspace is scratch, set in full by each call (no
+value carries from one call to the next).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -66,39 +78,73 @@ def swing_intervals(schedule: ContactSchedule) -> list[np.ndarray]:
     return out
 
 
-class LowLevelController:
-    """Joint torques at 500 Hz from the simulator state, the schedule and the MPC plan."""
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
 
-    def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
-        self.robot = robot
-        self.settings = settings
-        self.kin = LegKinematics(robot)
-        self.body = WholeBody(robot)
-        self.gravity = settings.leg_gravity_compensation
+
+class LowLevelModel:
+    """The low level's fixed description: robot, settings, mass-scaled gains, kinematics.
+
+    Immutable: attributes cannot be rebound and its arrays are read-only. Gains (12,) or
+    (3,) per joint / body axis: ``stand_kp`` N m/rad, ``stand_kd`` N m s/rad, ``swing_kp``
+    N/m, ``swing_kd`` and ``stance_kd`` N s/m; ``swing_damping``, ``stance_damping`` N m s/rad;
+    ``friction`` (12,) N m and ``viscous`` (12,) N m s/rad (zero when compensation is off).
+    """
+
+    robot: Robot
+    settings: ControlSettings
+    kin: LegKinematics
+    body: WholeBody
+    gravity: bool  # add the legs' gravity torques while walking
+    friction: np.ndarray
+    viscous: np.ndarray
+    friction_velocity: float  # rad/s
+    stand_kp: np.ndarray
+    stand_kd: np.ndarray
+    swing_kp: np.ndarray
+    swing_kd: np.ndarray
+    stance_kd: np.ndarray
+    swing_damping: float
+    stance_damping: float
+    nominal_q: np.ndarray  # (12,) rad, the stand-up's end pose
+    touchdown_z: float  # m, world height of a swing curve's end
+    n_average: int  # samples in the foothold moving average
+    feedforward: bool  # swing acceleration feed-forward through the leg mass block
+
+    def __init__(self, robot: Robot, settings: ControlSettings) -> None:
+        put = super().__setattr__
+        put("robot", robot)
+        put("settings", settings)
+        put("kin", LegKinematics(robot))
+        put("body", WholeBody(robot))
+        put("gravity", settings.leg_gravity_compensation)
         on = settings.joint_friction_compensation
-        self.friction = np.asarray(robot.joint_friction, dtype=float) * on
-        self.viscous = np.asarray(robot.joint_damping, dtype=float) * on
-        self.friction_velocity = settings.friction_velocity
+        put("friction", _frozen(np.asarray(robot.joint_friction, dtype=float) * on))
+        put("viscous", _frozen(np.asarray(robot.joint_damping, dtype=float) * on))
+        put("friction_velocity", settings.friction_velocity)
         scale = float(robot.total_mass) / settings.reference_mass
-        self.stand_kp = np.tile(settings.stand.kp, 4) * scale
-        self.stand_kd = np.tile(settings.stand.kd, 4) * scale
-        self.swing_kp = np.array(settings.swing.kp) * scale
-        self.swing_kd = np.array(settings.swing.kd) * scale
-        self.stance_kd = np.array(settings.stance.kd) * scale
-        self.swing_damping = settings.swing.joint_damping * scale
-        self.stance_damping = settings.stance.joint_damping * scale
-        self.nominal_q = np.asarray(robot.nominal_q, dtype=float).reshape(12)
-        self.touchdown_z = float(robot.foot_radius) - settings.swing.touchdown_depth
-        self.intervals = swing_intervals(schedule)
-        n_avg = max(1, round(settings.swing.foothold_window / settings.control_dt))
-        self._fh_buf = np.zeros((4, n_avg, 3))
-        self._fh_n = np.zeros(4, dtype=int)
-        self._swinging = np.zeros(4, dtype=bool)
-        self._p0 = np.zeros((4, 3))
-        self._t0 = np.zeros(4)
-        self._t1 = np.full(4, -np.inf)
-        self.feedforward = settings.swing.feedforward
-        self.last_swing_target = np.full((4, 3), np.nan)
+        put("stand_kp", _frozen(np.tile(settings.stand.kp, 4) * scale))
+        put("stand_kd", _frozen(np.tile(settings.stand.kd, 4) * scale))
+        put("swing_kp", _frozen(np.array(settings.swing.kp) * scale))
+        put("swing_kd", _frozen(np.array(settings.swing.kd) * scale))
+        put("stance_kd", _frozen(np.array(settings.stance.kd) * scale))
+        put("swing_damping", settings.swing.joint_damping * scale)
+        put("stance_damping", settings.stance.joint_damping * scale)
+        put("nominal_q", _frozen(np.array(robot.nominal_q, dtype=float).reshape(12)))
+        put("touchdown_z", float(robot.foot_radius) - settings.swing.touchdown_depth)
+        put("n_average", max(1, round(settings.swing.foothold_window / settings.control_dt)))
+        put("feedforward", settings.swing.feedforward)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        raise AttributeError(f"LowLevelModel is immutable (tried to set {name!r})")
+
+    def __delattr__(self, name: str) -> None:
+        raise AttributeError(f"LowLevelModel is immutable (tried to delete {name!r})")
+
+    def create_data(self, schedule: ContactSchedule) -> LowLevelData:
+        """A fresh per-run state for a run along ``schedule``'s swing windows."""
+        return LowLevelData(swing_intervals(schedule), self.n_average)
 
     # ------------------------------------------------------------------ stand-up
 
@@ -115,29 +161,13 @@ class LowLevelController:
 
     # ------------------------------------------------------------------ walking
 
-    def _swing_window(self, leg: int, t: float) -> tuple[float, float] | None:
-        iv = self.intervals[leg]
-        if len(iv) == 0:
-            return None
-        k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
-        if k >= 0 and t < iv[k, 1]:
-            return float(iv[k, 0]), float(iv[k, 1])
-        return None
-
-    def _foothold(self, leg: int, target: np.ndarray, restart: bool) -> np.ndarray:
-        buf = self._fh_buf[leg]
-        if restart or self._fh_n[leg] == 0:
-            buf[:] = target
-            self._fh_n[leg] = 1
-        else:
-            buf[self._fh_n[leg] % len(buf)] = target
-            self._fh_n[leg] += 1
-        return buf.mean(axis=0)
-
     def track_torque(
-        self, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
+        self, data: LowLevelData, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
     ) -> np.ndarray:
-        """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance."""
+        """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance.
+
+        Updates ``data`` (the swing in progress, the foothold average, the swing target).
+        """
         R = state.R
         Rt = R.T
         pos, jac = self.kin.fk_jac(state.q)  # (4,3) body frame, (4,3,3)
@@ -152,34 +182,16 @@ class LowLevelController:
         force = np.empty((4, 3))
         damping = np.empty(4)
         ff_legs = []
+
+        def foot_world(leg: int) -> np.ndarray:  # (3,) world foot position now, m
+            return state.base_pos + R @ pos[leg]
+
         for leg in range(4):
-            swing = False
-            if not stance[leg]:
-                window = self._swing_window(leg, t)
-                if window is not None:
-                    if abs(window[1] - self._t1[leg]) > 1e-9:  # a new swing
-                        self._swinging[leg] = True
-                        self._p0[leg] = state.base_pos + R @ pos[leg]
-                        self._t0[leg] = t
-                        self._t1[leg] = window[1]
-                    swing = self._swinging[leg]
-            if not swing:
-                self._swinging[leg] = bool(self._swinging[leg] and not stance[leg])
+            if not data.update_swing(leg, t, bool(stance[leg]), foot_world):
                 force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
                 damping[leg] = self.stance_damping
                 continue
-            restart = self._fh_n[leg] == 0 or t <= self._t0[leg] + 1e-12
-            target = np.array(plan.footholds[leg], dtype=float)
-            if not np.all(np.isfinite(target)):
-                target = self._p0[leg].copy()
-            target[2] = self.touchdown_z
-            p1 = self._foothold(leg, target, restart)
-            self.last_swing_target[leg] = p1
-            duration = max(self._t1[leg] - self._t0[leg], self.settings.control_dt)
-            tau_s = t - self._t0[leg]
-            p_des, v_des, a_des = swing_state(
-                self._p0[leg], p1, self.settings.swing.height, duration, tau_s
-            )
+            p_des, v_des, a_des = self._swing_point(data, leg, t, plan)
             r_des = Rt @ (p_des - state.base_pos)
             rdot_des = Rt @ v_des + still[leg]
             force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
@@ -200,3 +212,118 @@ class LowLevelController:
             tau += self.body.leg_gravity(R, state.q)
         tau += self.friction * np.tanh(state.qd / self.friction_velocity) + self.viscous * state.qd
         return tau
+
+    def _swing_point(
+        self, data: LowLevelData, leg: int, t: float, plan: PlanLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """World position, velocity, acceleration (3,) on leg ``leg``'s swing curve at ``t``,
+        toward the averaged MPC foothold (recorded in ``data.last_swing_target``)."""
+        restart = data.fh_n[leg] == 0 or t <= data.t0[leg] + 1e-12
+        target = np.array(plan.footholds[leg], dtype=float)
+        if not np.all(np.isfinite(target)):
+            target = data.p0[leg].copy()
+        target[2] = self.touchdown_z
+        p1 = data.foothold(leg, target, restart)
+        data.last_swing_target[leg] = p1
+        duration = max(data.t1[leg] - data.t0[leg], self.settings.control_dt)
+        tau_s = t - data.t0[leg]
+        return swing_state(data.p0[leg], p1, self.settings.swing.height, duration, tau_s)
+
+
+class LowLevelData:
+    """Everything one run of the low level changes (see :class:`LowLevelModel`).
+
+    ``intervals`` per leg (K, 2) [lift-off, touchdown] s (:func:`swing_intervals`); per leg
+    l: ``swinging[l]`` in a swing now; ``p0[l]`` (3,) world lift-off foot position, m;
+    ``t0[l]``, ``t1[l]`` s its lift-off time and scheduled touchdown (``-inf``: none yet);
+    ``fh_buf[l]`` (n_average, 3) the last MPC footholds, world m, ``fh_n[l]`` how many were
+    written this swing; ``last_swing_target`` (4, 3) world m, the averaged foothold the
+    curve last aimed at (NaN before a leg's first swing).
+    """
+
+    def __init__(self, intervals: list[np.ndarray], n_average: int) -> None:
+        self.intervals = intervals
+        self.fh_buf = np.zeros((4, n_average, 3))
+        self.fh_n = np.zeros(4, dtype=int)
+        self.swinging = np.zeros(4, dtype=bool)
+        self.p0 = np.zeros((4, 3))
+        self.t0 = np.zeros(4)
+        self.t1 = np.full(4, -np.inf)
+        self.last_swing_target = np.full((4, 3), np.nan)
+
+    def _swing_window(self, leg: int, t: float) -> tuple[float, float] | None:
+        iv = self.intervals[leg]
+        if len(iv) == 0:
+            return None
+        k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
+        if k >= 0 and t < iv[k, 1]:
+            return float(iv[k, 0]), float(iv[k, 1])
+        return None
+
+    def update_swing(
+        self, leg: int, t: float, stance: bool, foot_world: Callable[[int], np.ndarray]
+    ) -> bool:
+        """True if leg ``leg`` swings at ``t`` s (``stance``: scheduled stance); a new swing
+        window starts a swing from ``foot_world(leg)`` (3,) world m, its foot position now."""
+        swing = False
+        if not stance:
+            window = self._swing_window(leg, t)
+            if window is not None:
+                if abs(window[1] - self.t1[leg]) > 1e-9:  # a new swing
+                    self.swinging[leg] = True
+                    self.p0[leg] = foot_world(leg)
+                    self.t0[leg] = t
+                    self.t1[leg] = window[1]
+                swing = bool(self.swinging[leg])
+        if not swing:
+            self.swinging[leg] = bool(self.swinging[leg] and not stance)
+        return swing
+
+    def foothold(self, leg: int, target: np.ndarray, restart: bool) -> np.ndarray:
+        """(3,) the moving average of leg ``leg``'s MPC footholds with ``target`` (3,) added
+        (``restart``: the buffer holds ``target`` only)."""
+        buf = self.fh_buf[leg]
+        if restart or self.fh_n[leg] == 0:
+            buf[:] = target
+            self.fh_n[leg] = 1
+        else:
+            buf[self.fh_n[leg] % len(buf)] = target
+            self.fh_n[leg] += 1
+        return buf.mean(axis=0)
+
+
+class LowLevelController:
+    """Joint torques at 500 Hz from the simulator state, the schedule and the MPC plan: one
+    :class:`LowLevelModel` and the :class:`LowLevelData` of one run."""
+
+    def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
+        self.model = LowLevelModel(robot, settings)
+        self.data = self.model.create_data(schedule)
+
+    @property
+    def robot(self) -> Robot:
+        return self.model.robot
+
+    @property
+    def settings(self) -> ControlSettings:
+        return self.model.settings
+
+    @property
+    def body(self) -> WholeBody:
+        return self.model.body
+
+    @property
+    def last_swing_target(self) -> np.ndarray:
+        """(4, 3) world m, the averaged foothold each leg's swing curve last aimed at."""
+        return self.data.last_swing_target
+
+    def stand_target(self, t: float, q_start: np.ndarray) -> np.ndarray:
+        return self.model.stand_target(t, q_start)
+
+    def stand_torque(self, t: float, state: SimState, q_start: np.ndarray) -> np.ndarray:
+        return self.model.stand_torque(t, state, q_start)
+
+    def track_torque(
+        self, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
+    ) -> np.ndarray:
+        return self.model.track_torque(self.data, t, state, plan, stance)
