@@ -80,7 +80,7 @@ def bench_solver(robot_name: str, reference=None, nodes: int | None = None, repl
         t += step
         plan = mpc.solve(t, x)
         times[i] = plan.solve_ms
-        statuses[plan.status] = statuses.get(plan.status, 0) + 1
+        statuses[str(plan.status)] = statuses.get(str(plan.status), 0) + 1
     s = settings.solver
     return {
         "robot": robot.name, "reference": getattr(reference, "source", "") or "built-in trot",

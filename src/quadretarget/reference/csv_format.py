@@ -1,119 +1,22 @@
-"""The original HKD-MPC controller's CSV reference format (``contact_post.csv``,
-``state_post.csv``), read and written.
-
-contact_post.csv: header ``FR,RL,HR,HL,startTime,endTime,horizon`` (the second column is
-FL); per phase four stance flags, start and end time (s) and its number of nodes.
-state_post.csv: no header; per row the phase index then the 24-state reference, horizon + 1
-rows per phase (the last one at the phase's end time); stance ``qd`` = foot position minus
-CoM (world axes), swing ``qd`` = joint angles (canonical convention).
-"""
+"""Compatibility names for the original controller's CSV format, which lives in
+:mod:`quadretarget.core.csv_format` (read and written through ``Reference.from_csv`` and
+``Reference.to_csv``)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
+from quadretarget.core.csv_format import CONTACT_FILE, STATE_FILE
+from quadretarget.core.reference import Reference
 
-from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import write_text_atomic
-from quadretarget.reference.types import ContactSchedule, Reference
-from quadretarget.spatial import rot_zyx
-
-CONTACT_FILE = "contact_post.csv"
-STATE_FILE = "state_post.csv"
-
-
-def _read_rows(path: Path, skip_header: bool) -> list[list[float]]:
-    if not path.is_file():
-        raise QuadretargetError(f"reference CSV not found: {path}")
-    rows = []
-    with open(path, encoding="utf-8") as f:
-        lines = f.read().splitlines()
-    for n, line in enumerate(lines[1:] if skip_header else lines, start=2 if skip_header else 1):
-        cells = [c.strip() for c in line.split(",") if c.strip()]
-        if not cells:
-            continue
-        try:
-            rows.append([float(c) for c in cells])
-        except ValueError:
-            raise QuadretargetError(f"{path.name} line {n}: not a number in {line!r}") from None
-    return rows
+__all__ = ["CONTACT_FILE", "STATE_FILE", "read_csv_reference", "write_csv_reference"]
 
 
 def read_csv_reference(directory: str | Path, robot: str = "mini_cheetah") -> Reference:
     """Reference from the original CSV pair in ``directory``, for target ``robot``."""
-    from quadretarget.robots import get_robot
-    from quadretarget.robots.kinematics import foot_position
-
-    directory = Path(directory)
-    target = get_robot(robot)
-    phases = _read_rows(directory / CONTACT_FILE, skip_header=True)
-    states = _read_rows(directory / STATE_FILE, skip_header=False)
-    if not phases or any(len(p) != 7 for p in phases):
-        raise QuadretargetError(
-            f"{CONTACT_FILE}: each phase row needs 7 fields (4 flags, start, end, horizon)")
-    if any(len(s) != 25 for s in states):
-        raise QuadretargetError(f"{STATE_FILE}: each row needs 25 fields (phase index + 24 states)")
-    ph = np.array(phases)
-    st = np.array(states)
-    horizon = ph[:, 6].astype(int)
-    expected = int(np.sum(horizon + 1))
-    if np.any(horizon < 1) or len(st) != expected:
-        raise QuadretargetError(f"{STATE_FILE} has {len(st)} rows; {CONTACT_FILE} asks for {expected}")
-    if not np.all(np.isfinite(st)) or not np.all(np.isfinite(ph)):
-        raise QuadretargetError("reference CSV contains NaN or inf")
-    dts = (ph[:, 5] - ph[:, 4]) / horizon
-    dt = float(np.median(dts))
-    if np.any(np.abs(dts - dt) > 1e-6):
-        raise QuadretargetError("reference CSV phases do not share one node time step")
-    flags = ph[:, :4] > 0.5
-
-    # rows 0..h-1 of each phase, plus the final row of the last phase
-    offsets = np.concatenate([[0], np.cumsum(horizon + 1)])
-    keep = np.concatenate([np.arange(o, o + h) for o, h in zip(offsets[:-1], horizon)]
-                          + [[offsets[-1] - 1]])
-    if np.any(st[keep, 0].astype(int) != np.repeat(np.arange(len(ph)), np.r_[horizon[:-1], horizon[-1] + 1])):
-        raise QuadretargetError(f"{STATE_FILE}: phase indices do not follow {CONTACT_FILE}")
-    x = st[keep, 1:]
-    contact = np.repeat(flags, np.r_[horizon[:-1], horizon[-1] + 1], axis=0)
-    n = len(x)
-    time = np.arange(n) * dt
-    eul, pos, omega, vel, qd = x[:, 0:3], x[:, 3:6], x[:, 6:9], x[:, 9:12], x[:, 12:].reshape(n, 4, 3)
-    eul = eul.copy()
-    eul[:, 0] = np.unwrap(eul[:, 0])
-    joint = np.where(contact[:, :, None], target.nominal_q.reshape(4, 3), qd)
-    foot_rel = qd.copy()
-    rot = rot_zyx(eul)
-    for leg in range(4):
-        swing = ~contact[:, leg]
-        for k in np.flatnonzero(swing):
-            foot_rel[k, leg] = rot[k] @ (foot_position(target, leg, qd[k, leg]) - target.com_offset)
-    schedule = ContactSchedule(flags, ph[:, 4] - ph[0, 4], ph[:, 5] - ph[0, 4])
-    return Reference(
-        robot=robot, time=time, eul=eul, pos=pos, omega=omega, vel=vel,
-        joint=joint.reshape(n, 12), foot_rel=foot_rel, contact=contact, schedule=schedule,
-        source=f"csv:{directory}",
-    )
-
-
+    return Reference.from_csv(directory, robot)
 
 
 def write_csv_reference(ref: Reference, directory: str | Path) -> Path:
     """Write ``ref`` as contact_post.csv + state_post.csv in ``directory`` (atomically)."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    sch = ref.schedule
-    lines_c = ["FR,RL,HR,HL,startTime,endTime,horizon,"]
-    lines_s = []
-    for i in range(sch.n_phases):
-        h = max(1, int(round((sch.end[i] - sch.start[i]) / ref.dt)))
-        flags = sch.contacts[i]
-        lines_c.append(",".join(str(int(f)) for f in flags) + f", {sch.start[i]:.3f}, {sch.end[i]:.3f},{h} ")
-        t = sch.start[i] + np.arange(h + 1) * ref.dt
-        r = ref.interp(t)
-        qd = np.where(flags[None, :, None], r["foot_rel"], r["joint"].reshape(-1, 4, 3))
-        x = np.concatenate([r["eul"], r["pos"], r["omega"], r["vel"], qd.reshape(-1, 12)], axis=1)
-        lines_s.extend(f"{i}," + ",".join(repr(float(v)) for v in row) for row in x)
-    for name, lines in ((CONTACT_FILE, lines_c), (STATE_FILE, lines_s)):
-        write_text_atomic(directory / name, "\n".join(lines) + "\n")
-    return directory
+    return ref.to_csv(directory)

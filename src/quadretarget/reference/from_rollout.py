@@ -1,4 +1,4 @@
-"""A policy roll-out (:class:`quadretarget.source.rollout.Rollout`) as a :class:`Reference`
+"""A policy roll-out (:class:`quadretarget.core.rollout.Rollout`) as a :class:`Reference`
 for a target robot, made trackable by the MPC from a standing start.
 
 Timeline. The reference begins with a **lead-in**: for ``stand_time`` (default 0.5 s) the
@@ -69,8 +69,11 @@ from pathlib import Path
 
 import numpy as np
 
+from quadretarget.core.contacts import debounce
+from quadretarget.core.reference import Reference
+from quadretarget.core.rollout import Rollout
+from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
-from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
@@ -333,9 +336,6 @@ def from_rollout_info(  # noqa: C901
 ) -> tuple[Reference, RolloutReferenceInfo]:
     """As :func:`from_rollout`, also returning a :class:`RolloutReferenceInfo`."""
     from dataclasses import replace
-
-    from quadretarget.source.contacts import debounce
-    from quadretarget.source.rollout import Rollout
 
     opts = options or RolloutReferenceOptions()
     if overrides:

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from quadretarget.core.reference import Reference
+from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
-from quadretarget.reference.types import ContactSchedule, Reference
 from quadretarget.robots.kinematics import centred_footprint, nominal_com_height
 from quadretarget.robots.model import Robot
 from quadretarget.spatial import rot_zyx

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from quadretarget.core.csv_format import CONTACT_FILE, STATE_FILE
+from quadretarget.core.reference import Reference
 from quadretarget.errors import QuadretargetError
-from quadretarget.reference.csv_format import CONTACT_FILE, STATE_FILE
-from quadretarget.reference.types import Reference
 from quadretarget.robots import Robot, get_robot
 
 ROLLOUT_FILE = "rollout.npz"

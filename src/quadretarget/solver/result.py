@@ -3,31 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import enum
 
 import numpy as np
 
+from quadretarget.core.status import SolveStatus
 
-class SolveStatus(enum.Enum):
-    """How a solve ended.
-
-    CONVERGED: the predicted decrease fell below tolerance and the constraints held.
-    ITERATION_LIMIT: the iteration budget was used up (the normal case in MPC, 3 x 1).
-    LINE_SEARCH_FAILED: no step gave enough decrease; the last accepted iterate is returned.
-    REGULARIZATION_FAILED: Q_uu stayed indefinite up to the largest regularization.
-    NONFINITE: a roll-out or derivative became NaN/inf; the warm start is returned.
-    """
-
-    CONVERGED = "converged"
-    ITERATION_LIMIT = "iteration_limit"
-    LINE_SEARCH_FAILED = "line_search_failed"
-    REGULARIZATION_FAILED = "regularization_failed"
-    NONFINITE = "nonfinite"
-
-    @property
-    def usable(self) -> bool:
-        """True when the returned trajectory comes from at least one accepted iterate."""
-        return self in (SolveStatus.CONVERGED, SolveStatus.ITERATION_LIMIT)
+__all__ = ["SolveResult", "SolveStatus"]
 
 
 @dataclasses.dataclass(frozen=True)

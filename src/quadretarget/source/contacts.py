@@ -4,8 +4,9 @@ Raw contacts come from the simulator's collision test of each toe link with the 
 (:class:`quadretarget.source.env.SourceEnv` records them after every 1 kHz sub-step and at
 every policy step). Feet sometimes double-tap at touchdown or graze the ground in swing;
 :func:`debounce` removes that (paper: once a contact is detected it is averaged over the
-next five steps and is active if the average exceeds 0.5). :func:`contact_phases` turns
-the debounced flags into a :class:`quadretarget.reference.ContactSchedule` and
+next five steps and is active if the average exceeds 0.5; it and the gait classification
+live in :mod:`quadretarget.core.contacts`, re-exported here). :func:`contact_phases` turns
+the debounced flags into a :class:`quadretarget.core.schedule.ContactSchedule` and
 :func:`footholds` gives each stance its foothold.
 """
 
@@ -15,56 +16,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadretarget.core.contacts import PAIRS, DebounceConfig, classify_gait, debounce, stride_period
+from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
 
-
-@dataclass(frozen=True)
-class DebounceConfig:
-    """``window`` samples looked ahead; ``threshold`` on their mean (0..1)."""
-
-    window: int = 5
-    threshold: float = 0.5
-
-    def __post_init__(self) -> None:
-        if int(self.window) != self.window or self.window < 1:
-            raise QuadretargetError(f"debounce window must be a positive integer, got {self.window}")
-        if not 0.0 <= self.threshold < 1.0:
-            raise QuadretargetError(f"debounce threshold must be in [0, 1), got {self.threshold}")
+__all__ = [
+    "PAIRS", "DebounceConfig", "Stance", "classify_gait", "contact_phases", "debounce",
+    "footholds", "stances", "stride_period",
+]
 
 
-def debounce(raw: np.ndarray, window: int = 5, threshold: float = 0.5) -> np.ndarray:
-    """Debounced stance flags (T, L) from raw flags (T, L) (any number of legs L).
-
-    A leg in swing enters stance at sample ``t`` when a contact is detected there
-    (``raw[t]``) and the mean of ``raw[t : t + window]`` exceeds ``threshold``; a leg in
-    stance returns to swing at ``t`` when the contact is lost (``not raw[t]``) and the mean
-    of ``raw[t : t + window]`` is at most ``threshold`` (the same test for the release, so
-    a short gap inside a stance and a short touch inside a swing are both ignored). The
-    window is cut at the end of the record. Legs start in swing."""
-    DebounceConfig(window, threshold)
-    r = np.asarray(raw, dtype=bool)
-    if r.ndim != 2:
-        raise QuadretargetError(f"raw contacts must be (T, legs), got shape {r.shape}")
-    n = r.shape[0]
-    c = np.concatenate([np.zeros((1, r.shape[1])), np.cumsum(r, axis=0, dtype=float)])
-    end = np.minimum(np.arange(n) + window, n)
-    mean = (c[end] - c[:n]) / (end - np.arange(n))[:, None]
-    above = mean > threshold
-    out = np.zeros_like(r)
-    state = np.zeros(r.shape[1], dtype=bool)
-    for t in range(n):
-        start = ~state & r[t] & above[t]
-        stop = state & ~r[t] & ~above[t]
-        state = (state | start) & ~stop
-        out[t] = state
-    return out
-
-
-def contact_phases(time: np.ndarray, contact: np.ndarray):
-    """The :class:`~quadretarget.reference.ContactSchedule` of flags (T, 4) at uniform
+def contact_phases(time: np.ndarray, contact: np.ndarray) -> ContactSchedule:
+    """The :class:`~quadretarget.core.schedule.ContactSchedule` of flags (T, 4) at uniform
     times (T,): one phase per run of constant flags."""
-    from quadretarget.reference import ContactSchedule
-
     return ContactSchedule.from_samples(time, contact)
 
 
@@ -117,37 +81,3 @@ def footholds(time: np.ndarray, contact: np.ndarray, toe_pos: np.ndarray) -> np.
     for s in stances(time, contact, toe_pos):
         out[s.i0 : s.i1, s.leg] = s.foothold
     return out
-
-
-PAIRS = {
-    "trot": ((0, 3), (1, 2)),  # diagonal pairs FR-HL, FL-HR
-    "pace": ((0, 2), (1, 3)),  # lateral pairs FR-HR, FL-HL
-    "bound": ((0, 1), (2, 3)),  # front pair, hind pair
-}
-
-
-def classify_gait(contact: np.ndarray) -> dict:
-    """Gait of debounced flags (T, 4): for each pairing the fraction of samples where both
-    legs of each pair agree; the gait is the best-agreeing pairing (``stand`` when all feet
-    stay down, ``none`` without contacts). Returns {"gait", "pair_agreement"}."""
-    c = np.asarray(contact, dtype=bool)
-    agreement = {
-        name: float(np.mean([np.mean(c[:, a] == c[:, b]) for a, b in pairs])) for name, pairs in PAIRS.items()
-    }
-    if not c.any():
-        gait = "none"
-    elif c.all(axis=1).mean() > 0.9:
-        gait = "stand"
-    else:
-        gait = max(agreement, key=agreement.get)
-    return {"gait": gait, "pair_agreement": agreement}
-
-
-def stride_period(time: np.ndarray, contact: np.ndarray) -> float:
-    """Median time between successive touchdowns of the same leg, s (NaN if too few)."""
-    gaps = []
-    for leg in range(contact.shape[1]):
-        x = np.asarray(contact[:, leg], dtype=int)
-        td = np.flatnonzero(np.diff(x) == 1) + 1
-        gaps.extend(np.diff(np.asarray(time)[td]).tolist())
-    return float(np.median(gaps)) if gaps else float("nan")

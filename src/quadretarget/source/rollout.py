@@ -1,4 +1,5 @@
-"""A policy roll-out on its own robot: the :class:`Rollout` record and :func:`run_rollout`.
+"""A policy roll-out on its own robot: :func:`run_rollout` makes the :class:`Rollout` record
+(:mod:`quadretarget.core.rollout`, re-exported here).
 
 Samples are taken at every policy step ``k`` (time ``k dt``, dt = 0.033 s, before the
 action of step ``k`` is applied), like the original's logs; raw contacts are also kept
@@ -16,168 +17,19 @@ from __future__ import annotations
 
 import json
 import time as _time
-from dataclasses import asdict, dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from quadretarget import quat
+from quadretarget.core.rollout import FORMAT, Rollout
 from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import save_npz_atomic, write_text_atomic
-from quadretarget.source.contacts import classify_gait, debounce, stride_period
+from quadretarget.fileio import write_text_atomic
 from quadretarget.source.env import ACT_DIM, OBS_DIM, SourceEnv, SourceEnvConfig, env_config
 from quadretarget.source.motion import MotionClip, load_motion
 from quadretarget.source.policy import Policy, load_ppo_zip
 
-FORMAT = "quadretarget.Rollout/1"
-
-
-@dataclass(frozen=True)
-class Rollout:
-    """One roll-out (T policy steps, S = T * action_repeat sub-steps).
-
-    Arrays (legs FR, FL, HR, HL; joints per leg abad, hip, knee):
-      time [T] s; sub_time [S] s (after each sub-step).
-      base_pos [T,3] m world, PyBullet base = base link CoM (the original's base position);
-      base_vel [T,3] m/s world, its velocity.
-      body_pos [T,3] m world, origin of the project body frame; com [T,3] m world,
-      whole-body CoM; com_vel [T,3] m/s world.
-      eul [T,3] rad, body frame [yaw, pitch, roll] ZYX, yaw unwrapped.
-      omega [T,3] rad/s, body angular velocity in the body frame.
-      joint [T,12] rad, joint_vel [T,12] rad/s: canonical convention of the robot.
-      motor_q, motor_qd [T,12]: the original's motor convention (oracle comparison).
-      toe_pos [T,4,3] m world, toe-sphere centres.
-      contact [T,4] bool raw toe-ground contact at each sample; sub_contact [S,4] raw.
-      action [T,12] policy output (clipped); obs [T,160] the observation it saw.
-      ref_pos [T,3] m world, the imitation reference's root (with its x-y re-sync).
-    """
-
-    robot: str
-    policy: str
-    motion: str
-    dt: float
-    sub_dt: float
-    fell: bool
-    fell_step: int  # first step flagged as a fall, -1 if none
-    fell_reason: str
-    wall_time_s: float
-    time: np.ndarray
-    base_pos: np.ndarray
-    base_vel: np.ndarray
-    body_pos: np.ndarray
-    com: np.ndarray
-    com_vel: np.ndarray
-    eul: np.ndarray
-    omega: np.ndarray
-    joint: np.ndarray
-    joint_vel: np.ndarray
-    motor_q: np.ndarray
-    motor_qd: np.ndarray
-    toe_pos: np.ndarray
-    contact: np.ndarray
-    sub_time: np.ndarray
-    sub_contact: np.ndarray
-    action: np.ndarray
-    obs: np.ndarray
-    ref_pos: np.ndarray
-
-    @property
-    def steps(self) -> int:
-        return int(len(self.time))
-
-    def save_npz(self, path: str | Path) -> Path:
-        """Write atomically to ``path``."""
-        return save_npz_atomic(path, compressed=True, format=FORMAT, **asdict(self))
-
-    @classmethod
-    def load_npz(cls, path: str | Path) -> Rollout:
-        """Read a roll-out file (or a directory holding ``rollout.npz``)."""
-        p = Path(path)
-        if p.is_dir():
-            p = p / "rollout.npz"
-        if not p.is_file():
-            raise QuadretargetError(f"roll-out file not found: {p}")
-        try:
-            with np.load(p, allow_pickle=False) as d:
-                if "format" not in d or str(d["format"]) != FORMAT:
-                    raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
-                kw = {}
-                for f in fields(cls):
-                    if f.name not in d:
-                        raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
-                    v = d[f.name]
-                    kw[f.name] = v if v.ndim else v.item()
-        except QuadretargetError:
-            raise
-        except Exception as exc:
-            raise QuadretargetError(f"cannot read roll-out {p}: {exc}") from None
-        ro = cls(**kw)
-        ro.validate(str(p))
-        return ro
-
-    def validate(self, where: str = "roll-out") -> None:
-        n = self.steps
-        shapes = {
-            "base_pos": (n, 3),
-            "base_vel": (n, 3),
-            "body_pos": (n, 3),
-            "com": (n, 3),
-            "com_vel": (n, 3),
-            "eul": (n, 3),
-            "omega": (n, 3),
-            "joint": (n, 12),
-            "joint_vel": (n, 12),
-            "toe_pos": (n, 4, 3),
-            "contact": (n, 4),
-            "sub_contact": (len(self.sub_time), 4),
-            "ref_pos": (n, 3),
-        }
-        if n < 2:
-            raise QuadretargetError(f"{where}: needs at least 2 samples, has {n}")
-        for name, shape in shapes.items():
-            a = getattr(self, name)
-            if a.shape != shape:
-                raise QuadretargetError(f"{where}: field {name} has shape {a.shape}, not {shape}")
-            if a.dtype != bool and not np.all(np.isfinite(a)):
-                raise QuadretargetError(f"{where}: field {name} holds NaN or inf")
-
-    # -- analysis ---------------------------------------------------------------------
-    def debounced_contact(self, window: int = 5, threshold: float = 0.5) -> np.ndarray:
-        """Per-step stance flags (T,4) after the paper's debounce."""
-        return debounce(self.contact, window, threshold)
-
-    def summary(self, window: int = 5, threshold: float = 0.5) -> dict:
-        """Key numbers (JSON-able). Speeds and heights use the base (the original's)."""
-        c = self.debounced_contact(window, threshold)
-        yaw = self.eul[:, 0]
-        heading = np.stack([np.cos(yaw), np.sin(yaw)], axis=1)
-        fwd = np.sum(self.base_vel[:, :2] * heading, axis=1)
-        gait = classify_gait(c)
-        duration = float(self.time[-1] - self.time[0]) if self.steps > 1 else 0.0
-        return {
-            "robot": self.robot,
-            "policy": self.policy,
-            "motion": self.motion,
-            "steps": self.steps,
-            "dt": self.dt,
-            "fell": self.fell,
-            "fell_step": self.fell_step,
-            "fell_reason": self.fell_reason,
-            "survived_s": float(self.fell_step * self.dt) if self.fell else self.steps * self.dt,
-            "mean_forward_speed": float(fwd.mean()),
-            "mean_speed": float(np.linalg.norm(self.base_vel[:, :2], axis=1).mean()),
-            "mean_lateral_speed": float(
-                np.mean(-self.base_vel[:, 0] * heading[:, 1] + self.base_vel[:, 1] * heading[:, 0])
-            ),
-            "mean_height": float(self.base_pos[:, 2].mean()),
-            "mean_com_height": float(self.com[:, 2].mean()),
-            "mean_yaw_rate": float((yaw[-1] - yaw[0]) / duration) if duration > 0 else 0.0,
-            "duty_factor": [round(float(x), 4) for x in c.mean(axis=0)],
-            "gait": gait["gait"],
-            "gait_period_s": stride_period(self.time, c),
-            "pair_agreement": {k: round(v, 4) for k, v in gait["pair_agreement"].items()},
-            "wall_time_s": round(self.wall_time_s, 3),
-        }
+__all__ = ["FORMAT", "Rollout", "check_motion_matches", "run_rollout", "write_rollout_dir"]
 
 
 def check_motion_matches(clip: MotionClip, cfg: SourceEnvConfig, motion_name: str = "") -> None:

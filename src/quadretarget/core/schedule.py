@@ -1,0 +1,74 @@
+"""The contact schedule: phases of constant stance flags, contiguous in time.
+
+Legs FR, FL, HR, HL (index 0..3); times in s on the reference's clock. Stored inside a
+reference file (``phase_contacts``, ``phase_start``, ``phase_end``, see
+:mod:`quadretarget.core.reference`) and in the original CSV format's ``contact_post.csv``
+(:mod:`quadretarget.core.csv_format`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quadretarget.errors import QuadretargetError
+
+
+@dataclass(frozen=True)
+class ContactSchedule:
+    """Phases of constant contact, contiguous in time.
+
+    contacts: [P,4] bool stance flags (FR, FL, HR, HL); start, end: [P] s, end[i] == start[i+1].
+    """
+
+    contacts: np.ndarray
+    start: np.ndarray
+    end: np.ndarray
+
+    def __post_init__(self) -> None:
+        c = np.asarray(self.contacts, dtype=bool)
+        s = np.asarray(self.start, dtype=float)
+        e = np.asarray(self.end, dtype=float)
+        if c.ndim != 2 or c.shape[1] != 4 or s.shape != (len(c),) or e.shape != (len(c),):
+            raise QuadretargetError(
+                f"contact schedule needs contacts [P,4], start [P], end [P]; got "
+                f"{c.shape}, {s.shape}, {e.shape}"
+            )
+        if len(c) == 0:
+            raise QuadretargetError("contact schedule has no phases")
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(e))):
+            raise QuadretargetError("contact schedule has non-finite phase times")
+        if np.any(e <= s) or np.any(np.abs(s[1:] - e[:-1]) > 1e-9):
+            raise QuadretargetError("contact schedule phases must be contiguous and of positive length")
+        if not c.any():
+            raise QuadretargetError("contact schedule has no stance at all: nothing can support the robot")
+        object.__setattr__(self, "contacts", c)
+        object.__setattr__(self, "start", s)
+        object.__setattr__(self, "end", e)
+
+    @property
+    def n_phases(self) -> int:
+        return len(self.contacts)
+
+    def phase_index(self, t: np.ndarray | float) -> np.ndarray:
+        """Index of the phase holding time(s) ``t`` (clamped to the first/last phase)."""
+        idx = np.searchsorted(self.end, np.asarray(t, dtype=float), side="right")
+        return np.clip(idx, 0, self.n_phases - 1)
+
+    def contact_at(self, t: np.ndarray | float) -> np.ndarray:
+        """Stance flags [..., 4] at time(s) ``t``."""
+        return self.contacts[self.phase_index(t)]
+
+    @classmethod
+    def from_samples(cls, time: np.ndarray, contact: np.ndarray) -> ContactSchedule:
+        """Phases from per-sample contact flags [T,4] at uniform times [T]."""
+        time = np.asarray(time, dtype=float)
+        contact = np.asarray(contact, dtype=bool)
+        if len(time) < 2:
+            raise QuadretargetError("need at least two samples to build a contact schedule")
+        dt = time[1] - time[0]
+        change = np.flatnonzero(np.any(contact[1:] != contact[:-1], axis=1)) + 1
+        starts = np.concatenate([[0], change])
+        ends = np.concatenate([change, [len(time)]])
+        return cls(contacts=contact[starts], start=time[starts], end=time[0] + ends * dt)
