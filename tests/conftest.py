@@ -12,6 +12,12 @@ from pathlib import Path
 
 import pytest
 
+from quadretarget.sim._gl import choose_gl_backend
+
+# MUJOCO_GL is read when mujoco is first imported, and some test modules import mujoco
+# themselves: choose the headless back end before any of them is collected.
+choose_gl_backend()
+
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_DIR = Path(os.environ.get("QUADRETARGET_SHARED", REPO_ROOT.parent / "shared"))
 

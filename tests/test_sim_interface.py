@@ -241,6 +241,29 @@ def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
     assert out.startswith("std") and float(out.split()[1]) > 5.0, out
 
 
+def test_importing_sim_and_pybullet_back_end_loads_no_mujoco_and_sets_no_env() -> None:
+    """Importing the package (and the PyBullet back end) neither imports mujoco nor writes
+    MUJOCO_GL; making a MuJoCo simulator chooses it (fresh process, MUJOCO_GL unset)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys\n"
+        "import quadretarget.sim, quadretarget.sim.factory, quadretarget.sim.pybullet_sim\n"
+        "print('before', 'MUJOCO_GL' in os.environ, 'mujoco' in sys.modules)\n"
+        "from quadretarget.robots import get_robot\n"
+        "quadretarget.sim.make_simulator('mujoco', get_robot('mini_cheetah')).close()\n"
+        "print('after', os.environ.get('MUJOCO_GL', ''))\n"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    ).stdout
+    assert "before False False" in out, out
+    assert any(line in ("after egl", "after osmesa") for line in out.splitlines()), out
+
+
 def test_mujoco_render_without_shadows_differs_only_in_the_shadow(cheetah) -> None:
     with make_simulator("mujoco", cheetah) as sim:
         sim.reset(np.array([0, 0, cheetah.nominal_height]), np.zeros(3), cheetah.nominal_q)

@@ -1,16 +1,12 @@
 """Target simulators (MuJoCo default, PyBullet) behind one interface, see :mod:`.base`.
 
-``make_simulator(kind, robot, control_dt=0.002, physics_dt=None) -> Simulator``; the
-physics back ends are imported only when a simulator of their kind is made.
+``make_simulator(kind, robot, control_dt=0.002, physics_dt=None) -> Simulator``
+(:mod:`.factory`); the physics back ends are imported only when a simulator of their kind
+is made (MuJoCo's also chooses ``MUJOCO_GL`` then, :mod:`._gl`). Importing this package
+imports no physics engine and changes no environment variable.
 """
 
-import quadretarget.sim._gl  # noqa: F401  (MUJOCO_GL, before anything imports mujoco)
-from quadretarget.sim.base import (
-    SIM_KINDS,
-    SimState,
-    SimulationError,
-    Simulator,
-    make_simulator,
-)
+from quadretarget.sim.base import SIM_KINDS, SimState, SimulationError, Simulator
+from quadretarget.sim.factory import make_simulator
 
 __all__ = ["SIM_KINDS", "SimState", "SimulationError", "Simulator", "make_simulator"]

@@ -1,10 +1,10 @@
-"""Choose MuJoCo's headless OpenGL back end before mujoco is imported anywhere.
+"""Choose MuJoCo's headless OpenGL back end before mujoco is imported.
 
-``MUJOCO_GL`` is read once, when mujoco is first imported; the package's ``__init__``
-imports this module before anything else, so it runs before any module of the package
-imports mujoco (importing ``quadretarget.sim.mjcf`` first runs the package's ``__init__``). When
-it is unset and there is no display, it becomes ``egl`` if an EGL library is found, else
-``osmesa``.
+``MUJOCO_GL`` is read once, when mujoco is first imported. The two modules that import
+mujoco (:mod:`.mjcf`, :mod:`.mujoco_sim`, imported by ``make_simulator("mujoco", ...)``)
+call :func:`choose_gl_backend` first; importing :mod:`quadretarget.sim` writes nothing.
+When ``MUJOCO_GL`` is unset and there is no display, it becomes ``egl`` if an EGL library
+is found, else ``osmesa``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,6 @@ import os
 
 
 def choose_gl_backend() -> None:
+    """Set ``MUJOCO_GL`` (see the module docstring); a no-op once set or with a display."""
     if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY"):
         os.environ["MUJOCO_GL"] = "egl" if ctypes.util.find_library("EGL") else "osmesa"
-
-
-choose_gl_backend()

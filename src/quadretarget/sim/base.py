@@ -9,7 +9,7 @@ Notation (fixed for the whole ``quadretarget.sim`` package):
   legs FR, FL, HR, HL, per leg (abad, hip, knee); mapped to each simulator's own joint
   order and signs only through ``robot.joint_names`` and ``robot.to_project/to_urdf``.
 
-A simulator is made by :func:`make_simulator`, then driven by the closed loop as::
+A simulator is made by :func:`quadretarget.sim.factory.make_simulator`, then driven by the closed loop as::
 
     sim = make_simulator("mujoco", robot, control_dt=0.002)
     sim.reset(base_pos, eul, q)          # zero velocities
@@ -241,30 +241,3 @@ def _vector(x: np.ndarray, n: int, name: str) -> np.ndarray:
     if not np.all(np.isfinite(a)):
         raise QuadretargetError(f"{name} contains NaN or inf")
     return a
-
-
-def make_simulator(
-    kind: str,
-    robot: Robot,
-    control_dt: float = 0.002,
-    physics_dt: float | None = None,
-) -> Simulator:
-    """Build a simulator of ``robot`` on flat ground.
-
-    Args:
-      kind: "mujoco" (default target simulator) or "pybullet".
-      robot: a :class:`quadretarget.robots.Robot` from ``get_robot``.
-      control_dt: seconds one ``step`` holds its torque (0.002 = 500 Hz).
-      physics_dt: engine step, s; None takes the robot's preset (``robot_<name>.yaml``:
-        ``mujoco_dt`` / ``pybullet_dt``, 0.001 for all four robots). ``control_dt`` must
-        be an integer multiple of it.
-    """
-    if kind == "mujoco":
-        from quadretarget.sim.mujoco_sim import MujocoSimulator
-
-        return MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
-    if kind == "pybullet":
-        from quadretarget.sim.pybullet_sim import PybulletSimulator
-
-        return PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
-    raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")

@@ -27,10 +27,15 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.sim._gl import choose_gl_backend
+from quadretarget.sim.physics import physical_inertia
+
+choose_gl_backend()  # before mujoco is imported: MUJOCO_GL is read then
+
+import mujoco  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
@@ -61,31 +66,6 @@ class MujocoModelInfo:
 
 
 FLOOR_NAME = "floor"
-
-
-def valid_inertia(full: np.ndarray) -> bool:
-    """Whether a symmetric inertia (ixx iyy izz ixy ixz iyz) is positive with principal
-    moments satisfying the triangle inequality (tolerance 1e-12 kg m^2)."""
-    inertia = _full_matrix(full)
-    w = np.linalg.eigvalsh(inertia)
-    return bool(w[0] > 0 and w[0] + w[1] >= w[2] - 1e-12)
-
-
-def physical_inertia(full: np.ndarray) -> np.ndarray:
-    """The URDF tensor (ixx iyy izz ixy ixz iyz) when valid, else its diagonal (products
-    dropped) when that is valid; raises otherwise."""
-    full = np.asarray(full, dtype=float)
-    if valid_inertia(full):
-        return full
-    diag = np.concatenate([full[:3], np.zeros(3)])
-    if not valid_inertia(diag):
-        raise QuadretargetError(f"URDF inertia {full.tolist()} cannot be made physically valid")
-    return diag
-
-
-def _full_matrix(full: np.ndarray) -> np.ndarray:
-    ixx, iyy, izz, ixy, ixz, iyz = np.asarray(full, dtype=float)
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 def build_mujoco_model(

@@ -3,8 +3,8 @@
 Rendering uses ``mujoco.Renderer``; headless it needs an OpenGL back end chosen by the
 ``MUJOCO_GL`` environment variable before mujoco is imported (``egl`` or ``osmesa``;
 Debian packages ``libegl1`` / ``libosmesa6``). When it is unset and there is no display,
-the package's ``__init__`` (:mod:`._gl`, run before any of its modules imports mujoco)
-sets ``MUJOCO_GL=egl`` if an EGL library is found, else ``osmesa``.
+this module (and :mod:`.mjcf`) sets it before importing mujoco (:mod:`._gl`): ``egl`` if an
+EGL library is found, else ``osmesa``.
 """
 
 from __future__ import annotations
@@ -12,19 +12,21 @@ from __future__ import annotations
 import os
 from typing import TYPE_CHECKING
 
-import mujoco
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.sim._gl import choose_gl_backend
 from quadretarget.sim.base import Simulator
 from quadretarget.sim.mjcf import build_mujoco_model
 from quadretarget.sim.params import SimParams, sim_params
+from quadretarget.sim.physics import FOOT_ZONE
+
+choose_gl_backend()  # before mujoco is imported: MUJOCO_GL is read then
+
+import mujoco  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
-
-# a calf contact within this many foot radii of the foot centre is the foot's contact
-FOOT_ZONE = 2.0
 
 # MuJoCo warnings that mean the simulation can no longer be trusted
 _BAD_WARNINGS = (

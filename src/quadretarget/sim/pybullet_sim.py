@@ -40,9 +40,8 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator
 from quadretarget.sim.collision import hull_urdf
-from quadretarget.sim.mjcf import physical_inertia
-from quadretarget.sim.mujoco_sim import FOOT_ZONE
 from quadretarget.sim.params import SimParams, sim_params
+from quadretarget.sim.physics import FOOT_ZONE, physical_inertia
 from quadretarget.spatial import quat_from_rot, rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
