@@ -31,6 +31,19 @@ def test_total_mass_is_urdf_sum(name):
     assert get_robot(name).total_mass == pytest.approx(URDF_MASS[name], abs=1e-9)
 
 
+def test_cached_robot_arrays_are_read_only():
+    """get_robot hands every caller the same Robot: none of them can change its numbers."""
+    robot = get_robot("mini_cheetah")
+    assert get_robot("mini_cheetah") is robot
+    for arr in (robot.nominal_q, robot.torque_limits, robot.com_offset, robot.lumped_inertia,
+                robot.joint_lower, robot.hip_positions, robot.legs[2].trans):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+    q = robot.nominal_q.copy()  # a copy is the caller's to change
+    q[0] = 0.1
+    assert robot.nominal_q[0] != 0.1
+
+
 def test_unknown_robot_is_one_line_error():
     with pytest.raises(QuadretargetError, match="unknown robot 'spot'"):
         get_robot("spot")

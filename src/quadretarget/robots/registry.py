@@ -8,9 +8,9 @@ torque limits).
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -22,7 +22,7 @@ from quadretarget.robots.model import LegChain, Robot
 _CANONICAL_AXES = (np.array([1.0, 0, 0]), np.array([0, -1.0, 0]), np.array([0, -1.0, 0]))
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class RobotPreset:
     urdf: str
     foot_links: tuple[str, ...]
@@ -60,7 +60,10 @@ def urdf_root() -> Path:
 
 @functools.lru_cache(maxsize=None)
 def get_robot(name: str) -> Robot:
-    """The robot ``name`` (``a1``, ``laikago``, ``mini_cheetah``, ``aliengo``)."""
+    """The robot ``name`` (``a1``, ``laikago``, ``mini_cheetah``, ``aliengo``).
+
+    Cached: every caller gets the same :class:`Robot`, so its arrays are read-only (copy
+    one to change it, or build a variant with ``dataclasses.replace``)."""
     presets = _presets()
     if name not in presets:
         raise QuadretargetError(f"unknown robot {name!r} (known: {', '.join(presets)})")
@@ -68,7 +71,17 @@ def get_robot(name: str) -> Robot:
     urdf = urdf_root() / preset.urdf
     if not urdf.is_file():
         raise QuadretargetError(f"URDF of robot {name!r} not found: {urdf}")
-    return _build(name, urdf, preset)
+    return _read_only(_build(name, urdf, preset))
+
+
+def _read_only(robot: Robot) -> Robot:
+    """``robot`` with every numpy array (its legs' chains included) made read-only."""
+    for obj in (robot, *robot.legs):
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+    return robot
 
 
 def _foot_radius(urdf: Path, link: str) -> float:
@@ -124,11 +137,8 @@ def _forward_angle(d: np.ndarray) -> float:
     return float(np.arctan2(d[0], -d[2]))
 
 
-def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
-    import pinocchio as pin
-
-    model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
-    data = model.createData()
+def _leg_joints(model, urdf: Path, preset: RobotPreset) -> tuple[list[tuple[int, int, int]], list]:
+    """Per leg, the Pinocchio ids of its three joints (base to foot) and its foot frame."""
     legs_joints: list[tuple[int, int, int]] = []
     foot_frames = []
     for link in preset.foot_links:
@@ -142,8 +152,12 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
             raise QuadretargetError(f"{urdf.name}: foot {link!r} is not 3 joints from the base")
         legs_joints.append((j1, j2, j3))
         foot_frames.append(frame)
+    return legs_joints, foot_frames
 
-    # Chains, signs and canonical zeros.
+
+def _chains(pin, model, data, urdf: Path, legs_joints: list[tuple[int, int, int]],
+            foot_frames: list) -> tuple[list[LegChain], np.ndarray, np.ndarray]:
+    """Each leg's :class:`LegChain`, and the joint signs and canonical zeros [12]."""
     chains, signs, zeros = [], [], []
     for (j1, j2, j3), frame in zip(legs_joints, foot_frames):
         joints = (j1, j2, j3)
@@ -168,13 +182,13 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
             leg_signs.append(np.sign(dot))
         signs.extend(leg_signs)
         zeros.extend(_canonical_zero(chain, np.array(leg_signs)))
-    joint_sign = np.array(signs)
-    joint_zero = np.array(zeros)
+    return chains, np.array(signs), np.array(zeros)
 
-    joint_ids = [j for leg in legs_joints for j in leg]
-    joint_names = tuple(model.names[j] for j in joint_ids)
 
-    # Limits (URDF, converted to canonical), torque limits (URDF or preset).
+def _limits(model, urdf: Path, preset: RobotPreset, joint_ids: list[int], joint_sign: np.ndarray,
+            joint_zero: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Canonical joint limits (lower, upper), torque limits (URDF or preset) and velocity
+    limits (inf where the URDF gives none), each [12]."""
     lower, upper, effort, velocity = [], [], [], []
     for j in joint_ids:
         jm = model.joints[j]
@@ -196,15 +210,34 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
         torque_limits = np.array(effort, dtype=float)
         if not np.all(torque_limits > 0) or not np.all(np.isfinite(torque_limits)):
             raise QuadretargetError(f"{urdf.name} lacks effort limits; give torque_limits")
+    return joint_lower, joint_upper, torque_limits, np.array(velocity, dtype=float)
 
-    # Nominal stance: CoM, lumped inertia (composite rigid body about the CoM).
-    nominal_q = np.tile(preset.nominal_q, 4).astype(float)
+
+def _nominal_com_inertia(pin, model, data, joint_ids: list[int], joint_sign: np.ndarray,
+                         joint_zero: np.ndarray, nominal_q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-body CoM (base frame) and lumped inertia (composite rigid body about the CoM)
+    at the nominal stance."""
     q = pin.neutral(model)
     for j, angle in zip(joint_ids, joint_sign * nominal_q + joint_zero):
         _set_joint(model, q, j, angle)
     com = pin.centerOfMass(model, data, q)
     pin.ccrba(model, data, q, np.zeros(model.nv))
-    lumped = np.array(data.Ig.inertia)
+    return np.array(com), np.array(data.Ig.inertia)
+
+
+def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(urdf), pin.JointModelFreeFlyer())
+    data = model.createData()
+    legs_joints, foot_frames = _leg_joints(model, urdf, preset)
+    chains, joint_sign, joint_zero = _chains(pin, model, data, urdf, legs_joints, foot_frames)
+    joint_ids = [j for leg in legs_joints for j in leg]
+    joint_names = tuple(model.names[j] for j in joint_ids)
+    joint_lower, joint_upper, torque_limits, velocity = _limits(
+        model, urdf, preset, joint_ids, joint_sign, joint_zero)
+    nominal_q = np.tile(preset.nominal_q, 4).astype(float)
+    com, lumped = _nominal_com_inertia(pin, model, data, joint_ids, joint_sign, joint_zero, nominal_q)
 
     base_name, base_mass, base_com, base_inertia = _base_link_inertia(urdf)
     total_mass = float(sum(inertia.mass for inertia in model.inertias))
@@ -227,7 +260,7 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
         base_mass=base_mass,
         base_com=base_com,
         base_inertia=base_inertia,
-        com_offset=np.array(com),
+        com_offset=com,
         lumped_inertia=lumped,
         joint_names=joint_names,
         foot_links=tuple(preset.foot_links),
@@ -236,7 +269,7 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
         joint_lower=joint_lower,
         joint_upper=joint_upper,
         torque_limits=torque_limits,
-        velocity_limits=np.array(velocity, dtype=float),
+        velocity_limits=velocity,
         armature=np.tile(preset.armature, 4).astype(float),
         joint_damping=np.tile(preset.joint_damping, 4).astype(float),
         joint_friction=np.tile(preset.joint_friction, 4).astype(float),
