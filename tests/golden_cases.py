@@ -26,11 +26,11 @@ def _reference(name: str, shared: Path):
     target = get_robot("mini_cheetah")
     if name == "builtin_trot":
         return make_gait(target, "trot", speed=0.5, duration=DURATION + 1.0)
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout
+    from quadretarget.reference.from_rollout import from_rollout, reference_options
     from quadretarget.source.rollout import run_rollout
 
     data = shared / "data"
-    opts = RolloutReferenceOptions()
+    opts = reference_options()
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)

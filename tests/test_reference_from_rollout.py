@@ -101,15 +101,15 @@ def test_reference_cli(trot, tmp_path, capsys):
 
 def test_lead_in_stand_then_blend(trot):
     from quadretarget.reference.from_rollout import (
-        RolloutReferenceOptions,
         _flags_at,
         centred_footprint,
         from_rollout_info,
+        reference_options,
         stance_intervals,
     )
 
     mc = get_robot("mini_cheetah")
-    opts = RolloutReferenceOptions(level_body=False)
+    opts = reference_options(level_body=False)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -187,12 +187,10 @@ def test_clean_schedule_rules():
     np.testing.assert_array_equal(out[4], [T, F, F, T])
     c = np.array([[T, F, F, T]] * 4 + [[T, T, F, T]] + [[F, T, T, F]] * 4)
     np.testing.assert_array_equal(clean_schedule(c, 2)[4], [T, F, F, T])  # a tie: the earlier
-    # one-leg phases up to max_single nodes join the neighbour with more (or fewer) legs
+    # one-leg phases up to max_single nodes join the neighbour with more legs
     c = np.array([[F, T, T, F]] * 6 + [[F, F, T, F]] * 4 + [[F, F, F, F]] * 3 + [[T, F, F, T]] * 6)
     sup = clean_schedule(c, 2, single_nodes=5)
     np.testing.assert_array_equal(sup[6:10], np.tile([F, T, T, F], (4, 1)))
-    fl = clean_schedule(c, 2, single_nodes=5, single_to="flight")
-    assert not fl[6:10].any()
     assert clean_schedule(c, 2, single_nodes=3)[6:10, 1].sum() == 0  # 4 nodes > 3: kept
     # nodes before `first` are left alone, and the stats count what they see
     c = np.array([[T, T, T, T]] * 3 + [[F, T, T, F]] * 1 + [[F, F, F, F]] * 4)
@@ -204,14 +202,14 @@ def test_clean_schedule_rules():
 
 def test_schedule_cleanup_and_reach_on_trot(trot):
     from quadretarget.reference.from_rollout import (
-        RolloutReferenceOptions,
         _reach_ok,
         from_rollout_info,
+        reference_options,
         schedule_stats,
     )
 
     mc = get_robot("mini_cheetah")
-    opts = RolloutReferenceOptions()
+    opts = reference_options()
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     after = schedule_stats(ref.contact[n_lead:], ref.dt)
@@ -304,3 +302,38 @@ def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
             total += 1
     assert total > 10
     assert same_width >= 0.9 * total and forward_differs >= 0.5 * total
+
+
+def test_reference_options_come_from_the_preset(tmp_path):
+    """The preset is the one source of the defaults, checked on load; the dataclass has none."""
+    import dataclasses
+
+    import yaml
+
+    from quadretarget.config import PRESET_DIR, load_preset
+    from quadretarget.errors import QuadretargetError
+    from quadretarget.reference.commands import add_arguments
+    from quadretarget.reference.from_rollout import RolloutReferenceOptions, reference_options
+
+    raw = yaml.safe_load((PRESET_DIR / "reference_default.yaml").read_text())
+    opts = reference_options()
+    assert dataclasses.asdict(opts) == raw
+    assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(RolloutReferenceOptions))
+    assert reference_options(velocity_scale=0.5).velocity_scale == 0.5
+    with pytest.raises(QuadretargetError, match="unknown reference option"):
+        reference_options(single_stance_merge="flight")  # deleted knob
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump({**raw, "velocity_scal": 1.0}))
+    with pytest.raises(QuadretargetError, match="velocity_scal"):
+        load_preset(RolloutReferenceOptions, bad)
+    # the CLI's defaults are the preset's
+    import argparse
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(["--rollout", "x", "--out", "y.npz"])
+    assert (args.dt, args.start_time, args.velocity_scale, args.stand_time, args.min_phase,
+            args.debounce_window, args.max_height, args.height_scale) == (
+        opts.dt, opts.start_time, opts.velocity_scale, opts.stand_time, opts.min_phase,
+        opts.debounce_window, opts.max_height, opts.height_scale)
+    assert not args.level_body and not opts.level_body  # experimental, off

@@ -223,7 +223,7 @@ def run_case(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.mpc import load_mpc_settings
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout_info
+    from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
     from quadretarget.source.env import env_config
     from quadretarget.source.rollout import run_rollout
@@ -232,8 +232,8 @@ def run_case(
     folder.mkdir(parents=True, exist_ok=True)
     mpc_settings = load_mpc_settings(load_control_settings().mpc_preset)
     horizon = mpc_settings.nodes * mpc_settings.dt
-    opts = RolloutReferenceOptions(velocity_scale=case.velocity_scale,
-                                   height_scale=case.height_scale, max_height=case.max_height)
+    opts = reference_options(velocity_scale=case.velocity_scale,
+                             height_scale=case.height_scale, max_height=case.max_height)
     cfg = env_config(case.source)
     steps = _rollout_steps(duration, opts.start_time, cfg.dt, horizon)
 

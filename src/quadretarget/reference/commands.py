@@ -7,6 +7,8 @@
 as ``.npz`` (atomically; with ``--csv DIR`` also in the original CSV format) and prints a
 JSON summary with the contact-schedule statistics before and after the clean-up. The
 paper's Laikago pace: ``--velocity-scale 0.5 --height-scale 1 --max-height 0.28``.
+Every default comes from the preset ``presets/reference_default.yaml``; ``--level-body``
+is experimental (off).
 """
 
 from __future__ import annotations
@@ -30,33 +32,34 @@ def _height_scale(text: str) -> float | None:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions
+    """The options; their defaults are the preset ``reference_default``."""
+    from quadretarget.reference.from_rollout import reference_options
 
+    d = reference_options()
     parser.add_argument("--rollout", required=True, help="roll-out directory or rollout.npz")
     parser.add_argument("--target", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument(
         "--velocity-scale",
         type=float,
-        default=1.0,
+        default=d.velocity_scale,
         help="scale on horizontal CoM velocity and stride (paper's pace: 0.5)",
     )
     parser.add_argument(
-        "--max-height", type=float, default=None, help="cap on the CoM height, m (paper's pace: 0.28)"
+        "--max-height", type=float, default=d.max_height, help="cap on the CoM height, m (paper's pace: 0.28)"
     )
     parser.add_argument(
         "--height-scale",
         type=_height_scale,
-        default=None,
+        default=d.height_scale,
         help="CoM height scale; 'auto' (default) = target/source nominal height",
     )
-    parser.add_argument("--dt", type=float, default=0.011, help="reference step, s")
+    parser.add_argument("--dt", type=float, default=d.dt, help="reference step, s")
     parser.add_argument(
         "--start-time",
         type=float,
-        default=0.25,
+        default=d.start_time,
         help="roll-out time dropped at the start, s (the policy warm-up)",
     )
-    d = RolloutReferenceOptions()
     parser.add_argument("--stand-time", type=float, default=d.stand_time,
                         help="lead-in standing on four feet, s (default: %(default)s)")
     parser.add_argument("--blend-time", type=float, default=d.blend_time,
@@ -71,22 +74,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy-rate-timing", action="store_true",
                         help="time contact changes at the 30 Hz policy steps only")
     parser.add_argument("--level-body", action="store_true",
-                        help="level the body: no roll, pitch, lateral sway or bounce (as the"
-                             " authors' post-processing of their trot did)")
-    parser.add_argument("--debounce-window", type=int, default=5)
-    parser.add_argument("--debounce-threshold", type=float, default=0.5)
+                        help="experimental, off by default: level the body, no roll, pitch,"
+                             " lateral sway or bounce (as the authors' post-processing of their"
+                             " trot did)")
+    parser.add_argument("--debounce-window", type=int, default=d.debounce_window)
+    parser.add_argument("--debounce-threshold", type=float, default=d.debounce_threshold)
     parser.add_argument("--out", required=True, help="output .npz")
     parser.add_argument("--csv", default=None, help="also write the original CSV format here")
 
 
 def run(args: argparse.Namespace) -> int:
-    from quadretarget.reference.from_rollout import RolloutReferenceOptions, from_rollout_info
+    from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
 
     if not str(args.out).endswith(".npz"):
         raise QuadretargetError(f"--out must name a .npz file, got {args.out}")
     target = get_robot(args.target)
-    opts = RolloutReferenceOptions(
+    preset = reference_options()
+    opts = reference_options(
+        preset,
         dt=args.dt,
         start_time=args.start_time,
         velocity_scale=args.velocity_scale,
@@ -99,8 +105,8 @@ def run(args: argparse.Namespace) -> int:
         min_phase=args.min_phase,
         max_single_stance=args.max_single_stance,
         max_leg_extension=args.max_leg_extension,
-        substep_timing=not args.policy_rate_timing,
-        level_body=args.level_body,
+        substep_timing=preset.substep_timing and not args.policy_rate_timing,
+        level_body=preset.level_body or args.level_body,
     )
     ref, meta = from_rollout_info(args.rollout, target, opts)
     ref.save_npz(args.out)

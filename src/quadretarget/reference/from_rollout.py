@@ -30,13 +30,14 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    are removed; then every phase of the combined schedule shorter than ``min_phase``
    (two legs' transitions a node apart) takes the flags of the neighbouring phase with
    more stance legs (the earlier one on a tie), i.e. the two transitions are snapped
-   together on the side of more support.
+   together on the side of more support; so does every one-leg phase up to
+   ``max_single_stance`` long.
 3. Body state: Euler angles and body angular velocity as the source did them; CoM height
    scaled by ``height_scale`` (default: the target's nominal CoM height over the
    source's, both from the robot registry) and capped at ``max_height``; horizontal CoM
    velocity and displacement scaled by ``velocity_scale``; everything expressed in the
    source's heading frame at ``source_start`` (reference yaw 0, x = y = 0 at the stand).
-   With ``level_body`` (off by default), as the authors' post-processing of their A1 trot did
+   With ``level_body`` (experimental, off by default), as the authors' post-processing of their A1 trot did
    (roll, pitch, lateral and vertical velocity zeroed): the body is kept level, moves
    along its heading at the source's (scaled) forward speed and at one CoM height (the
    source's mean, scaled and capped); the roll, pitch, sway and bounce that the source
@@ -58,17 +59,22 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    until it is. ``foot_rel`` = foothold - CoM. In swing, ``foot_rel`` follows the
    target's FK of the swing angles.
 
-The paper's Laikago pace on the Mini Cheetah: ``velocity_scale=0.5, height_scale=1.0,
-max_height=0.28`` (velocities halved, the height truncated at 0.28 m, not scaled).
+The defaults quoted above are those of the preset ``presets/reference_default.yaml``
+(:func:`reference_options`), the only place they are written. ``level_body`` is
+experimental and off. The paper's Laikago pace on the Mini Cheetah: ``velocity_scale=0.5,
+height_scale=1.0, max_height=0.28`` (velocities halved, the height truncated at 0.28 m,
+not scaled).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
+from quadretarget.config import load_preset
 from quadretarget.core.contacts import debounce
 from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
@@ -83,29 +89,44 @@ from quadretarget.robots.kinematics import (
 )
 from quadretarget.spatial import rot_zyx
 
-PAPER_LAIKAGO = {"velocity_scale": 0.5, "height_scale": 1.0, "max_height": 0.28}
+PRESET = "reference_default"
 
 
 @dataclass(frozen=True)
 class RolloutReferenceOptions:
-    """How a roll-out becomes a reference; see the module docstring."""
+    """How a roll-out becomes a reference; see the module docstring.
 
-    dt: float = 0.011  # s
-    start_time: float = 0.25  # s of the roll-out dropped at the start (warm-up)
-    velocity_scale: float = 1.0
-    height_scale: float | None = None  # None: target nominal CoM height / source's
-    max_height: float | None = None  # m, cap on the CoM height
-    debounce_window: int = 5  # policy steps
-    debounce_threshold: float = 0.5
-    stand_time: float = 0.5  # s, lead-in standing still on four feet (0: none)
-    blend_time: float = 0.75  # s, source motion blended in after the stand (0: a step)
-    min_support: int = 2  # stance legs in the first phase taken from the source
-    substep_timing: bool = True  # transitions timed by the 1 kHz raw contacts
-    min_phase: float = 0.022  # s, shorter phases are merged (0: no clean-up)
-    max_leg_extension: float = 0.95  # hip-to-foot distance / (thigh + calf) in stance
-    max_single_stance: float = 0.1  # s, one-leg phases up to this long join a neighbour
-    level_body: bool = False  # the authors' post-processing: no roll/pitch, sway or bounce
-    single_stance_merge: str = "support"  # into the neighbour with more ("support") or fewer ("flight") legs
+    No defaults here: the values come from the preset ``presets/reference_default.yaml``
+    (:func:`reference_options`), the one place they are written.
+
+    dt: s, reference step. start_time: s of the roll-out dropped at the start (warm-up).
+    velocity_scale: on horizontal CoM velocity and stride. height_scale: on the CoM height
+    (None: target nominal CoM height / source's). max_height: m, cap on the CoM height
+    (None: none). debounce_window: policy steps; debounce_threshold: on their mean.
+    stand_time: s, lead-in on four feet (0: none). blend_time: s, source motion blended in
+    after the stand (0: a step). min_support: stance legs in the first source phase.
+    substep_timing: transitions timed by the 1 kHz raw contacts. min_phase: s, shorter
+    phases are merged (0: no clean-up). max_leg_extension: hip-to-foot distance / (thigh +
+    calf) in stance. max_single_stance: s, one-leg phases up to this long join the
+    neighbour with more stance legs. level_body: experimental (off), the authors'
+    post-processing: no roll/pitch, sway or bounce.
+    """
+
+    dt: float
+    start_time: float
+    velocity_scale: float
+    height_scale: float | None
+    max_height: float | None
+    debounce_window: int
+    debounce_threshold: float
+    stand_time: float
+    blend_time: float
+    min_support: int
+    substep_timing: bool
+    min_phase: float
+    max_leg_extension: float
+    max_single_stance: float
+    level_body: bool
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -126,6 +147,22 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"min support must be 0..4 stance legs, got {self.min_support}")
         if not (np.isfinite(self.max_leg_extension) and 0 < self.max_leg_extension <= 1):
             raise QuadretargetError(f"max leg extension must be in (0, 1], got {self.max_leg_extension}")
+
+
+def reference_options(
+    options: RolloutReferenceOptions | None = None, **overrides: object
+) -> RolloutReferenceOptions:
+    """``options`` (None: the preset ``reference_default``) with the fields in
+    ``overrides`` replaced; an unknown field is an error."""
+    from dataclasses import replace
+
+    opts = options if options is not None else load_preset(RolloutReferenceOptions, PRESET)
+    if overrides:
+        try:
+            opts = replace(opts, **overrides)  # type: ignore[arg-type]
+        except TypeError as exc:
+            raise QuadretargetError(f"unknown reference option: {exc}") from None
+    return opts
 
 
 @dataclass(frozen=True)
@@ -232,7 +269,7 @@ def _flags_at(intervals: list[list], tau: np.ndarray) -> np.ndarray:
 
 
 def clean_schedule(contact: np.ndarray, min_nodes: int, first: int = 0,
-                   single_nodes: int = 0, single_to: str = "support") -> np.ndarray:
+                   single_nodes: int = 0) -> np.ndarray:
     """Flags (T,4) with no run shorter than ``min_nodes`` from node ``first`` on (see the
     module docstring, step 2); nodes before ``first`` are kept."""
     c = np.array(contact, dtype=bool)
@@ -259,8 +296,6 @@ def clean_schedule(contact: np.ndarray, min_nodes: int, first: int = 0,
         i = min(cand, key=lambda j: (lengths[j], j))
         prev, nxt = c[bounds[i - 1]], c[bounds[i + 1]]
         more = nxt if nxt.sum() > prev.sum() else prev
-        if lengths[i] >= min_nodes and single_to == "flight":  # a one-leg phase
-            more = nxt if nxt.sum() < prev.sum() else prev
         c[bounds[i] : bounds[i + 1]] = more
 
 
@@ -328,31 +363,58 @@ def _level(pos, vel, eul, omega, w, dw, z_stand, n_lead, dt) -> None:
     omega[:, :2] = 0.0
 
 
-def from_rollout_info(  # noqa: C901
-    rollout,
-    target: Robot | str = "mini_cheetah",
-    options: RolloutReferenceOptions | None = None,
-    **overrides,
-) -> tuple[Reference, RolloutReferenceInfo]:
-    """As :func:`from_rollout`, also returning a :class:`RolloutReferenceInfo`."""
-    from dataclasses import replace
+@dataclass(frozen=True)
+class _Source:
+    """The roll-out samples a reference is made from: ``idx`` [K] the kept steps,
+    ``t_src`` [K] their times (s), ``contact_src`` [K,4] their debounced flags,
+    ``intervals`` per leg the stances [t_down, t_up) in roll-out time (s)."""
 
-    opts = options or RolloutReferenceOptions()
-    if overrides:
-        try:
-            opts = replace(opts, **overrides)
-        except TypeError as exc:
-            raise QuadretargetError(f"unknown reference option: {exc}") from None
-    where = "roll-out"
+    ro: Rollout
+    idx: np.ndarray
+    t_src: np.ndarray
+    contact_src: np.ndarray
+    intervals: list[list]
+
+
+@dataclass(frozen=True)
+class _Clock:
+    """The reference's clock: ``n`` nodes at ``time`` [n] (s), the first ``n_lead`` the
+    stand (``t_lead`` s); ``tau`` [n] the roll-out time of every node (before ``tau0`` in
+    the stand), ``tau_c`` [n] it clipped to the kept samples."""
+
+    n: int
+    n_lead: int
+    time: np.ndarray
+    t_lead: float
+    tau0: float
+    tau: np.ndarray
+    tau_c: np.ndarray
+
+
+class _Frames(NamedTuple):
+    """What every stance's foothold is computed from (step 5): the reference's pos [n,3],
+    eul [n,3] and body rotations [n,3,3]; the source's unwrapped eul [K,3], rotations
+    [K,3,3], CoM [K,3] and toe centres [K,4,3]; both robots' centred footprints [4,3]."""
+
+    pos: np.ndarray
+    eul: np.ndarray
+    rot: np.ndarray
+    eul_src: np.ndarray
+    rot_src: np.ndarray
+    com_src: np.ndarray
+    toe_src: np.ndarray
+    feet_c: np.ndarray
+    src_c: np.ndarray
+
+
+def _load(rollout, where: str = "roll-out") -> tuple[Rollout, str]:
     if isinstance(rollout, (str, Path)):
-        where = str(rollout)
-        rollout = Rollout.load_npz(rollout)
-    ro: Rollout = rollout
-    tgt = target if isinstance(target, Robot) else get_robot(target)
-    src = get_robot(ro.robot)
-    dt = opts.dt
+        return Rollout.load_npz(rollout), str(rollout)
+    return rollout, where
 
-    # -- samples kept, contacts -----------------------------------------------------------
+
+def _source_samples(ro: Rollout, opts: RolloutReferenceOptions, where: str) -> _Source:
+    """Step 1: the samples after ``start_time`` (and before a fall), debounced, timed."""
     keep = ro.time >= opts.start_time - 1e-9
     if keep.sum() < 2:
         raise QuadretargetError(
@@ -368,12 +430,15 @@ def from_rollout_info(  # noqa: C901
     if not contact_src.any():
         raise QuadretargetError(f"{where}: no foot is ever in contact after debouncing")
     intervals = stance_intervals(ro, idx, contact_src, opts.substep_timing)
-    t_end = float(t_src[-1])
-    min_nodes = int(np.ceil(opts.min_phase / dt - 1e-9)) if opts.min_phase > 0 else 0
-    tau0 = _choose_start(intervals, float(t_src[0]), t_end - 1.0 * dt, opts.min_support,
-                         max(opts.min_phase, dt))
+    return _Source(ro, idx, t_src, contact_src, intervals)
 
-    # -- the reference's clock --------------------------------------------------------------
+
+def _clock(s: _Source, opts: RolloutReferenceOptions, where: str) -> _Clock:
+    """The stand, then the source from its first usable phase boundary on."""
+    dt = opts.dt
+    t_end = float(s.t_src[-1])
+    tau0 = _choose_start(s.intervals, float(s.t_src[0]), t_end - 1.0 * dt, opts.min_support,
+                         max(opts.min_phase, dt))
     n_lead = int(round(opts.stand_time / dt))
     n_gait = int(np.floor((t_end - tau0) / dt + 1e-9)) + 1
     if n_gait < 2:
@@ -382,25 +447,44 @@ def from_rollout_info(  # noqa: C901
     time = np.arange(n) * dt
     t_lead = n_lead * dt
     tau = tau0 + (time - t_lead)  # source time of every node (before tau0 in the stand)
-    tau_c = np.clip(tau, t_src[0], t_end)
-    contact = np.ones((n, 4), dtype=bool)
-    contact[n_lead:] = _flags_at(intervals, tau[n_lead:] + 0.5 * dt)
-    hold = np.clip(np.searchsorted(t_src, tau[n_lead:] + 1e-9, side="right") - 1, 0, len(t_src) - 1)
-    before = schedule_stats(contact_src[hold], dt)
+    tau_c = np.clip(tau, s.t_src[0], t_end)
+    return _Clock(n, n_lead, time, t_lead, tau0, tau, tau_c)
+
+
+def _contacts(s: _Source, k: _Clock, opts: RolloutReferenceOptions,
+              where: str) -> tuple[np.ndarray, dict]:
+    """Steps 1-2: the flags [n,4] at the nodes (four feet in the stand), cleaned up; and
+    the :func:`schedule_stats` of the 30 Hz flags before any of that."""
+    dt = opts.dt
+    min_nodes = int(np.ceil(opts.min_phase / dt - 1e-9)) if opts.min_phase > 0 else 0
+    contact = np.ones((k.n, 4), dtype=bool)
+    contact[k.n_lead:] = _flags_at(s.intervals, k.tau[k.n_lead:] + 0.5 * dt)
+    hold = np.clip(np.searchsorted(s.t_src, k.tau[k.n_lead:] + 1e-9, side="right") - 1, 0,
+                   len(s.t_src) - 1)
+    before = schedule_stats(s.contact_src[hold], dt)
     single = int(np.floor(opts.max_single_stance / dt + 1e-9))
-    contact = clean_schedule(contact, min_nodes, first=n_lead, single_nodes=single,
-                             single_to=opts.single_stance_merge)
-    if not contact[n_lead:].any():
+    contact = clean_schedule(contact, min_nodes, first=k.n_lead, single_nodes=single)
+    if not contact[k.n_lead:].any():
         raise QuadretargetError(f"{where}: no stance left after the schedule clean-up")
+    return contact, before
 
-    # -- blend weight -----------------------------------------------------------------------
-    if opts.blend_time > 0:
-        w, dw = _smoothstep((time - t_lead) / opts.blend_time)
-        dw = dw / opts.blend_time
+
+def _blend(k: _Clock, blend_time: float) -> tuple[np.ndarray, np.ndarray]:
+    """The blend weight w [n] (0 -> 1 after the stand) and dw/dt [n], 1/s."""
+    if blend_time > 0:
+        w, dw = _smoothstep((k.time - k.t_lead) / blend_time)
+        dw = dw / blend_time
     else:
-        w, dw = (time >= t_lead).astype(float), np.zeros(n)
+        w, dw = (k.time >= k.t_lead).astype(float), np.zeros(k.n)
+    return w, dw
 
-    # -- body state -------------------------------------------------------------------------
+
+def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src: Robot,
+          opts: RolloutReferenceOptions) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                                   np.ndarray, float]:
+    """Step 3: pos, vel, eul, omega [n,3] of the reference; the source's unwrapped Euler
+    angles [K,3]; the height scale used."""
+    ro, idx, t_src, tau_c, n = s.ro, s.idx, s.t_src, k.tau_c, k.n
     hs = opts.height_scale
     if hs is None:
         hs = nominal_com_height(tgt) / nominal_com_height(src)
@@ -411,7 +495,7 @@ def from_rollout_info(  # noqa: C901
     om_s = _interp(tau_c, t_src, ro.omega[idx])
     com_s = _interp(tau_c, t_src, ro.com[idx])
     v_s = _interp(tau_c, t_src, ro.com_vel[idx])
-    yaw0 = float(np.interp(tau0, t_src, eul_src[:, 0]))
+    yaw0 = float(np.interp(k.tau0, t_src, eul_src[:, 0]))
     r0 = _rot2(-yaw0)
     w_mid = np.concatenate([[0.0], 0.5 * (w[1:] + w[:-1])])
     pos = np.empty((n, 3))
@@ -435,19 +519,69 @@ def from_rollout_info(  # noqa: C901
     omega[:, 0] += dw * e_s[:, 2]  # d(w roll)/dt about body x (small angles)
     omega[:, 1] += dw * e_s[:, 1]  # d(w pitch)/dt about body y
     if opts.level_body:
-        _level(pos, vel, eul, omega, w, dw, z_stand, n_lead, dt)
+        _level(pos, vel, eul, omega, w, dw, z_stand, k.n_lead, opts.dt)
+    return pos, vel, eul, omega, eul_src, hs
 
-    # -- joints ---------------------------------------------------------------------------
-    joint = (1 - w)[:, None] * tgt.nominal_q + w[:, None] * _interp(tau_c, t_src, ro.joint[idx])
-    joint = np.clip(joint, tgt.joint_lower, tgt.joint_upper)
 
-    # -- footholds ------------------------------------------------------------------------
+def _joints(s: _Source, k: _Clock, w: np.ndarray, tgt: Robot) -> np.ndarray:
+    """Step 4: the swing joint angles [n,12], blended from the stand, within the limits."""
+    joint = (1 - w)[:, None] * tgt.nominal_q + w[:, None] * _interp(k.tau_c, s.t_src,
+                                                                     s.ro.joint[s.idx])
+    return np.clip(joint, tgt.joint_lower, tgt.joint_upper)
+
+
+def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, fr: _Frames,
+              w: np.ndarray, leg: int, k0: int, k1: int) -> tuple[np.ndarray, int, int]:
+    """Step 5 for one stance of ``leg`` at nodes [k0, k1): its foothold (3,) world, and
+    whether it came from the source (0/1) and was pulled in to stay within reach (0/1)."""
+    ro, t_src, tau, dt = s.ro, s.t_src, k.tau, opts.dt
+    pos, eul, rot, eul_src, rot_src, com_src, toe_src, feet_c, src_c = fr
+    km = (k0 + k1 - 1) // 2
+    anchor = pos[km] + rot[km] @ feet_c[leg]
+    foothold = np.array([anchor[0], anchor[1], tgt.foot_radius])
+    if k0 < k.n_lead:  # standing from the start: where the stand put the foot
+        foothold[:2] = (pos[0] + rot[0] @ feet_c[leg])[:2]
+        return foothold, 0, 0
+    # a stance of the source
+    lo, hi = tau[k0] - 0.5 * ro.dt, tau[k1 - 1] + dt + 0.5 * ro.dt
+    sel = (t_src >= lo) & (t_src <= hi) & s.contact_src[:, leg]
+    if not sel.any():
+        return foothold, 0, 0
+    i_m = int(np.argmin(np.abs(t_src - tau[km])))
+    src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
+    d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
+    off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
+    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([opts.velocity_scale, 1.0])))
+    checks = [k0, km, k1 - 1]
+
+    def fits(xy):
+        p = np.array([xy[0], xy[1], tgt.foot_radius])
+        return all(_reach_ok(tgt, leg, rot[kk].T @ (p - pos[kk]) + tgt.com_offset,
+                             opts.max_leg_extension) for kk in checks)
+
+    if fits(want):
+        foothold[:2] = want
+        return foothold, 1, 0
+    a, b = 0.0, 1.0  # fraction of the offset kept
+    for _ in range(12):
+        mid = 0.5 * (a + b)
+        if fits(anchor[:2] + mid * (want - anchor[:2])):
+            a = mid
+        else:
+            b = mid
+    foothold[:2] = anchor[:2] + a * (want - anchor[:2])
+    return foothold, 1, 1
+
+
+def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceOptions,
+          contact: np.ndarray, joint: np.ndarray, pos: np.ndarray, eul: np.ndarray,
+          eul_src: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, int, int]:
+    """Step 5: ``foot_rel`` [n,4,3] (stance: foothold - CoM; swing: FK of the joints) and
+    the numbers of source footholds and of those pulled in."""
     rot = rot_zyx(eul)
-    rot_src = rot_zyx(eul_src)
-    com_src = ro.com[idx]
-    toe_src = ro.toe_pos[idx]
-    src_c = centred_footprint(src)
-    feet = np.empty((n, 4, 3))
+    fr = _Frames(pos, eul, rot, eul_src, rot_zyx(eul_src), s.ro.com[s.idx], s.ro.toe_pos[s.idx],
+                 centred_footprint(tgt), centred_footprint(src))
+    feet = np.empty((k.n, 4, 3))
     for leg in range(4):
         q3 = joint[:, 3 * leg : 3 * leg + 3]
         fk = np.array([foot_position(tgt, leg, q) for q in q3]) - tgt.com_offset
@@ -455,58 +589,52 @@ def from_rollout_info(  # noqa: C901
     n_hold, n_clip = 0, 0
     for leg in range(4):
         for k0, k1 in _runs(contact[:, leg]):
-            km = (k0 + k1 - 1) // 2
-            anchor = pos[km] + rot[km] @ feet_c[leg]
-            foothold = np.array([anchor[0], anchor[1], tgt.foot_radius])
-            if k0 >= n_lead:  # a stance of the source
-                lo, hi = tau[k0] - 0.5 * ro.dt, tau[k1 - 1] + dt + 0.5 * ro.dt
-                sel = (t_src >= lo) & (t_src <= hi) & contact_src[:, leg]
-                if sel.any():
-                    n_hold += 1
-                    i_m = int(np.argmin(np.abs(t_src - tau[km])))
-                    src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
-                    d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
-                    off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
-                    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([c, 1.0])))
-                    checks = [k0, km, k1 - 1]
-
-                    def fits(xy, checks=checks, leg=leg):
-                        p = np.array([xy[0], xy[1], tgt.foot_radius])
-                        return all(_reach_ok(tgt, leg, rot[k].T @ (p - pos[k]) + tgt.com_offset,
-                                             opts.max_leg_extension) for k in checks)
-
-                    if fits(want):
-                        foothold[:2] = want
-                    else:
-                        n_clip += 1
-                        a, b = 0.0, 1.0  # fraction of the offset kept
-                        for _ in range(12):
-                            mid = 0.5 * (a + b)
-                            if fits(anchor[:2] + mid * (want - anchor[:2])):
-                                a = mid
-                            else:
-                                b = mid
-                        foothold[:2] = anchor[:2] + a * (want - anchor[:2])
-            else:  # standing from the start: where the stand put the foot
-                foothold[:2] = (pos[0] + rot[0] @ feet_c[leg])[:2]
+            foothold, held, clipped = _foothold(s, k, tgt, opts, fr, w, leg, k0, k1)
+            n_hold += held
+            n_clip += clipped
             feet[k0:k1, leg] = foothold[None, :] - pos[k0:k1]
+    return feet, n_hold, n_clip
 
-    schedule = ContactSchedule.from_samples(time, contact)
+
+def from_rollout_info(
+    rollout,
+    target: Robot | str = "mini_cheetah",
+    options: RolloutReferenceOptions | None = None,
+    **overrides,
+) -> tuple[Reference, RolloutReferenceInfo]:
+    """As :func:`from_rollout`, also returning a :class:`RolloutReferenceInfo`.
+
+    ``options`` None: the preset ``reference_default``; ``overrides`` replace its fields."""
+    opts = reference_options(options, **overrides)
+    ro, where = _load(rollout)
+    tgt = target if isinstance(target, Robot) else get_robot(target)
+    src = get_robot(ro.robot)
+    dt = opts.dt
+
+    s = _source_samples(ro, opts, where)
+    k = _clock(s, opts, where)
+    contact, before = _contacts(s, k, opts, where)
+    w, dw = _blend(k, opts.blend_time)
+    pos, vel, eul, omega, eul_src, hs = _body(s, k, w, dw, tgt, src, opts)
+    joint = _joints(s, k, w, tgt)
+    feet, n_hold, n_clip = _feet(s, k, tgt, src, opts, contact, joint, pos, eul, eul_src, w)
+
+    schedule = ContactSchedule.from_samples(k.time, contact)
     desc = (
         f"rollout:{ro.robot} policy={Path(ro.policy).name} motion={Path(ro.motion).name} "
-        f"velocity_scale={c:g} height_scale={hs:.4g}"
+        f"velocity_scale={opts.velocity_scale:g} height_scale={hs:.4g}"
         + (f" max_height={opts.max_height:g}" if opts.max_height is not None else "")
-        + f" stand={t_lead:.3f}s blend={opts.blend_time:g}s source_start={tau0:.3f}s"
+        + f" stand={k.t_lead:.3f}s blend={opts.blend_time:g}s source_start={k.tau0:.3f}s"
     )
     ref = Reference(
-        robot=tgt.name, time=time, eul=eul, pos=pos, omega=omega, vel=vel,
-        joint=joint.reshape(n, 12), foot_rel=feet, contact=contact, schedule=schedule,
+        robot=tgt.name, time=k.time, eul=eul, pos=pos, omega=omega, vel=vel,
+        joint=joint.reshape(k.n, 12), foot_rel=feet, contact=contact, schedule=schedule,
         source=desc,
     )
     info = RolloutReferenceInfo(
-        lead_time=t_lead, source_start=tau0, rollout_time_offset=tau0 - t_lead,
+        lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,
-        schedule_after=schedule_stats(contact[n_lead:], dt), footholds=n_hold,
+        schedule_after=schedule_stats(contact[k.n_lead:], dt), footholds=n_hold,
         footholds_clipped=n_clip,
     )
     return ref, info

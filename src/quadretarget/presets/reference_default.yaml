@@ -1,0 +1,19 @@
+# How a policy roll-out becomes a reference for the target (quadretarget.reference.from_rollout,
+# RolloutReferenceOptions; the `quadretarget reference` options default to these values).
+dt: 0.011                  # s, reference step (= the MPC's node step)
+start_time: 0.25           # s of the roll-out dropped at the start (the policy's warm-up)
+velocity_scale: 1.0        # horizontal CoM velocity and stride scale (paper's Laikago pace: 0.5)
+height_scale: null         # CoM height scale; null: target nominal CoM height / source's
+max_height: null           # m, cap on the CoM height (null: none; paper's Laikago pace: 0.28)
+debounce_window: 5         # policy steps looked ahead by the contact debounce (paper: 5)
+debounce_threshold: 0.5    # on the mean of the window (paper: 0.5)
+stand_time: 0.5            # s, lead-in standing still on four feet (0: none)
+blend_time: 0.75           # s, source motion blended in after the stand (0: a step)
+min_support: 2             # stance legs in the first phase taken from the source
+substep_timing: true       # contact changes timed by the 1 kHz raw contacts (false: 30 Hz steps)
+min_phase: 0.022           # s, shorter contact phases are merged (0: no clean-up)
+max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in stance
+max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
+# Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
+# sway or bounce; one CoM height). Not used by any shipped experiment.
+level_body: false
