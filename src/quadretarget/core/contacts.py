@@ -8,6 +8,7 @@ reference conversion and the source stage's contact analysis (:mod:`quadretarget
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -65,7 +66,7 @@ PAIRS = {
 }
 
 
-def classify_gait(contact: np.ndarray) -> dict:
+def classify_gait(contact: np.ndarray) -> dict[str, Any]:
     """Gait of debounced flags (T, 4): for each pairing the fraction of samples where both
     legs of each pair agree; the gait is the best-agreeing pairing (``stand`` when all feet
     stay down, ``none`` without contacts). Returns {"gait", "pair_agreement"}."""
@@ -78,7 +79,7 @@ def classify_gait(contact: np.ndarray) -> dict:
     elif c.all(axis=1).mean() > 0.9:
         gait = "stand"
     else:
-        gait = max(agreement, key=agreement.get)
+        gait = max(agreement, key=agreement.__getitem__)
     return {"gait": gait, "pair_agreement": agreement}
 
 

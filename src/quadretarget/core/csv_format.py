@@ -122,7 +122,7 @@ def write(ref: _Sampled, directory: str | Path) -> Path:
     directory.mkdir(parents=True, exist_ok=True)
     sch = ref.schedule
     lines_c = ["FR,RL,HR,HL,startTime,endTime,horizon,"]
-    lines_s = []
+    lines_s: list[str] = []
     for i in range(sch.n_phases):
         h = max(1, int(round((sch.end[i] - sch.start[i]) / ref.dt)))
         flags = sch.contacts[i]

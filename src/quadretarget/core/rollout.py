@@ -16,6 +16,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -142,7 +143,7 @@ class Rollout:
         """Per-step stance flags (T,4) after the paper's debounce."""
         return debounce(self.contact, window, threshold)
 
-    def summary(self, window: int = 5, threshold: float = 0.5) -> dict:
+    def summary(self, window: int = 5, threshold: float = 0.5) -> dict[str, Any]:
         """Key numbers (JSON-able). Speeds and heights use the base (the original's)."""
         c = self.debounced_contact(window, threshold)
         yaw = self.eul[:, 0]

@@ -58,7 +58,8 @@ class ContactSchedule:
 
     def contact_at(self, t: np.ndarray | float) -> np.ndarray:
         """Stance flags [..., 4] at time(s) ``t``."""
-        return self.contacts[self.phase_index(t)]
+        flags: np.ndarray = self.contacts[self.phase_index(t)]
+        return flags
 
     @classmethod
     def from_samples(cls, time: np.ndarray, contact: np.ndarray) -> ContactSchedule:
