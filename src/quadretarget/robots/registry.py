@@ -76,7 +76,7 @@ def _foot_radius(urdf: Path, link: str) -> float:
     for el in root.findall("link"):
         if el.get("name") == link:
             for sphere in el.findall("collision/geometry/sphere"):
-                return float(sphere.get("radius"))
+                return float(_attr(urdf, sphere, "radius"))
     raise QuadretargetError(f"{urdf.name}: foot link {link!r} has no collision sphere")
 
 
@@ -85,18 +85,34 @@ def _base_link_inertia(urdf: Path) -> tuple[str, float, np.ndarray, np.ndarray]:
     from scipy.spatial.transform import Rotation
 
     root = ET.parse(urdf).getroot()
-    children = {j.find("child").get("link") for j in root.findall("joint")}
+    children = {_attr(urdf, _child(urdf, j, "child"), "link") for j in root.findall("joint")}
     link = next(el for el in root.findall("link") if el.get("name") not in children)
-    inertial = link.find("inertial")
+    inertial = _child(urdf, link, "inertial")
     origin = inertial.find("origin")
     xyz = np.array(origin.get("xyz", "0 0 0").split(), float) if origin is not None else np.zeros(3)
     rpy = np.array(origin.get("rpy", "0 0 0").split(), float) if origin is not None else np.zeros(3)
-    i = {k: float(v) for k, v in inertial.find("inertia").attrib.items()}
+    i = {k: float(v) for k, v in _child(urdf, inertial, "inertia").attrib.items()}
     local = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
                       [i["ixz"], i["iyz"], i["izz"]]])
     rot = Rotation.from_euler("xyz", rpy).as_matrix()
-    mass = float(inertial.find("mass").get("value"))
-    return link.get("name"), mass, xyz, rot @ local @ rot.T
+    mass = float(_attr(urdf, _child(urdf, inertial, "mass"), "value"))
+    return _attr(urdf, link, "name"), mass, xyz, rot @ local @ rot.T
+
+
+def _child(urdf: Path, el: ET.Element, path: str) -> ET.Element:
+    """The first element at ``path`` under ``el``; a one-line error where the URDF lacks it."""
+    found = el.find(path)
+    if found is None:
+        raise QuadretargetError(f"{urdf.name}: <{el.tag} name={el.get('name')!r}> has no <{path}>")
+    return found
+
+
+def _attr(urdf: Path, el: ET.Element, name: str) -> str:
+    """Attribute ``name`` of ``el``; a one-line error where the URDF lacks it."""
+    value = el.get(name)
+    if value is None:
+        raise QuadretargetError(f"{urdf.name}: <{el.tag}> has no attribute {name!r}")
+    return value
 
 
 def _joint_axis(pin, model, data, joint: int) -> np.ndarray:
@@ -250,11 +266,14 @@ def _build(name: str, urdf: Path, preset: RobotPreset) -> Robot:  # noqa: C901
 
 
 def _feet(robot_like: dict, q12: np.ndarray) -> np.ndarray:
+    """Feet [4,3] of a robot still being built: ``robot_like`` holds the fields of
+    :class:`Robot` that :func:`~quadretarget.robots.kinematics.foot_positions` reads."""
     from types import SimpleNamespace
+    from typing import cast
 
     from quadretarget.robots.kinematics import foot_positions
 
-    return foot_positions(SimpleNamespace(**robot_like), q12)
+    return foot_positions(cast(Robot, SimpleNamespace(**robot_like)), q12)
 
 
 def _canonical_zero(chain: LegChain, signs: np.ndarray) -> list[float]:
