@@ -57,7 +57,13 @@ def test_swing_clips_outside_the_window():
 
 def test_default_preset_matches_the_facts():
     s = load_control_settings("control_default")
-    assert s == dataclasses.replace(s)  # frozen, comparable
+    # frozen and compared by value: a second load is equal, a changed field is not
+    assert load_control_settings("control_default") == s
+    assert dataclasses.replace(s, control_dt=0.001) != s
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.control_dt = 0.001
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.swing.height = 0.1
     assert s.control_dt == 0.002 and s.replan_ticks == 11
     # x, y stiffness as in the facts; z 100 -> 400 N/m (feet landed 24 ms late)
     assert s.swing.kp[:2] == (700.0, 700.0) and s.swing.kd == (7.0, 7.0, 7.0)

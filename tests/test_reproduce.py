@@ -218,6 +218,7 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
         assert set(e["rms"]) == {"vx", "vy", "z", "roll", "pitch", "yaw"}
         assert set(e["solve_ms"]) == {"median", "p90"}
         if name != "baseline":
+            assert not e["fell"] and e["survived_s"] >= 2.0 - 0.05, (name, e)  # retargeted: stands
             assert all(v is None or np.isfinite(v) for v in e["rms"].values())
             assert e["rms"]["z"] is not None
             metrics = json.loads((out / name / "metrics.json").read_text())
