@@ -176,6 +176,7 @@ def test_criteria() -> None:
     assert not rp.criteria("baseline", {"fell": False, "survived_s": 5.0}, 20.0)[0]
 
 
+@pytest.mark.slow
 def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
     """The closed-loop part of a case on the gait generator's trot: files, numbers, video."""
     from quadretarget.reference.gait import make_gait
@@ -202,6 +203,7 @@ def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
 # --------------------------------------------------------------------------- full, short
 
 
+@pytest.mark.slow
 def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
     """All four cases, 2 s each: report, summary, figures, videos; the baseline falls."""
     out = tmp_path / "rep"

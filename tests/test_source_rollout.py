@@ -53,6 +53,7 @@ def full_runs(shared_dir):
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("oracle", sorted(CASES))
 def test_whole_rollout_matches_original(shared_dir, full_runs, oracle):
     ro = full_runs[oracle]
@@ -72,6 +73,7 @@ def test_whole_rollout_matches_original(shared_dir, full_runs, oracle):
     np.testing.assert_allclose(s["duty_factor"], debounce(d["contacts"]).mean(axis=0), atol=0.03)
 
 
+@pytest.mark.slow
 def test_rollout_file_round_trip(shared_dir, full_runs, tmp_path):
     ro = full_runs["a1_trot02"]
     npz, js = write_rollout_dir(ro, tmp_path / "r")
