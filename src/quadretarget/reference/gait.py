@@ -68,7 +68,7 @@ def make_gait(
     # schedule
     bounds = [0] + list(range(n_stand, n, n_half)) if n_stand > 0 else list(range(0, n, n_half))
     bounds = sorted(set(bounds)) + [n - 1]
-    contacts = []
+    contacts: list[tuple[int, ...]] = []
     for i, b in enumerate(bounds[:-1]):
         if b < n_stand:
             contacts.append((1, 1, 1, 1))

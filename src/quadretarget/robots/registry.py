@@ -76,7 +76,8 @@ def get_robot(name: str) -> Robot:
 
 def _read_only(robot: Robot) -> Robot:
     """``robot`` with every numpy array (its legs' chains included) made read-only."""
-    for obj in (robot, *robot.legs):
+    parts: tuple[Robot | LegChain, ...] = (robot, *robot.legs)
+    for obj in parts:
         for f in dataclasses.fields(obj):
             value = getattr(obj, f.name)
             if isinstance(value, np.ndarray):

@@ -28,6 +28,7 @@ import os
 import shutil
 import sys
 import xml.etree.ElementTree as ET
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -100,6 +101,7 @@ class PybulletSimulator(Simulator):
             raise QuadretargetError(f"URDF not found: {path}")
         flags = pybullet.URDF_USE_INERTIA_FROM_FILE
         tmp = None
+        load_path: str | Path
         if self.hull_collision:
             load_path, tmp = hull_urdf(path)
         else:
@@ -141,12 +143,12 @@ class PybulletSimulator(Simulator):
         for link in [-1, *self._links]:
             c.changeDynamics(rid, link, lateralFriction=p.foot_friction,
                              spinningFriction=p.pybullet_spinning_friction)
-        for link, full in _urdf_inertias(self.robot.urdf_path).items():
+        for name, full in _urdf_inertias(self.robot.urdf_path).items():
             good = physical_inertia(full)
-            if not np.array_equal(good, full) and link in self._link_index_by_name():
+            if not np.array_equal(good, full) and name in self._link_index_by_name():
                 # only diagonal tensors are replaced, in the URDF's own inertial frame
                 c.changeDynamics(
-                    rid, self._link_index_by_name()[link], localInertiaDiagonal=good[:3].tolist()
+                    rid, self._link_index_by_name()[name], localInertiaDiagonal=good[:3].tolist()
                 )
         c.setJointMotorControlArray(
             rid,

@@ -83,7 +83,12 @@ def _calf_links(robot) -> tuple[str, ...]:
     import xml.etree.ElementTree as ET
 
     root = ET.parse(robot.urdf_path).getroot()
-    child = {j.get("name"): j.find("child").get("link") for j in root.iter("joint")}
+    child: dict[str, str] = {}
+    for j in root.iter("joint"):
+        c = j.find("child")
+        name, link = j.get("name"), None if c is None else c.get("link")
+        if name is not None and link is not None:
+            child[name] = link
     return tuple(child[robot.joint_names[3 * leg + 2]] for leg in range(4))
 
 

@@ -31,8 +31,11 @@ ACTOR_LAYERS = ("model/pi_fc0", "model/pi_fc1", "model/pi")
 class Policy(Protocol):
     """A deterministic policy: ``policy(obs (obs_dim,)) -> action (act_dim,)``."""
 
-    obs_dim: int
-    act_dim: int
+    @property
+    def obs_dim(self) -> int: ...
+
+    @property
+    def act_dim(self) -> int: ...
 
     def __call__(self, obs: np.ndarray) -> np.ndarray: ...
 

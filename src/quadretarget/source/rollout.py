@@ -152,14 +152,16 @@ def run_rollout(
     clip = motion if isinstance(motion, MotionClip) else load_motion(motion)
     motion_name = clip.name if isinstance(motion, MotionClip) else str(motion)
     check_motion_matches(clip, cfg, motion_name)
+    actor: Policy
     if isinstance(policy, (str, Path)):
         policy_name = str(policy)
-        policy = load_ppo_zip(policy, cfg.action_bound, OBS_DIM)
+        actor = load_ppo_zip(policy, cfg.action_bound, OBS_DIM)
     else:
+        actor = policy
         policy_name = getattr(policy, "source", type(policy).__name__)
-    if policy.obs_dim != OBS_DIM or policy.act_dim != ACT_DIM:
+    if actor.obs_dim != OBS_DIM or actor.act_dim != ACT_DIM:
         raise QuadretargetError(
-            f"policy maps {policy.obs_dim} observations to {policy.act_dim} actions; the "
+            f"policy maps {actor.obs_dim} observations to {actor.act_dim} actions; the "
             f"{robot} environment needs {OBS_DIM} -> {ACT_DIM}"
         )
     env = SourceEnv(cfg, clip)
@@ -176,7 +178,7 @@ def run_rollout(
             bar = tqdm(total=steps, desc=f"rollout {robot}", unit="step", leave=False)
         for k in range(steps):
             rec.sample(obs)
-            action = np.asarray(policy(obs), dtype=float)
+            action = np.asarray(actor(obs), dtype=float)
             rec.rows["action"].append(action)
             obs = env.step(action)
             rec.sub_contact.append(env.sub_contacts.copy())
