@@ -12,7 +12,7 @@ import itertools
 import numpy as np
 import pytest
 
-from quadretarget.hkd import HKDProblem, load_library
+from quadretarget.hkd import HKDModel, HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.symbolic import (
     HKDSymbolic,
@@ -20,9 +20,10 @@ from quadretarget.hkd.symbolic import (
     relaxed_barrier_d1,
     relaxed_barrier_d2,
 )
+from quadretarget.mpc.settings import load_mpc_settings
 from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
-from quadretarget.solver import Derivatives
+from quadretarget.solver import Gains, Trajectory
 from quadretarget.solver.fdcheck import assert_jacobian, fd_jacobian
 from quadretarget.spatial import rot_zyx
 
@@ -175,7 +176,7 @@ def test_compiled_batch_matches_casadi(sym):
     rng = np.random.default_rng(6)
     robot = sym.robot
     n = 4
-    prob = HKDProblem(load_library(robot), n)
+    prob = HKDProblem(HKDModel(load_library(robot), n, load_mpc_settings().constraints.rules))
     flags = [(1, 0, 0, 1), (1, 0, 0, 1), (1, 1, 1, 1), (0, 1, 1, 0), (0, 1, 1, 0)]
     xs = np.zeros((n + 1, 24))
     us = np.zeros((n, 24))
@@ -192,10 +193,10 @@ def test_compiled_batch_matches_casadi(sym):
     prob.par[n, L.P_C] = flags[n - 1]
     prob.rpar[n, L.R_CPREV] = flags[n - 1]
     prob.jump[:] = [0, 0, 1, 1, 0]
-    d = Derivatives.allocate(n, 24, 24)
-    for a in (d.A, d.B, d.luu, d.lux):
-        a[...] = 7.0  # stale content: only structural non-zeros are written, rest zeroed
-    assert prob.derivatives(xs, xs, us, d)
+    d = prob.derivs  # the problem data's own buffers, zero at creation: the C code writes
+    # only the structural non-zeros of A, B, luu, lux
+    traj = Trajectory(xs, xs.copy(), us)
+    assert prob.derivatives(traj)
     for k in range(n):
         o = sym.node_full(xs[k], us[k], prob.par[k])
         np.testing.assert_allclose(d.A[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
@@ -208,17 +209,16 @@ def test_compiled_batch_matches_casadi(sym):
     for k in (1, 2, n):
         bad = xs.copy()
         bad[k, 1] = np.inf if k == 2 else np.nan
-        assert not prob.derivatives(bad, bad, us, d)
-    assert prob.derivatives(xs, xs, us, d)
+        assert not prob.derivatives(Trajectory(bad, bad.copy(), us))
+    assert prob.derivatives(traj)
     for k in (2, 3):
         o = sym.reset_full(xs[k], prob.rpar[k])
         np.testing.assert_allclose(d.P[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.phix[k], np.array(o[3]).ravel(), rtol=1e-12, atol=1e-12)
     # roll-out: open loop from xs[0] with us, against stepping CasADi by hand
-    xm = np.zeros((n + 1, 24))
-    xp = np.zeros((n + 1, 24))
-    uo = np.zeros((n, 24))
-    J = prob.rollout(xs[0], xs, us, np.zeros((n, 24, 24)), np.zeros((n, 24)), 0.0, xm, xp, uo)
+    out = Trajectory.zeros(n, 24, 24)
+    xm = out.xs
+    J = prob.rollout(xs[0], Trajectory.guess(xs, us), Gains.zeros(n, 24, 24), 0.0, out)
     x = xs[0].copy()
     Jc = 0.0
     for k in range(n + 1):
@@ -232,3 +232,16 @@ def test_compiled_batch_matches_casadi(sym):
         x, Jc = np.array(o[0]).ravel(), Jc + float(o[1])
     np.testing.assert_allclose(xm[n], x, rtol=1e-12, atol=1e-12)
     assert J == pytest.approx(Jc, rel=1e-12)
+    # a second data of the same model owns its own buffers: evaluating it elsewhere
+    # leaves this one's derivatives as they were
+    before = {k: v.copy() for k, v in vars(d).items()}
+    other = HKDProblem(prob.model)
+    other.par[:] = prob.par
+    other.rpar[:] = prob.rpar
+    other.jump[:] = prob.jump
+    moved = xs + 0.05 * rng.standard_normal(xs.shape)
+    assert other.derivatives(Trajectory(moved, moved.copy(), us))
+    assert not np.array_equal(other.derivs.A, d.A)
+    for k, v in vars(d).items():
+        np.testing.assert_array_equal(v, before[k], err_msg=k)
+        assert not np.shares_memory(v, getattr(other.derivs, k)), k

@@ -38,10 +38,14 @@ def numpy_fill(mpc: HKDMPC, t: float):
     ur = np.zeros((n + 1, L.NU))
     ur[:, 2:12:3] = c * (mpc.robot.total_mass * GRAVITY / np.maximum(c.sum(axis=1), 1.0))[:, None]
     par[:, L.P_UR] = ur
-    legw = np.where(cm[:, :, None], mpc._wfoot, mpc._wjoint).reshape(-1, 12)
-    par[:, L.P_WX] = np.concatenate([np.tile(mpc._wbody, (n + 1, 1)), legw], axis=1)
-    legt = np.where(cm[n][:, None], mpc._term_foot, mpc._term_joint).ravel()
-    par[n, L.P_WX] = np.concatenate([mpc._term_body, legt])
+    w, tm = mpc.settings.weights, mpc.settings.terminal
+    wbody = np.concatenate([w.eul, w.pos, w.omega, w.vel]).astype(float)
+    legw = np.where(cm[:, :, None], w.foot, w.swing_joint).reshape(-1, 12)
+    par[:, L.P_WX] = np.concatenate([np.tile(wbody, (n + 1, 1)), legw], axis=1)
+    tjoint = tm.scale * tm.joint_scale * np.asarray(w.swing_joint, float)
+    tfoot = tm.foot_scale * np.asarray(w.foot, float)
+    legt = np.where(cm[n][:, None], tfoot, tjoint).ravel()
+    par[n, L.P_WX] = np.concatenate([tm.scale * np.asarray(tm.body_scale, float) * wbody, legt])
     jump = np.zeros(n + 1, np.int8)
     jump[1:n] = np.any(cflags[1:n] != cflags[:n - 1], axis=1)
     rpar[:, L.R_CPREV] = np.vstack([cflags[:1], cflags[:-1]])
@@ -59,10 +63,10 @@ def test_horizon_cut_equals_numpy(mpc, t):
     np.testing.assert_array_equal(mpc.problem.par, par_np)
     np.testing.assert_array_equal(mpc.problem.rpar, rpar_np)
     # the public helpers agree with the kernel
-    np.testing.assert_array_equal(mpc._contacts(t), c_np)
+    np.testing.assert_array_equal(mpc.node_contacts(t), c_np)
     cm = c_np.copy()
     cm[-1] = c_np[-2]
-    np.testing.assert_array_equal(mpc._reference_states(t, cm), xr_np)
+    np.testing.assert_array_equal(mpc.reference_states(t, cm), xr_np)
 
 
 def test_a1_csv_horizon_cut_equals_numpy(shared_dir):
@@ -102,7 +106,7 @@ def test_warm_start_shift_equals_numpy(mpc, shift):
     prob.rpar[:, L.R_LAM] = rng.random((n + 1, 4))
     par0, rpar0 = prob.par.copy(), prob.rpar.copy()
     ur = prob.par[:, L.P_UR].copy()
-    mpc._prev = (t0, pflags, prev)
+    mpc.data.prev = (t0, pflags, prev)
     xbar, ubar, K, up, cold = mpc._warm_start(t0 + shift * mpc.dt, cflags, ur)
     assert not cold
     # numpy version of the rules

@@ -26,14 +26,14 @@ def reference(robot):
 
 
 def _start_state(mpc: HKDMPC, t: float) -> np.ndarray:
-    return mpc._reference_states(t, mpc._contacts(t))[0]
+    return mpc.reference_states(t)[0]
 
 
 def _touchdown_heights(mpc: HKDMPC, plan: Plan) -> list[float]:
     """Foot-sphere bottom height (world, m) of each leg at each planned touchdown,
     computed independently with the numpy kinematics from the pre-reset state."""
     res, robot = mpc.last_result, mpc.robot
-    flags = mpc._contacts(plan.t0)
+    flags = mpc.node_contacts(plan.t0)
     out = []
     for k in range(1, mpc.N + 1):
         for leg in range(4):
@@ -103,7 +103,7 @@ def test_plan_api(robot, reference):
 def test_footholds_near_the_reference(robot, reference):
     mpc = HKDMPC(robot, reference)
     plan = mpc.solve(T_TROT, _start_state(mpc, T_TROT))
-    flags = mpc._contacts(T_TROT)
+    flags = mpc.node_contacts(T_TROT)
     for leg in range(4):
         td = np.flatnonzero(~flags[:-1, leg] & flags[1:, leg])
         if len(td) == 0:

@@ -10,7 +10,27 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quadretarget.solver import DDPSettings, Derivatives, SolveStatus, feedback_gains, solve
+from quadretarget.solver import (
+    DDPData,
+    DDPSettings,
+    Derivatives,
+    Gains,
+    SolveStatus,
+    Trajectory,
+    feedback_gains,
+    solve,
+)
+
+ALPHAS = (1.0, 0.1, 0.01, 0.001)
+
+
+def settings(outer: int = 3, inner: int = 1) -> DDPSettings:
+    return DDPSettings(max_outer=outer, max_inner=inner, alphas=ALPHAS, armijo=0.01)
+
+
+def run(prob, x0, xbar, ubar, K=None, s: DDPSettings | None = None):
+    """One solve of ``prob`` in fresh solver buffers."""
+    return solve(prob, DDPData.for_problem(prob), x0, xbar, ubar, K, settings=s or settings())
 
 
 class LQProblem:
@@ -43,6 +63,7 @@ class LQProblem:
             h = rng.standard_normal((2, nx))
             self.Phi[k] = h.T @ h
             self.phiv[k] = rng.standard_normal(nx)
+        self.derivs = Derivatives.allocate(n, nx, nu)
 
     def cost_of(self, xs, xp, us) -> float:
         J = 0.0
@@ -53,7 +74,11 @@ class LQProblem:
         J += 0.5 * xs[-1] @ self.Q[-1] @ xs[-1] + self.qv[-1] @ xs[-1]
         return float(J)
 
-    def rollout(self, x0, xbar, ubar, K, kff, alpha, xs, xp, us) -> float:
+    def rollout(self, x0, guess: Trajectory, gains: Gains, alpha, out: Trajectory) -> float:
+        return self.rollout_arrays(x0, guess.xs_plus, guess.us, gains.K, gains.kff, alpha,
+                                   out.xs, out.xs_plus, out.us)
+
+    def rollout_arrays(self, x0, xbar, ubar, K, kff, alpha, xs, xp, us) -> float:
         xs[0] = x0
         for k in range(self.N + 1):
             xp[k] = self.P[k] @ xs[k] + self.p[k] if self.jump[k] else xs[k]
@@ -63,7 +88,8 @@ class LQProblem:
             xs[k + 1] = self.A[k] @ xp[k] + self.B[k] @ us[k] + self.c[k]
         return self.cost_of(xs, xp, us)
 
-    def derivatives(self, xs, xp, us, d: Derivatives) -> bool:
+    def derivatives(self, traj: Trajectory) -> bool:
+        xs, xp, us, d = traj.xs, traj.xs_plus, traj.us, self.derivs
         d.A[:] = self.A
         d.B[:] = self.B
         d.lxx[:] = self.Q[:-1]
@@ -79,7 +105,7 @@ class LQProblem:
         d.phixx[:] = self.Phi
         return True
 
-    def update_penalties(self, xs, xp, us) -> bool:
+    def update_penalties(self, traj: Trajectory) -> bool:
         return True
 
     def kkt_solution(self, x0) -> np.ndarray:
@@ -90,8 +116,8 @@ class LQProblem:
             xs = np.zeros((n + 1, nx))
             xp = np.zeros((n + 1, nx))
             us = u_flat.reshape(n, nu)
-            self.rollout(x0, xp.copy(), us, np.zeros((n, nu, nx)), np.zeros((n, nu)), 0.0,
-                         xs, xp, us.copy())
+            self.rollout_arrays(x0, xp.copy(), us, np.zeros((n, nu, nx)), np.zeros((n, nu)),
+                                0.0, xs, xp, us.copy())
             return self.cost_of(xs, xp, us)
 
         # the cost is exactly quadratic in u: recover H, g by exact central differences
@@ -116,10 +142,8 @@ def test_one_iteration_reaches_riccati_optimum(seed):
     prob = LQProblem(rng)
     x0 = rng.standard_normal(prob.nx)
     u_star = prob.kkt_solution(x0)
-    res = solve(
-        prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
-        settings=DDPSettings(max_outer=1, max_inner=1),
-    )
+    res = run(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
+              s=settings(1, 1))
     assert res.iterations == 1
     assert res.status is SolveStatus.ITERATION_LIMIT
     np.testing.assert_allclose(res.us, u_star, rtol=1e-7, atol=1e-8)
@@ -127,11 +151,11 @@ def test_one_iteration_reaches_riccati_optimum(seed):
     xs = np.zeros((prob.N + 1, prob.nx))
     xp = xs.copy()
     us0 = np.zeros((prob.N, prob.nu))
-    J0 = prob.rollout(x0, xp.copy(), us0, np.zeros((prob.N, prob.nu, prob.nx)), us0, 0.0,
-                      xs, xp, us0.copy())
+    J0 = prob.rollout_arrays(x0, xp.copy(), us0, np.zeros((prob.N, prob.nu, prob.nx)), us0,
+                             0.0, xs, xp, us0.copy())
     np.testing.assert_allclose(res.cost - J0, 0.5 * res.dv, rtol=1e-7)
     # a second solve from the optimum converges at once (zero predicted decrease)
-    res2 = solve(prob, x0, res.xs_plus, res.us, settings=DDPSettings(max_outer=2, max_inner=2))
+    res2 = run(prob, x0, res.xs_plus, res.us, s=settings(2, 2))
     assert res2.status is SolveStatus.CONVERGED
     np.testing.assert_allclose(res2.us, u_star, rtol=1e-7, atol=1e-8)
 
@@ -141,11 +165,11 @@ def test_feedback_gains_are_the_optimal_policy():
     rng = np.random.default_rng(5)
     prob = LQProblem(rng, jumps=(3,))
     x0 = rng.standard_normal(prob.nx)
-    res = solve(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
-                settings=DDPSettings(max_outer=1, max_inner=1))
+    res = run(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
+              s=settings(1, 1))
     dx = 1e-3 * rng.standard_normal(prob.nx)
-    res2 = solve(prob, x0 + dx, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
-                 settings=DDPSettings(max_outer=1, max_inner=1))
+    res2 = run(prob, x0 + dx, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
+               s=settings(1, 1))
     np.testing.assert_allclose(res2.us[0] - res.us[0], res.K[0] @ dx, rtol=1e-6, atol=1e-10)
 
 
@@ -154,19 +178,20 @@ def test_tracking_gains_equal_the_solver_gains():
     rng = np.random.default_rng(6)
     prob = LQProblem(rng, jumps=(4,))
     x0 = rng.standard_normal(prob.nx)
-    res = solve(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
-                settings=DDPSettings(max_outer=1, max_inner=1))
+    res = run(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)),
+              s=settings(1, 1))
     xs = rng.standard_normal((prob.N + 1, prob.nx))
-    K = feedback_gains(prob, xs, xs.copy(), rng.standard_normal((prob.N, prob.nu)))
+    K = feedback_gains(prob, DDPData.for_problem(prob), xs, xs.copy(),
+                       rng.standard_normal((prob.N, prob.nu)), settings())
     assert K is not None
     np.testing.assert_allclose(K, res.K, rtol=1e-9, atol=1e-12)
 
 
 class _NaNProblem(LQProblem):
-    def rollout(self, x0, xbar, ubar, K, kff, alpha, xs, xp, us) -> float:
-        J = super().rollout(x0, xbar, ubar, K, kff, alpha, xs, xp, us)
+    def rollout(self, x0, guess, gains, alpha, out) -> float:
+        J = super().rollout(x0, guess, gains, alpha, out)
         if alpha > 0:  # every trial step blows up
-            xs[3] = np.nan
+            out.xs[3] = np.nan
             return float("inf")
         return J
 
@@ -175,7 +200,7 @@ def test_nonconvergent_solve_is_flagged_and_finite():
     rng = np.random.default_rng(3)
     prob = _NaNProblem(rng)
     x0 = rng.standard_normal(prob.nx)
-    res = solve(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)))
+    res = run(prob, x0, np.zeros((prob.N + 1, prob.nx)), np.zeros((prob.N, prob.nu)))
     assert res.status is SolveStatus.LINE_SEARCH_FAILED
     assert not res.status.usable
     assert res.finite and np.isfinite(res.cost)
@@ -186,7 +211,73 @@ def test_nonfinite_warm_start_falls_back():
     prob = LQProblem(rng)
     x0 = np.full(prob.nx, np.nan)
     ubar = rng.standard_normal((prob.N, prob.nu))
-    res = solve(prob, x0, np.zeros((prob.N + 1, prob.nx)), ubar)
+    res = run(prob, x0, np.zeros((prob.N + 1, prob.nx)), ubar)
     assert res.status is SolveStatus.NONFINITE
     assert res.finite
     np.testing.assert_array_equal(res.us, ubar)
+
+
+class _StructuralLQProblem(LQProblem):
+    """Writes only the non-zeros of A, B and luu (as the generated HKD code does) and
+    relies on the rest of its own derivative buffers staying zero."""
+
+    def derivatives(self, traj: Trajectory) -> bool:
+        d = self.derivs
+        full = Derivatives.allocate(self.N, self.nx, self.nu)
+        self.derivs = full
+        try:
+            super().derivatives(traj)
+        finally:
+            self.derivs = d
+        for name in ("A", "B", "luu"):
+            src, dst = getattr(full, name), getattr(d, name)
+            nz = src != 0.0
+            dst[nz] = src[nz]
+        for name in ("lx", "lu", "lxx", "lux", "lxN", "lxxN", "jump", "P", "phix", "phixx"):
+            getattr(d, name)[...] = getattr(full, name)
+        return True
+
+
+def test_problems_of_one_size_share_no_buffers():
+    """A dense problem solved first leaves nothing behind for a second problem of the same
+    size that writes only its structural non-zeros (they shared derivative buffers once)."""
+    rng = np.random.default_rng(7)
+    dense = LQProblem(rng)
+    dense.A += 0.01  # dense: every entry non-zero
+    sparse = _StructuralLQProblem(np.random.default_rng(8))
+    assert (sparse.A == 0.0).any()
+    x0 = rng.standard_normal(dense.nx)
+    z = (np.zeros((dense.N + 1, dense.nx)), np.zeros((dense.N, dense.nu)))
+    run(dense, x0, *z, s=settings(1, 1))
+    res = run(sparse, x0, *z, s=settings(1, 1))
+    np.testing.assert_allclose(res.us, sparse.kkt_solution(x0), rtol=1e-7, atol=1e-8)
+    assert not np.shares_memory(dense.derivs.A, sparse.derivs.A)
+
+
+def test_solver_data_must_fit_the_problem():
+    prob = LQProblem(np.random.default_rng(9))
+    other = DDPData(prob.N + 1, prob.nx, prob.nu)
+    with pytest.raises(ValueError, match="DDPData sized"):
+        solve(prob, other, np.zeros(prob.nx), np.zeros((prob.N + 1, prob.nx)),
+              np.zeros((prob.N, prob.nu)), settings=settings())
+
+
+def test_settings_defaults_are_the_presets():
+    """DDPSettings: what the preset sets has no default (solver and first_solver differ);
+    a default may only exist for a key the preset leaves out. PenaltyRules: no defaults,
+    every rule in the preset."""
+    import dataclasses
+
+    from quadretarget.config import preset_path, read_yaml
+    from quadretarget.hkd import PenaltyRules
+
+    raw = read_yaml(preset_path("mpc_default"))
+    for section in ("solver", "first_solver"):
+        for f in dataclasses.fields(DDPSettings):
+            has_default = f.default is not dataclasses.MISSING
+            assert has_default != (f.name in raw[section]), (section, f.name)
+    rules = raw["constraints"]["rules"]
+    for f in dataclasses.fields(PenaltyRules):
+        assert f.default is dataclasses.MISSING and f.name in rules, f.name
+    with pytest.raises(TypeError):
+        PenaltyRules()  # type: ignore[call-arg]

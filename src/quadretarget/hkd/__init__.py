@@ -1,25 +1,38 @@
 """Hybrid kinodynamic (HKD) model: 24 states / 24 controls, costs, constraints, reset maps.
 
-Symbolic in CasADi (:mod:`.symbolic`), generated C compiled once per robot and cached
-(:mod:`.codegen`), exposed to the DDP solver as :class:`.problem.HKDProblem`.
+Symbolic in CasADi (:mod:`.symbolic`), generated C compiled once per robot and cached on
+disk (:mod:`.codegen`), exposed to the DDP solver as :class:`.problem.HKDModel` (immutable)
+with its :class:`.problem.HKDData` (buffers), bound together in :class:`.problem.HKDProblem`.
 """
 
-from quadretarget.hkd.problem import HKDLibrary, HKDProblem, PenaltyRules
+from __future__ import annotations
 
-__all__ = ["HKDLibrary", "HKDProblem", "PenaltyRules", "load_library"]
+import functools
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from quadretarget.hkd.problem import HKDData, HKDLibrary, HKDModel, HKDProblem, PenaltyRules
+
+if TYPE_CHECKING:
+    from quadretarget.robots.model import Robot
+
+__all__ = ["HKDData", "HKDLibrary", "HKDModel", "HKDProblem", "PenaltyRules", "load_library"]
 
 
-def load_library(robot) -> HKDLibrary:
-    """The compiled HKD library of ``robot`` (built on first use, cached on disk)."""
+def load_library(robot: Robot) -> HKDLibrary:
+    """The compiled HKD library of ``robot`` (built on first use, cached on disk).
+
+    The disk cache names each library by the robot and the hash of every number the model
+    reads (:func:`quadretarget.hkd.codegen.build_library`); the loaded handle is cached per
+    such path (:func:`_open`), so robots with the same model share one handle.
+    """
     from quadretarget.hkd.codegen import build_library
 
-    key = robot.name
-    lib = _LOADED.get(key)
-    if lib is None or lib.robot is not robot:
-        lib = HKDLibrary(build_library(robot))
-        lib.robot = robot
-        _LOADED[key] = lib
-    return lib
+    return _open(build_library(robot))
 
 
-_LOADED: dict = {}
+@functools.lru_cache(maxsize=16)
+def _open(path: Path) -> HKDLibrary:
+    """One loaded handle per compiled library file (the path is immutable and names the
+    model exactly; the handle holds no per-problem state)."""
+    return HKDLibrary(path)

@@ -1,9 +1,20 @@
 """The HKD horizon as a :class:`quadretarget.solver.Problem`, backed by generated C.
 
+Model/Data after Crocoddyl:
+
+- :class:`HKDModel` (immutable): the compiled library, the number of nodes ``N`` and the
+  outer-loop :class:`PenaltyRules`; :meth:`HKDModel.create_data` allocates an
+- :class:`HKDData`, which owns every buffer the C code reads or writes for one horizon:
+  per-node parameters ``par`` (N+1, NP) and ``rpar`` (N+1, NR) (layout:
+  :mod:`quadretarget.hkd.layout`), ``jump`` (N+1,) int8 (nodes with a reset map), the
+  constraint values of the last roll-out (``gmin``, ``h``, ``hN``), the
+  :class:`~quadretarget.solver.Derivatives` and their scratch, and the ctypes addresses
+  of all of these (computed once). The caller (the MPC) writes the nodes through its
+  named setters before each solve.
+- :class:`HKDProblem` binds a model to one data: it is what the DDP solver sees.
+
 One ctypes call evaluates all node derivatives (``hkd_derivs``) or a whole roll-out
-(``hkd_rollout``); no per-node Python work. Per-node parameters live in ``par``
-(N+1, NP) and ``rpar`` (N+1, NR) (layout: :mod:`quadretarget.hkd.layout`), filled by the
-caller (the MPC) before each solve; ``jump`` (N+1,) int8 marks nodes with a reset map.
+(``hkd_rollout``); no per-node Python work.
 
 Outer-loop penalty updates (facts "Constraints"):
 - touchdown AL per (node, leg): if |h| > touchdown_tol then sigma *= sigma_factor
@@ -17,12 +28,14 @@ from __future__ import annotations
 import ctypes
 import dataclasses
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 from numba import njit
 
+from quadretarget.core.state import FORCES
 from quadretarget.hkd import layout as L
-from quadretarget.solver.problem import Derivatives
+from quadretarget.solver.problem import Derivatives, Gains, Trajectory
 
 _dp = ctypes.c_void_p
 _CP0 = L.R_CPREV.start
@@ -30,30 +43,46 @@ _CN0 = L.R_CNEXT.start
 _SIG0 = L.R_SIGMA.start
 _LAM0 = L.R_LAM.start
 _BAR0 = L.P_BAR.start
+# indices into the packed rules array (PenaltyRules.packed)
+_TD_TOL, _SIG_FACTOR, _SIG_MAX, _VTOL, _EPS_FACTOR, _EPS_MAX, _DELTA_FACTOR, _DELTA_MIN = range(8)
 
 
 @dataclasses.dataclass(frozen=True)
 class PenaltyRules:
-    """Update rules of the outer loop (preset ``constraints:`` section)."""
+    """Update rules of the outer loop (preset ``constraints.rules:``; no defaults: the
+    preset is their only source)."""
 
-    touchdown_tol: float = 0.002  # m
-    sigma_factor: float = 6.0
-    sigma_max: float = 1e6
-    violation_tol: float = 0.003  # slack units (N for friction, m for clearance)
-    eps_factor: float = 7.0
-    eps_max: float = 1e3
-    delta_factor: float = 0.1
-    delta_min: float = 1e-3
+    touchdown_tol: float  # m
+    sigma_factor: float
+    sigma_max: float
+    violation_tol: float  # slack units (N for friction, m for clearance)
+    eps_factor: float
+    eps_max: float
+    delta_factor: float
+    delta_min: float
+
+    def packed(self) -> np.ndarray:
+        """(8,) the rules in field order, for the numba kernel."""
+        return np.array([float(getattr(self, f.name)) for f in dataclasses.fields(self)])
 
 
 @njit(cache=True)
-def _update_penalties(h, hN, jump, gmin, par, rpar, td_tol, sig_factor, sig_max, vtol,
-                      eps_factor, eps_max, delta_factor, delta_min):
+def _update_penalties(rules, h, hN, jump, gmin, par, rpar):
     """The rules of the module docstring, in place on par/rpar; True if all constraints hold.
 
-    Touchdown nodes: 0 < k < N with a reset map, or k = N (constrained on the terminal
-    state), where some leg goes swing -> stance; h (N+1, 4) / hN (4,) their foot heights.
+    rules (8,): :meth:`PenaltyRules.packed`. Touchdown nodes: 0 < k < N with a reset map,
+    or k = N (constrained on the terminal state), where some leg goes swing -> stance;
+    h (N+1, 4) / hN (4,) their foot heights; gmin (N, 2) the smallest slack per node and
+    constraint type (friction, clearance).
     """
+    td_tol = rules[_TD_TOL]
+    sig_factor = rules[_SIG_FACTOR]
+    sig_max = rules[_SIG_MAX]
+    vtol = rules[_VTOL]
+    eps_factor = rules[_EPS_FACTOR]
+    eps_max = rules[_EPS_MAX]
+    delta_factor = rules[_DELTA_FACTOR]
+    delta_min = rules[_DELTA_MIN]
     n = gmin.shape[0]
     ok = True
     for k in range(1, n + 1):
@@ -79,7 +108,12 @@ def _update_penalties(h, hN, jump, gmin, par, rpar, td_tol, sig_factor, sig_max,
 
 
 class HKDLibrary:
-    """ctypes handle on a compiled HKD library (see :mod:`quadretarget.hkd.codegen`)."""
+    """ctypes handle on a compiled HKD library (see :mod:`quadretarget.hkd.codegen`).
+
+    ``path`` names the model exactly (robot name and the hash of every number the model
+    reads), so one path is one model; :func:`quadretarget.hkd.load_library` caches one
+    handle per path.
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -92,36 +126,73 @@ class HKDLibrary:
         self.rollout.restype = ctypes.c_double
 
 
-_PTRS: dict[int, tuple[np.ndarray, int]] = {}
-
-
-def _ptr(a: np.ndarray) -> int:
-    """Data address of a C-contiguous array, memoized for the solver's persistent buffers."""
-    hit = _PTRS.get(id(a))
-    if hit is not None and hit[0] is a:
-        return hit[1]
+def _address(a: np.ndarray) -> int:
+    """Data address of a C-contiguous float64/int8 array for the C code."""
     if not a.flags.c_contiguous:
         raise ValueError("HKD buffers must be C-contiguous")
-    if len(_PTRS) > 256:
-        _PTRS.clear()
-    ptr = a.ctypes.data
-    _PTRS[id(a)] = (a, ptr)
-    return ptr
+    return a.ctypes.data
 
 
-class HKDProblem:
-    """Multi-phase HKD problem of ``N`` nodes for the generic DDP solver."""
+@dataclasses.dataclass(frozen=True)
+class HKDModel:
+    """The immutable HKD horizon: compiled ``library``, ``N`` nodes, outer-loop ``rules``."""
 
-    nx = L.NX
-    nu = L.NU
+    library: HKDLibrary
+    N: int
+    rules: PenaltyRules
+    nx: ClassVar[int] = L.NX
+    nu: ClassVar[int] = L.NU
+    _rules: np.ndarray = dataclasses.field(init=False, repr=False, compare=False)
 
-    def __init__(self, lib: HKDLibrary, n: int, rules: PenaltyRules | None = None) -> None:
-        self.lib = lib
+    def __post_init__(self) -> None:
+        if self.N < 2:
+            raise ValueError(f"an HKD horizon needs N >= 2 nodes, got {self.N}")
+        packed = self.rules.packed()
+        packed.flags.writeable = False  # the model is immutable: so is its packed copy
+        object.__setattr__(self, "_rules", packed)
+
+    def create_data(self) -> HKDData:
+        """Fresh buffers for one horizon of this model."""
+        return HKDData(self)
+
+    # -- what the solver calls, on a data --------------------------------------------------
+    def rollout(self, data: HKDData, x0: np.ndarray, guess: Trajectory, gains: Gains,
+                alpha: float, out: Trajectory) -> float:
+        """See :meth:`quadretarget.solver.Problem.rollout`; records gmin/h/hN in ``data``."""
+        x0 = np.ascontiguousarray(x0, dtype=float)
+        p = data._rollout_ptrs
+        _xs, xp, us = guess.addresses
+        return float(self.library.rollout(
+            self.N, x0.ctypes.data, xp, us, *gains.addresses, float(alpha), p[0], p[1], p[2],
+            *out.addresses, p[3], p[4], p[5],
+        ))
+
+    def derivatives(self, data: HKDData, traj: Trajectory) -> bool:
+        """Fill ``data.derivs`` along ``traj``; False if any entry is non-finite."""
+        return bool(self.library.derivs(self.N, *traj.addresses, *data._derivs_ptrs))
+
+    def update_penalties(self, data: HKDData) -> bool:
+        """One outer-loop update from the constraint values of the last roll-out (the
+        solver calls this right after rolling out the current iterate)."""
+        return bool(_update_penalties(
+            self._rules, data.h, data.hN, data.jump, data.gmin, data.par, data.rpar,
+        ))
+
+
+class HKDData:
+    """Every buffer of one HKD horizon (see the module docstring), zeroed at creation.
+
+    The C code writes only the structural non-zeros of ``derivs.A``, ``B``, ``luu`` and
+    ``lux``; the rest stays as allocated: zero. Nothing here is shared with another data.
+    """
+
+    def __init__(self, model: HKDModel) -> None:
+        n = model.N
         self.N = n
-        self.rules = rules or PenaltyRules()
         self.par = np.zeros((n + 1, L.NP))
         self.rpar = np.zeros((n + 1, L.NR))
         self.jump = np.zeros(n + 1, dtype=np.int8)
+        # constraint values recorded by the last roll-out (read by the penalty update)
         self.gmin = np.zeros((n, 2))
         self.h = np.zeros((n + 1, 4))
         self.hN = np.zeros(4)
@@ -129,53 +200,107 @@ class HKDProblem:
         self._gmin_d = np.zeros((n, 2))
         self._h_d = np.zeros((n + 1, 4))
         self._hN_d = np.zeros(4)
-        self._own = [self.par, self.rpar, self.jump, self.gmin, self.h, self.hN]
-        self._d_ptrs: tuple | None = None
-        self._d_id = None
-
-    # -- solver interface -----------------------------------------------------------------
-    def rollout(self, x0, xbar, ubar, K, kff, alpha, xs, xs_plus, us) -> float:
-        x0 = np.ascontiguousarray(x0, dtype=float)
-        return float(self.lib.rollout(
-            self.N, x0.ctypes.data, _ptr(xbar), _ptr(ubar), _ptr(K), _ptr(kff), float(alpha),
-            _ptr(self.par), _ptr(self.rpar), _ptr(self.jump), _ptr(xs), _ptr(xs_plus), _ptr(us),
-            _ptr(self.gmin), _ptr(self.h), _ptr(self.hN),
-        ))
-
-    def _derivative_pointers(self, d: Derivatives) -> tuple:
-        if self._d_id is not d:
-            # the C code writes only the structural non-zeros of A, B, luu, lux: the rest
-            # must be zero, whatever this buffer held before
-            for a in (d.A, d.B, d.luu, d.lux):
-                a[...] = 0.0
-            self._d_ptrs = (
-                _ptr(d.A), _ptr(d.B), _ptr(d.lx), _ptr(d.lu), _ptr(d.lxx), _ptr(d.luu),
-                _ptr(d.lux), _ptr(self._gmin_d), _ptr(d.lxN), _ptr(d.lxxN), _ptr(self._hN_d),
-                _ptr(d.P), _ptr(d.phix), _ptr(d.phixx), _ptr(self._h_d),
-            )
-            self._d_id = d
-        return self._d_ptrs
-
-    def derivatives(self, xs, xs_plus, us, d: Derivatives) -> bool:
-        ok = self.lib.derivs(
-            self.N, _ptr(xs), _ptr(xs_plus), _ptr(us), _ptr(self.par), _ptr(self.rpar),
-            _ptr(self.jump), *self._derivative_pointers(d),
+        d = Derivatives.allocate(n, L.NX, L.NU)
+        d.jump = self.jump  # the reset nodes are this horizon's
+        self.derivs = d
+        a = _address
+        # the C functions' own-buffer arguments: roll-out par, rpar, jump | gmin, h, hN
+        # (the solver's trajectories go between); derivatives everything after the
+        # trajectory
+        self._rollout_ptrs = (a(self.par), a(self.rpar), a(self.jump), a(self.gmin),
+                              a(self.h), a(self.hN))
+        self._derivs_ptrs = (
+            a(self.par), a(self.rpar), a(self.jump), a(d.A), a(d.B), a(d.lx), a(d.lu),
+            a(d.lxx), a(d.luu), a(d.lux), a(self._gmin_d), a(d.lxN), a(d.lxxN), a(self._hN_d),
+            a(d.P), a(d.phix), a(d.phixx), a(self._h_d),
         )
-        d.jump[:] = self.jump
-        return bool(ok)
 
-    def update_penalties(self, xs, xs_plus, us) -> bool:
-        """One outer-loop update from the constraint values of the last roll-out (the
-        solver calls this right after rolling out the current iterate)."""
-        r = self.rules
-        return bool(_update_penalties(
-            self.h, self.hN, self.jump, self.gmin, self.par, self.rpar, r.touchdown_tol,
-            r.sigma_factor, r.sigma_max, r.violation_tol, r.eps_factor, r.eps_max,
-            r.delta_factor, r.delta_min,
-        ))
+    # -- named setters of the node parameters ----------------------------------------------
+    def set_constants(self, wu: np.ndarray, ws: np.ndarray, dt: float, friction_mu: float,
+                      q_default: np.ndarray) -> None:
+        """Parameters no solve changes: control weights ``wu`` (24,), smoothness weights
+        ``ws`` (24,), the step ``dt`` s and friction coefficient at every node, and the swing
+        joint angles after lift-off ``q_default`` (12,) at every reset node."""
+        self.par[:, L.P_WU] = wu
+        self.par[:, L.P_WS] = ws
+        self.par[:, L.P_GLOB] = (dt, friction_mu)
+        self.rpar[:, L.R_QDEF] = q_default
 
-    # -- diagnostics ------------------------------------------------------------------------
+    def stance_flags(self) -> np.ndarray:
+        """(N+1, 4) bool: the stance flags the nodes hold now."""
+        return self.par[:, L.P_C] > 0.5
+
+    def reference_controls(self) -> np.ndarray:
+        """(N+1, 24) a copy of the nodes' reference controls (forces N, joint rates)."""
+        return self.par[:, L.P_UR].copy()
+
+    def set_force_reference(self, fz: np.ndarray) -> None:
+        """Vertical reference force per node and leg, ``fz`` (N+1, 4) N (world z)."""
+        self.par[:, L.P_UR.start + FORCES.start + 2 : L.P_UR.start + FORCES.stop : 3] = fz
+
+    def set_previous_controls(self, up: np.ndarray) -> None:
+        """Smoothness target ``up`` (N+1, 24): the previous solution's controls."""
+        self.par[:, L.P_UP] = up
+
+    def reset_penalties(self, nodes: slice, barrier: np.ndarray, sigma: float,
+                        lam: float) -> None:
+        """Penalty parameters of ``nodes`` to their initial values: the relaxed barrier's
+        ``barrier`` (4,) (eps_friction, delta_friction, eps_clearance, delta_clearance) and the touchdown
+        augmented Lagrangian's sigma and lambda (every leg)."""
+        self.par[nodes, L.P_BAR] = barrier
+        self.rpar[nodes, L.R_SIGMA] = sigma
+        self.rpar[nodes, L.R_LAM] = lam
+
+    # -- diagnostics -----------------------------------------------------------------------
     def touchdown_violation(self) -> float:
         """Largest |foot height| at the touchdown nodes of the last roll-out, m."""
         h = np.vstack([self.h[: self.N], self.hN[None]])
         return float(np.abs(h).max())
+
+
+class HKDProblem:
+    """An :class:`HKDModel` bound to one :class:`HKDData`: the
+    :class:`quadretarget.solver.Problem` the DDP solver sees (``data`` defaults to a fresh
+    ``model.create_data()``)."""
+
+    nx = L.NX
+    nu = L.NU
+
+    def __init__(self, model: HKDModel, data: HKDData | None = None) -> None:
+        self.model = model
+        self.data = model.create_data() if data is None else data
+        if self.data.N != model.N:
+            raise ValueError(f"HKDData of {self.data.N} nodes for a model of {model.N}")
+        self.N = model.N
+
+    @property
+    def derivs(self) -> Derivatives:
+        return self.data.derivs
+
+    @property
+    def par(self) -> np.ndarray:
+        """(N+1, NP) the data's running-node parameters (see :mod:`.layout`)."""
+        return self.data.par
+
+    @property
+    def rpar(self) -> np.ndarray:
+        """(N+1, NR) the data's reset-node parameters."""
+        return self.data.rpar
+
+    @property
+    def jump(self) -> np.ndarray:
+        """(N+1,) int8 the data's reset-map flags."""
+        return self.data.jump
+
+    def rollout(self, x0: np.ndarray, guess: Trajectory, gains: Gains, alpha: float,
+                out: Trajectory) -> float:
+        return self.model.rollout(self.data, x0, guess, gains, alpha, out)
+
+    def derivatives(self, traj: Trajectory) -> bool:
+        return self.model.derivatives(self.data, traj)
+
+    def update_penalties(self, traj: Trajectory) -> bool:
+        return self.model.update_penalties(self.data)
+
+    def touchdown_violation(self) -> float:
+        return self.data.touchdown_violation()

@@ -1,7 +1,7 @@
 """Numba kernels of the per-replan bookkeeping: the horizon cut and the shifted warm start.
 
 They do what :class:`~quadretarget.mpc.controller.HKDMPC` describes in numpy terms
-(``_contacts``, ``_reference_states``, the parameter layout of
+(``node_contacts``, ``reference_states``, the parameter layout of
 :mod:`quadretarget.hkd.layout`), in one call each, with the same arithmetic (no fastmath):
 the reference interpolation ``(1 - w) a[i0] + w a[i0 + 1]`` and the phase lookup
 ``searchsorted(end, t, side="right")`` clamped to the phases, as
@@ -13,8 +13,26 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from quadretarget.core.state import BODY, LEGS_0, N_LEGS, NX, POS_0
 from quadretarget.hkd import layout as L
 
+# columns of the reference table (HKDMPC.reference): the body part of the state
+# [eul, pos, omega, vel], then the joint angles (12), then foot minus CoM (12), per leg
+TABLE_JOINT0 = LEGS_0
+TABLE_FOOT0 = LEGS_0 + 3 * N_LEGS
+TABLE_COLS = TABLE_FOOT0 + 3 * N_LEGS
+# columns of the weight table (HKDMPC's model): body state weights (12), the per-axis leg
+# weight of a swinging leg's joints (3) and of a standing leg's foot (3); row 0 running
+# nodes, row 1 the terminal node
+W_BODY0 = 0
+W_JOINT0 = BODY.stop
+W_FOOT0 = W_JOINT0 + 3
+W_COLS = W_FOOT0 + 3
+# the packed initial penalty parameters (HKDMPC's model): the barrier's 4 (P_BAR order),
+# then the touchdown sigma and lambda
+PEN_SIGMA = 4
+PEN_LAMBDA = 5
+PEN_COLS = 6
 _C0 = L.P_C.start
 _XR0 = L.P_XR.start
 _UR0 = L.P_UR.start
@@ -55,9 +73,10 @@ def _interp_row(t, time0, rdt, table, out):
 
 
 @njit(cache=True)
-def _node_row(r, flags, last, wbody, wjoint, wfoot, tbody, tjoint, tfoot, weight, xrk, row):
-    """Reference state xrk (24,) in the meaning of flags (4,), and par's C/XR/UR/WX."""
-    for i in range(12):
+def _node_row(r, flags, w, weight, xrk, row):
+    """Reference state xrk (24,) in the meaning of flags (4,), and par's C/XR/UR/WX;
+    w (W_COLS,) the node's weight row."""
+    for i in range(LEGS_0):
         xrk[i] = r[i]
     nst = 0.0
     for leg in range(4):
@@ -65,36 +84,37 @@ def _node_row(r, flags, last, wbody, wjoint, wfoot, tbody, tjoint, tfoot, weight
         nst += 1.0 if st else 0.0
         for a in range(3):
             i = 3 * leg + a
-            xrk[12 + i] = r[3 + a] + r[24 + i] if st else r[12 + i]
+            xrk[LEGS_0 + i] = r[POS_0 + a] + r[TABLE_FOOT0 + i] if st else r[TABLE_JOINT0 + i]
     if nst < 1.0:
         nst = 1.0
     fz = weight / nst
-    for i in range(24):
+    for i in range(NX):
         row[_XR0 + i] = xrk[i]
         row[_UR0 + i] = 0.0
-    for i in range(12):
-        row[_WX0 + i] = tbody[i] if last else wbody[i]
+    for i in range(LEGS_0):
+        row[_WX0 + i] = w[W_BODY0 + i]
     for leg in range(4):
         st = flags[leg]
         row[_C0 + leg] = 1.0 if st else 0.0
         if st:
             row[_UR0 + 3 * leg + 2] = fz
         for a in range(3):
-            if last:
-                row[_WX0 + 12 + 3 * leg + a] = tfoot[a] if st else tjoint[a]
-            else:
-                row[_WX0 + 12 + 3 * leg + a] = wfoot[a] if st else wjoint[a]
+            row[_WX0 + LEGS_0 + 3 * leg + a] = w[W_FOOT0 + a] if st else w[W_JOINT0 + a]
 
 
 @njit(cache=True)
-def fill_horizon(t, dt, time0, rdt, table, end, pcontacts, wbody, wjoint, wfoot, tbody,
-                 tjoint, tfoot, weight, par, rpar, jump, cflags, xr):
-    """Fill par/rpar/jump of an N-node solve requested at t; cflags (N+1,4) bool, xr (N+1,24).
+def fill_horizon(t, dt, ref, weights, weight, out):
+    """Fill par/rpar/jump of an N-node solve requested at t (s, node step dt s).
 
-    table (T, 36): reference rows [eul, pos, omega, vel, joint(12), foot_rel(12)] at times
-    time0 + i rdt; end (P,) phase ends, pcontacts (P, 4) bool; weights as in HKDMPC;
-    ``weight`` = m g (split evenly over the stance legs as the force reference).
+    ref = (time0, rdt, table, end, pcontacts): table (T, TABLE_COLS) reference rows [eul,
+    pos, omega, vel, joint(12), foot_rel(12)] at times time0 + i rdt; end (P,) phase
+    ends, pcontacts (P, 4) bool. weights (2, W_COLS): rows running / terminal node (see
+    W_*); ``weight`` = m g (split evenly over the stance legs as the force reference).
+    out = (par (N+1, NP), rpar (N+1, NR), jump (N+1,) int8, cflags (N+1, 4) bool,
+    xr (N+1, 24)), all written.
     """
+    time0, rdt, table, end, pcontacts = ref
+    par, rpar, jump, cflags, xr = out
     n = par.shape[0] - 1
     r = np.empty(table.shape[1])
     for k in range(n + 1):
@@ -105,8 +125,7 @@ def fill_horizon(t, dt, time0, rdt, table, end, pcontacts, wbody, wjoint, wfoot,
         # the interpolated position and foot_rel are summed as Reference.state24_at does
         _interp_row(t + dt * k, time0, rdt, table, r)
         kk = k if k < n else n - 1  # terminal state keeps node N-1's meaning
-        _node_row(r, cflags[kk], k == n, wbody, wjoint, wfoot, tbody, tjoint, tfoot, weight,
-                  xr[k], par[k])
+        _node_row(r, cflags[kk], weights[1] if k == n else weights[0], weight, xr[k], par[k])
     for k in range(n + 1):
         jump[k] = 0
         if 0 < k < n:
@@ -128,32 +147,38 @@ def _same_flags(a, b):
 
 
 @njit(cache=True)
-def _shift_penalties(shift, keep, par, rpar, bar0, sig0, lam0):
+def _shift_penalties(shift, keep, par, rpar, pen0):
     """Barrier eps/delta and touchdown lambda from the preset at every node; the touchdown
-    sigma of node k from node k+shift (new tail nodes: sig0)."""
+    sigma of node k from node k+shift (new tail nodes: the preset's)."""
+    sig0 = pen0[PEN_SIGMA]
+    lam0 = pen0[PEN_LAMBDA]
     for k in range(par.shape[0]):
         for i in range(4):
-            par[k, _BAR0 + i] = bar0[i]
+            par[k, _BAR0 + i] = pen0[i]
             rpar[k, _SIG0 + i] = rpar[k + shift, _SIG0 + i] if k < keep else sig0
             rpar[k, _LAM0 + i] = lam0
 
 
 @njit(cache=True)
-def shift_warm_start(shift, pflags, cflags, us, K, xs_plus, ur, par, rpar, bar0, sig0, lam0,
-                     xbar, ubar, Kw, up):
+def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     """Warm start of a solve ``shift`` nodes after the previous one (0 <= shift < N).
 
-    From the previous solution (us (N,nu), K (N,nu,nx), xs_plus (N+1,nx), its flags
-    pflags (N+1,4)) fill xbar (N+1,nx), ubar (N,nu), Kw (N,nu,nx) and the smoothness
-    target up (N+1,nu): node k takes node k+shift's control and gain where both have the
-    same contact flags (else the reference ur and no feedback), xbar the shifted states
-    (zero in the new tail). Penalties: the touchdown sigma travels with its node (new tail
-    nodes get sig0); the barrier eps/delta (par) and the touchdown multipliers lambda
-    (rpar) restart from bar0/lam0 at every node. Carried over replans they only ever grew
-    (each solve's outer loop stiffens them, nothing relaxes them): eps reached its cap
-    1e3 with delta 1e-3, lambda overshot so that h sat at -lambda/sigma_max, and the
-    ill-conditioned solves failed in cascades under state noise.
+    From the previous solution prev = (us (N,nu), K (N,nu,nx), xs_plus (N+1,nx)) and its
+    flags pflags (N+1,4) fill out = (xbar (N+1,nx), ubar (N,nu), Kw (N,nu,nx), up
+    (N+1,nu)), up being the smoothness target: node k takes node k+shift's control and
+    gain where both have the same contact flags cflags (else the reference ur (N+1,nu) and
+    no feedback), xbar the shifted states (zero in the new tail). Penalties in params =
+    (par, rpar), pen0 (PEN_COLS,) the preset's initial values: the touchdown sigma travels
+    with its node (new tail nodes get the preset's); the barrier eps/delta (par) and the
+    touchdown multipliers lambda (rpar) restart from the preset at every node. Carried
+    over replans they only ever grew (each solve's outer loop stiffens them, nothing
+    relaxes them): eps reached its cap 1e3 with delta 1e-3, lambda overshot so that h sat
+    at -lambda/sigma_max, and the ill-conditioned solves failed in cascades under state
+    noise.
     """
+    us, K, xs_plus = prev
+    par, rpar = params
+    xbar, ubar, Kw, up = out
     n = us.shape[0]
     keep = n - shift
     for k in range(n):
@@ -170,4 +195,4 @@ def shift_warm_start(shift, pflags, cflags, us, K, xs_plus, ur, par, rpar, bar0,
         else:
             xbar[k] = 0.0
             up[k] = ur[k]
-    _shift_penalties(shift, keep, par, rpar, bar0, sig0, lam0)
+    _shift_penalties(shift, keep, par, rpar, pen0)

@@ -68,7 +68,7 @@ def bench_solver(robot_name: str, reference=None, nodes: int | None = None, repl
     replans = min(replans, available)
     mpc = HKDMPC(robot, reference, settings)
     t = t0
-    x = mpc._reference_states(t, mpc._contacts(t))[0]
+    x = mpc.reference_states(t)[0]
     plan = mpc.solve(t, x)  # compiles/loads everything; cold 15 x 10 solve
     mpc.reset()
     plan = mpc.solve(t, x)

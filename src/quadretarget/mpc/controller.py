@@ -16,10 +16,20 @@ import time
 import numpy as np
 
 from quadretarget.constants import GRAVITY
+from quadretarget.core.state import EUL, FORCES, LEGS, NU, NX, POS, leg, leg_coordinates, pack
 from quadretarget.errors import QuadretargetError
-from quadretarget.hkd import HKDProblem, load_library
-from quadretarget.hkd import layout as L
-from quadretarget.mpc._horizon import fill_horizon, shift_warm_start
+from quadretarget.hkd import HKDModel, HKDProblem, load_library
+from quadretarget.mpc._horizon import (
+    PEN_COLS,
+    PEN_LAMBDA,
+    PEN_SIGMA,
+    W_BODY0,
+    W_COLS,
+    W_FOOT0,
+    W_JOINT0,
+    fill_horizon,
+    shift_warm_start,
+)
 from quadretarget.mpc.forces import static_vertical_forces
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
@@ -28,7 +38,7 @@ from quadretarget.robots import get_robot
 from quadretarget.robots.inertia import articulated_inertia
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
-from quadretarget.solver import SolveResult, SolveStatus, feedback_gains, solve
+from quadretarget.solver import DDPData, SolveResult, SolveStatus, feedback_gains, solve
 from quadretarget.spatial import rot_zyx, wrap_to_pi
 
 # warm-solve outcomes retried at once from the reference (the warm start was too far off)
@@ -43,32 +53,148 @@ def _rigid_body_robot(robot: Robot, body_inertia: str) -> Robot:
     return dataclasses.replace(robot, lumped_inertia=articulated_inertia(robot))
 
 
+def _frozen(a) -> np.ndarray:
+    out = np.array(a, dtype=float)
+    out.flags.writeable = False
+    return out
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class MPCModel:
+    """What no replan changes (Crocoddyl's model): the robot, the settings, the HKD model
+    and the constant weights, packed for the kernels (arrays read-only).
+
+    weights (2, W_COLS): running / terminal node rows [body (12), swinging leg's joints
+    (3), standing leg's foot (3)] (:mod:`quadretarget.mpc._horizon`); wu, ws (24,) control
+    and smoothness weights; q_default (12,) swing joints after lift-off for all legs;
+    penalties (PEN_COLS,) the preset's initial barrier (eps/delta friction, eps/delta
+    clearance), touchdown sigma and lambda; weight = m g, N.
+    """
+
+    robot: Robot
+    settings: MPCSettings
+    model_robot: Robot
+    hkd: HKDModel
+    weights: np.ndarray
+    wu: np.ndarray
+    ws: np.ndarray
+    q_default: np.ndarray
+    penalties: np.ndarray
+    weight: float
+
+    @classmethod
+    def build(cls, robot: Robot, settings: MPCSettings) -> MPCModel:
+        s = settings
+        model_robot = _rigid_body_robot(robot, s.body_inertia)
+        w, tm = s.weights, s.terminal
+        wbody = np.concatenate([w.eul, w.pos, w.omega, w.vel]).astype(float)
+        wjoint = np.asarray(w.swing_joint, float)
+        wfoot = np.asarray(w.foot, float)
+        weights = np.zeros((2, W_COLS))
+        weights[0, W_BODY0:W_JOINT0] = wbody
+        weights[0, W_JOINT0:W_FOOT0] = wjoint
+        weights[0, W_FOOT0:W_COLS] = wfoot
+        weights[1, W_BODY0:W_JOINT0] = tm.scale * np.asarray(tm.body_scale, float) * wbody
+        weights[1, W_JOINT0:W_FOOT0] = tm.scale * tm.joint_scale * wjoint
+        weights[1, W_FOOT0:W_COLS] = tm.foot_scale * wfoot
+        cs = s.constraints
+        pen = np.zeros(PEN_COLS)
+        pen[:PEN_SIGMA] = (cs.friction_eps, cs.friction_delta, cs.clearance_eps,
+                           cs.clearance_delta)
+        pen[PEN_SIGMA] = float(cs.touchdown_sigma)
+        pen[PEN_LAMBDA] = float(cs.touchdown_lambda)
+        return cls(
+            robot=robot, settings=s, model_robot=model_robot,
+            hkd=HKDModel(load_library(model_robot), s.nodes, cs.rules),
+            weights=_frozen(weights),
+            wu=_frozen(np.concatenate([np.full(12, w.force), np.full(12, w.joint_velocity)])),
+            ws=_frozen(np.concatenate([np.full(12, w.smooth_force),
+                                       np.full(12, w.smooth_joint_velocity)])),
+            q_default=_frozen(np.tile(np.asarray(s.q_default, float), 4)),
+            penalties=_frozen(pen), weight=float(robot.total_mass * GRAVITY),
+        )
+
+    @property
+    def N(self) -> int:
+        return self.settings.nodes
+
+    @property
+    def dt(self) -> float:
+        return self.settings.dt
+
+    def create_data(self) -> MPCData:
+        return MPCData(self)
+
+
+class MPCData:
+    """What replans change (Crocoddyl's data): the HKD problem's data (bound to the model
+    in ``problem``), the solver's buffers, the warm-start buffers (xbar (N+1, nx), ubar
+    (N, nu), K (N, nu, nx), up (N+1, nu)), the previous solution ``prev`` = (t, flags
+    (N+1, 4), result) and the last result."""
+
+    def __init__(self, model: MPCModel) -> None:
+        n = model.N
+        self.problem = HKDProblem(model.hkd)
+        self.ddp = DDPData.for_problem(self.problem)
+        self.problem.data.set_constants(model.wu, model.ws, model.dt,
+                                        model.settings.constraints.friction_mu,
+                                        model.q_default)
+        self.xbar = np.zeros((n + 1, NX))
+        self.ubar = np.zeros((n, NU))
+        self.up = np.zeros((n + 1, NU))
+        self.K = np.zeros((n, NU, NX))
+        self.prev: tuple[float, np.ndarray, SolveResult] | None = None
+        self.last_result: SolveResult | None = None
+
+
 class HKDMPC:
     """Receding-horizon controller for ``robot`` along ``reference``.
 
     robot: a :class:`Robot` or registry name; reference: the :class:`Reference` to track;
     settings: :class:`MPCSettings`, a preset name or YAML path (default ``mpc_default``).
+    Holds an immutable :class:`MPCModel` (``model``) and its :class:`MPCData` (``data``).
     """
 
     def __init__(
         self, robot: Robot | str, reference: Reference,
         settings: MPCSettings | str | None = None,
     ) -> None:
-        self.robot = get_robot(robot) if isinstance(robot, str) else robot
-        if isinstance(settings, MPCSettings):
-            self.settings = settings
-        else:
-            self.settings = load_mpc_settings(settings or "mpc_default")
-        s = self.settings
-        self.N = s.nodes
-        self.dt = s.dt
-        self.model_robot = _rigid_body_robot(self.robot, s.body_inertia)
-        self.problem = HKDProblem(load_library(self.model_robot), self.N, s.constraints.rules)
-        self._prev: tuple[float, np.ndarray, SolveResult] | None = None
-        self.last_result: SolveResult | None = None
-        self._build_constant_weights()
+        robot = get_robot(robot) if isinstance(robot, str) else robot
+        if not isinstance(settings, MPCSettings):
+            settings = load_mpc_settings(settings or "mpc_default")
+        self.model = MPCModel.build(robot, settings)
+        self.data = self.model.create_data()
         self.reference = reference
         self._warm_up_kernels()
+
+    # -- the model's and the data's parts, by their old names ---------------------------------
+    @property
+    def robot(self) -> Robot:
+        return self.model.robot
+
+    @property
+    def settings(self) -> MPCSettings:
+        return self.model.settings
+
+    @property
+    def model_robot(self) -> Robot:
+        return self.model.model_robot
+
+    @property
+    def N(self) -> int:
+        return self.model.N
+
+    @property
+    def dt(self) -> float:
+        return self.model.dt
+
+    @property
+    def problem(self) -> HKDProblem:
+        return self.data.problem
+
+    @property
+    def last_result(self) -> SolveResult | None:
+        return self.data.last_result
 
     @property
     def reference(self) -> Reference:
@@ -80,11 +206,14 @@ class HKDMPC:
         self._reference = ref
         n = len(ref.time)
         # rows [eul, pos, omega, vel, joint (12), foot_rel (12)] for the horizon kernel
-        self._table = np.ascontiguousarray(np.concatenate(
-            [ref.eul, ref.pos, ref.omega, ref.vel, ref.joint, ref.foot_rel.reshape(n, 12)],
+        table = np.ascontiguousarray(np.concatenate(
+            [pack(ref.eul, ref.pos, ref.omega, ref.vel, ref.joint), ref.foot_rel.reshape(n, 12)],
             axis=1), dtype=float)
-        self._phase_end = np.ascontiguousarray(ref.schedule.end, dtype=float)
-        self._phase_contacts = np.ascontiguousarray(ref.schedule.contacts, dtype=np.bool_)
+        self._ref_args = (
+            float(ref.time[0]), float(ref.dt), table,
+            np.ascontiguousarray(ref.schedule.end, dtype=float),
+            np.ascontiguousarray(ref.schedule.contacts, dtype=np.bool_),
+        )
 
     # -- public helpers ----------------------------------------------------------------------
     def contact_at(self, t: float) -> np.ndarray:
@@ -98,114 +227,90 @@ class HKDMPC:
 
     def reset(self) -> None:
         """Forget the previous solution (the next solve is a cold, long one)."""
-        self._prev = None
+        self.data.prev = None
+
+    def node_contacts(self, t: float) -> np.ndarray:
+        """(N+1, 4) bool flags of the nodes of a solve at t: c_k = contact at t_k + dt/2."""
+        tk = t + self.dt * (np.arange(self.N + 1) + 0.5)
+        return np.asarray(self.reference.contact_at(tk), dtype=bool)
+
+    def reference_states(self, t: float, flags: np.ndarray | None = None) -> np.ndarray:
+        """(N+1, 24) reference states at the node times t_k = t + k dt, legs in the meaning
+        of ``flags`` (N+1, 4) (default :meth:`node_contacts`: row 0 is then the reference
+        state a solve at t starts from)."""
+        c = self.node_contacts(t) if flags is None else flags
+        tk = t + self.dt * np.arange(self.N + 1)
+        r = self.reference.interp(tk)
+        feet = r["pos"][:, None, :] + r["foot_rel"]
+        legs = leg_coordinates(c, feet, r["joint"])
+        return pack(r["eul"], r["pos"], r["omega"], r["vel"], legs)
 
     # -- set-up ------------------------------------------------------------------------------
-    def _build_constant_weights(self) -> None:
-        w, tm = self.settings.weights, self.settings.terminal
-        self._wbody = np.concatenate([w.eul, w.pos, w.omega, w.vel]).astype(float)
-        self._wjoint = np.asarray(w.swing_joint, float)
-        self._wfoot = np.asarray(w.foot, float)
-        self._wu = np.concatenate([np.full(12, w.force), np.full(12, w.joint_velocity)])
-        self._ws = np.concatenate([np.full(12, w.smooth_force),
-                                   np.full(12, w.smooth_joint_velocity)])
-        self._term_body = tm.scale * np.asarray(tm.body_scale, float) * self._wbody
-        self._term_joint = tm.scale * tm.joint_scale * self._wjoint
-        self._term_foot = tm.foot_scale * self._wfoot
-        self._qdef = np.tile(np.asarray(self.settings.q_default, float), 4)
-        cs = self.settings.constraints
-        self._bar0 = np.array([cs.friction_eps, cs.friction_delta, cs.clearance_eps,
-                               cs.clearance_delta])
-        self._weight = float(self.robot.total_mass * GRAVITY)
-        # parameters that no solve changes
-        prob = self.problem
-        prob.par[:, L.P_WU] = self._wu
-        prob.par[:, L.P_WS] = self._ws
-        prob.par[:, L.P_GLOB] = (self.dt, cs.friction_mu)
-        prob.rpar[:, L.R_QDEF] = self._qdef
-        n1 = self.N + 1
-        self._xbar = np.zeros((n1, L.NX))
-        self._ubar = np.zeros((self.N, L.NU))
-        self._up = np.zeros((n1, L.NU))
-        self._K = np.zeros((self.N, L.NU, L.NX))
-
     def _warm_up_kernels(self) -> None:
         """Load the compiled numba kernels now (tens of ms from numba's cache the first time
         in a process) rather than inside the first warm replan."""
         n1 = self.N + 1
         cflags, _xr = self._fill_parameters(self._reference.time[0])
         z = np.zeros
-        shift_warm_start(1, cflags.copy(), cflags, z((self.N, L.NU)),
-                         z((self.N, L.NU, L.NX)), z((n1, L.NX)), z((n1, L.NU)),
-                         self.problem.par.copy(), self.problem.rpar.copy(), self._bar0, 0.0,
-                         0.0, z((n1, L.NX)), z((self.N, L.NU)), z((self.N, L.NU, L.NX)),
-                         z((n1, L.NU)))
-
-    def _contacts(self, t: float) -> np.ndarray:
-        """(N+1, 4) flags c_k = contact at t_k + dt/2."""
-        tk = t + self.dt * (np.arange(self.N + 1) + 0.5)
-        return np.asarray(self.reference.contact_at(tk), dtype=bool)
-
-    def _reference_states(self, t: float, c: np.ndarray) -> np.ndarray:
-        """(N+1, 24) reference states in the meaning of the flags c (N+1, 4)."""
-        tk = t + self.dt * np.arange(self.N + 1)
-        r = self.reference.interp(tk)
-        feet = r["pos"][:, None, :] + r["foot_rel"]
-        qd = np.where(c[:, :, None], feet, r["joint"].reshape(-1, 4, 3)).reshape(-1, 12)
-        return np.concatenate([r["eul"], r["pos"], r["omega"], r["vel"], qd], axis=1)
+        hkd = self.problem.data
+        shift_warm_start(1, cflags.copy(), cflags,
+                         (z((self.N, NU)), z((self.N, NU, NX)), z((n1, NX))), z((n1, NU)),
+                         self.model.penalties, (hkd.par.copy(), hkd.rpar.copy()),
+                         (z((n1, NX)), z((self.N, NU)), z((self.N, NU, NX)), z((n1, NU))))
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Fill the problem's par/rpar/jump for a solve at t; return flags (N+1,4), xr.
+        """Set the nodes' reference (flags, states, force reference, state weights) and
+        the reset nodes for a solve at t; return flags (N+1,4), xr.
 
-        Node k's flags c_k = contact at t_k + dt/2 (:meth:`_contacts`), the terminal keeps
-        node N-1's; xr (N+1, 24) the reference states in those flags' meaning
-        (:meth:`_reference_states`); force reference m g / n_stance up per stance leg;
+        Node k's flags c_k = contact at t_k + dt/2 (:meth:`node_contacts`), the terminal
+        keeps node N-1's; xr (N+1, 24) the reference states in those flags' meaning
+        (:meth:`reference_states`); force reference m g / n_stance up per stance leg;
         state weights by meaning; the terminal weights on node N; jumps where flags change.
         One numba call (:func:`quadretarget.mpc._horizon.fill_horizon`).
         """
         n1 = self.N + 1
-        prob = self.problem
+        hkd = self.problem.data
         cflags = np.empty((n1, 4), dtype=np.bool_)
-        xr = np.empty((n1, L.NX))
-        ref = self._reference
-        fill_horizon(
-            float(t), self.dt, float(ref.time[0]), float(ref.dt), self._table,
-            self._phase_end, self._phase_contacts, self._wbody, self._wjoint, self._wfoot,
-            self._term_body, self._term_joint, self._term_foot, self._weight, prob.par,
-            prob.rpar, prob.jump, cflags, xr,
-        )
+        xr = np.empty((n1, NX))
+        fill_horizon(float(t), self.dt, self._ref_args, self.model.weights, self.model.weight,
+                     (hkd.par, hkd.rpar, hkd.jump, cflags, xr))
         return cflags, xr
 
     def _reset_penalties(self, nodes: slice) -> None:
-        cs = self.settings.constraints
-        self.problem.par[nodes, L.P_BAR] = (cs.friction_eps, cs.friction_delta,
-                                            cs.clearance_eps, cs.clearance_delta)
-        self.problem.rpar[nodes, L.R_SIGMA] = cs.touchdown_sigma
-        self.problem.rpar[nodes, L.R_LAM] = cs.touchdown_lambda
+        pen = self.model.penalties
+        self.problem.data.reset_penalties(nodes, pen[:PEN_SIGMA], pen[PEN_SIGMA],
+                                          pen[PEN_LAMBDA])
 
-    # -- warm start --------------------------------------------------------------------------
+    # -- warm start ----------------------------------------------------------------------
     def _warm_start(self, t: float, cflags: np.ndarray, ur: np.ndarray):
-        """(xbar, ubar, K, up, cold): the previous solution shifted to t, or a cold start.
+        """(xbar, ubar, K, up, cold): the previous solution shifted to t, or a cold start
+        (then the penalties restart from the preset everywhere)."""
+        N = self.N
+        prev = self.data.prev
+        shift = None if prev is None else int(round((t - prev[0]) / self.dt))
+        if prev is None or shift < 0 or shift >= N:
+            self._reset_penalties(slice(None))
+            return np.zeros((N + 1, NX)), ur[:N].copy(), None, None, True
+        xbar, ubar, K, up = self._shift_horizon(shift, cflags, ur)
+        return xbar, ubar, K, up, False
+
+    def _shift_horizon(self, shift: int, cflags: np.ndarray, ur: np.ndarray):
+        """Move the horizon ``shift`` nodes on (0 <= shift < N, flags ``cflags`` of the new
+        one): the one place the horizon shifts. Returns the warm start (xbar, ubar, K, up),
+        the data's buffers (read by the solve only).
 
         Node k takes the previous node k+shift's control and gain where both have the same
         contact flags, else the reference ``ur`` open loop; the touchdown sigma travels
         with its node, the other penalty parameters restart from the preset
         (:func:`quadretarget.mpc._horizon.shift_warm_start`).
         """
-        N = self.N
-        prev = self._prev
-        shift = None if prev is None else int(round((t - prev[0]) / self.dt))
-        if prev is None or shift < 0 or shift >= N:
-            self._reset_penalties(slice(None))
-            return np.zeros((N + 1, L.NX)), ur[:N].copy(), None, None, True
-        _t0, pflags, res = prev
-        cs = self.settings.constraints
-        xbar, ubar, K, up = self._xbar, self._ubar, self._K, self._up  # read by solve only
-        prob = self.problem
-        shift_warm_start(shift, pflags, cflags, res.us, res.K, res.xs_plus, ur, prob.par,
-                         prob.rpar, self._bar0, float(cs.touchdown_sigma),
-                         float(cs.touchdown_lambda), xbar, ubar, K, up)
-        return xbar, ubar, K, up, False
+        assert self.data.prev is not None
+        _t0, pflags, res = self.data.prev
+        d = self.data
+        hkd = self.problem.data
+        shift_warm_start(shift, pflags, cflags, (res.us, res.K, res.xs_plus), ur,
+                         self.model.penalties, (hkd.par, hkd.rpar), (d.xbar, d.ubar, d.K, d.up))
+        return d.xbar, d.ubar, d.K, d.up
 
     def _cold_guess(self, t: float, cflags: np.ndarray, xr: np.ndarray, ubar: np.ndarray):
         """Reference states (N+1, 24) and LQR gains along the reference for a cold solve.
@@ -218,8 +323,9 @@ class HKDMPC:
         """
         cmean = cflags.copy()
         cmean[self.N] = cflags[self.N - 1]
-        xminus = self._reference_states(t, np.vstack([cmean[:1], cmean[:-1]]))
-        K = feedback_gains(self.problem, xminus, xr, ubar, self.settings.first_solver)
+        xminus = self.reference_states(t, np.vstack([cmean[:1], cmean[:-1]]))
+        K = feedback_gains(self.problem, self.data.ddp, xminus, xr, ubar,
+                           self.settings.first_solver)
         return xr, K
 
     # -- solve -------------------------------------------------------------------------------
@@ -227,30 +333,31 @@ class HKDMPC:
         """Plan from the measured HKD state (24,) at time t (see :meth:`measured_state`)."""
         t0 = time.perf_counter()
         x0 = np.array(x_measured, dtype=float).reshape(-1)
-        if x0.shape != (L.NX,) or not np.all(np.isfinite(x0)):
+        if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
             raise QuadretargetError(f"measured state must be 24 finite numbers, got {x0.shape}")
         cflags, xr = self._fill_parameters(t)
         x0[0] = xr[0, 0] + wrap_to_pi(x0[0] - xr[0, 0])  # yaw onto the reference's branch
         self._set_force_reference(x0, xr)
         prob = self.problem
-        ur = prob.par[:, L.P_UR].copy()
+        ur = prob.data.reference_controls()
         xbar, ubar, K, up, cold = self._warm_start(t, cflags, ur)
-        prob.par[:, L.P_UP] = ur if up is None else up
+        prob.data.set_previous_controls(ur if up is None else up)
         s = self.settings
         if cold:
             xbar, K = self._cold_guess(t, cflags, xr, ubar)
-        res = solve(prob, x0, xbar, ubar, K, s.first_solver if cold else s.solver)
+        res = solve(prob, self.data.ddp, x0, xbar, ubar, K,
+                    settings=s.first_solver if cold else s.solver)
         if not cold and res.status in _RETRY:
             res = self._retry_from_reference(t, x0, cflags, xr, ur, res)
         if res.status is SolveStatus.NONFINITE:
-            self._prev = None
+            self.data.prev = None
         else:
-            self._prev = (t, cflags.copy(), res)
+            self.data.prev = (t, cflags.copy(), res)
         if not res.status.usable:
             # the touchdown sigmas that travel with their nodes may have made this solve
             # fail: the next one starts from the preset's penalties everywhere
             self._reset_penalties(slice(None))
-        self.last_result = res
+        self.data.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
         return self._plan(t, res, cflags, ms)
 
@@ -264,10 +371,10 @@ class HKDMPC:
         N = self.N
         prob = self.problem
         self._reset_penalties(slice(None))
-        prob.par[:, L.P_UP] = ur
+        prob.data.set_previous_controls(ur)
         ubar = ur[:N].copy()
         xbar, K = self._cold_guess(t, cflags, xr, ubar)
-        res = solve(prob, x0, xbar, ubar, K, self.settings.solver)
+        res = solve(prob, self.data.ddp, x0, xbar, ubar, K, settings=self.settings.solver)
         if res.status.usable or failed.status is SolveStatus.NONFINITE:
             return res
         return failed
@@ -278,8 +385,8 @@ class HKDMPC:
         Feet standing now keep their measured footholds while their stance lasts; later
         stances use the reference's footholds.
         """
-        par = self.problem.par
-        c = par[:, L.P_C] > 0.5
+        hkd = self.problem.data
+        c = hkd.stance_flags()
         mass = self.robot.total_mass
         # rows with fewer than 3 stance feet get the equal split: computed here as
         # static_vertical_forces does (same operations, same numbers), skipping its KKT
@@ -292,17 +399,17 @@ class HKDMPC:
         fz = equal * np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)[:, None]
         many = n >= 3
         if many.any():
-            feet = xr[:, 12:].reshape(-1, 4, 3).copy()
-            for leg in np.flatnonzero(c[0]):
-                holding = np.cumprod(c[:, leg]).astype(bool)
-                feet[holding, leg] = x0[L.leg(leg)]
-            fz[many] = static_vertical_forces((feet - xr[:, None, 3:6])[many], c[many], mass)
-        par[:, L.P_UR.start + 2 : L.P_UR.start + 12 : 3] = fz
+            feet = xr[:, LEGS].reshape(-1, 4, 3).copy()
+            for i in np.flatnonzero(c[0]):
+                holding = np.cumprod(c[:, i]).astype(bool)
+                feet[holding, i] = x0[leg(i)]
+            fz[many] = static_vertical_forces((feet - xr[:, None, POS])[many], c[many], mass)
+        hkd.set_force_reference(fz)
 
     def _plan(self, t: float, res: SolveResult, cflags: np.ndarray, ms: float) -> Plan:
         N = self.N
         cN = cflags[:N]
-        forces = res.us[:, :12].reshape(N, 4, 3) * cN[:, :, None]
+        forces = res.us[:, FORCES].reshape(N, 4, 3) * cN[:, :, None]
         footholds = self._footholds(res, cflags)
         return Plan(
             t0=float(t), dt=self.dt, states=res.xs_plus.copy(), forces=forces,
@@ -310,28 +417,28 @@ class HKDMPC:
         )
 
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:
-        R = rot_zyx(x[0:3])
-        q = x[12:24]
-        return x[3:6] + (foot_positions(self.robot, q) - self.robot.com_offset) @ R.T
+        R = rot_zyx(x[EUL])
+        q = x[LEGS]
+        return x[POS] + (foot_positions(self.robot, q) - self.robot.com_offset) @ R.T
 
     def _footholds(self, res: SolveResult, cflags: np.ndarray) -> np.ndarray:
         N, rad = self.N, self.robot.foot_radius
         out = np.zeros((4, 3))
         feet_N = None
-        for leg in range(4):
-            s = L.leg(leg)
-            td = np.flatnonzero(~cflags[:N, leg] & cflags[1:, leg]) + 1
+        for i in range(4):
+            s = leg(i)
+            td = np.flatnonzero(~cflags[:N, i] & cflags[1:, i]) + 1
             if len(td) and td[0] < N:
-                out[leg] = res.xs_plus[td[0], s]
+                out[i] = res.xs_plus[td[0], s]
                 continue
-            if cflags[:N, leg].all():
-                out[leg] = res.xs_plus[0, s]
+            if cflags[:N, i].all():
+                out[i] = res.xs_plus[0, s]
                 continue
             if feet_N is None:
                 feet_N = self._feet_from_joints(res.xs[N])
-            if cflags[N - 1, leg]:
-                out[leg] = res.xs[N, s]
+            if cflags[N - 1, i]:
+                out[i] = res.xs[N, s]
             else:
-                out[leg] = feet_N[leg]
-            out[leg, 2] = rad
+                out[i] = feet_N[i]
+            out[i, 2] = rad
         return np.nan_to_num(out)

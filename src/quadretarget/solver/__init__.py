@@ -5,11 +5,11 @@ The solver knows nothing of legs: it sees a :class:`~quadretarget.solver.problem
 returns a :class:`~quadretarget.solver.result.SolveResult`.
 """
 
-from quadretarget.solver.ddp import DDPSettings, feedback_gains, solve
-from quadretarget.solver.problem import Derivatives, Problem
+from quadretarget.solver.ddp import DDPData, DDPSettings, feedback_gains, solve
+from quadretarget.solver.problem import Derivatives, Gains, Problem, Trajectory
 from quadretarget.solver.result import SolveResult, SolveStatus
 
 __all__ = [
-    "DDPSettings", "Derivatives", "Problem", "SolveResult", "SolveStatus", "feedback_gains",
-    "solve",
+    "DDPData", "DDPSettings", "Derivatives", "Gains", "Problem", "SolveResult", "SolveStatus",
+    "Trajectory", "feedback_gains", "solve",
 ]

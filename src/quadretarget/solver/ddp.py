@@ -20,24 +20,30 @@ import dataclasses
 import numpy as np
 
 from quadretarget.solver._backward import backward_pass
-from quadretarget.solver.problem import Derivatives, Problem
+from quadretarget.solver.problem import Derivatives, Gains, Problem, Trajectory
 from quadretarget.solver.result import SolveResult, SolveStatus
 
 
 @dataclasses.dataclass(frozen=True)
 class DDPSettings:
-    """Iteration budget and numerical settings of one solve (preset ``solver:`` section)."""
+    """Iteration budget and numerical settings of one solve.
 
-    max_outer: int = 3
-    max_inner: int = 1
+    The budget and line search (``max_outer``, ``max_inner``, ``alphas``, ``armijo``) have
+    no defaults: they come from the preset (``mpc_default.yaml`` sections ``solver:`` and
+    ``first_solver:``, which differ). The regularization schedule and the tolerance are
+    not in the preset; their defaults here are their only source.
+    """
+
+    max_outer: int
+    max_inner: int
+    alphas: tuple[float, ...]
+    armijo: float
     mu_init: float = 0.0
     mu_fail_min: float = 1e-3
     mu_increase: float = 3.0
     mu_decrease: float = 20.0
     mu_zero_below: float = 1e-6
     mu_max: float = 1e8
-    alphas: tuple[float, ...] = (1.0, 0.1, 0.01, 0.001)
-    armijo: float = 0.01
     tol_dv: float = 1e-7
 
     def __post_init__(self) -> None:
@@ -47,45 +53,49 @@ class DDPSettings:
             raise ValueError("alphas must be a non-empty list in (0, 1]")
 
 
-class _Workspace:
-    """Buffers reused across solves of problems of the same size."""
+class DDPData:
+    """The solver's buffers for one problem (Crocoddyl's solver data): two iterates
+    ``traj`` (:class:`Trajectory`, swapped on an accepted step), the gains of the last
+    backward pass ``gains`` (K (N, nu, nx), kff (N, nu)) and zero gains ``zero`` for plain
+    roll-outs. Created once by the caller for its problem (:meth:`for_problem`) and
+    passed to every :func:`solve` / :func:`feedback_gains`; nothing is shared between two
+    datas. The derivatives are the problem's own (:attr:`Problem.derivs`).
+    """
 
     def __init__(self, n: int, nx: int, nu: int) -> None:
         self.shape = (n, nx, nu)
-        self.d = Derivatives.allocate(n, nx, nu)
-        self.xs = [np.zeros((n + 1, nx)) for _ in range(2)]
-        self.xp = [np.zeros((n + 1, nx)) for _ in range(2)]
-        self.us = [np.zeros((n, nu)) for _ in range(2)]
-        self.K = np.zeros((n, nu, nx))
-        self.kff = np.zeros((n, nu))
-        self.K0 = np.zeros((n, nu, nx))
-        self.k0 = np.zeros((n, nu))
+        self.traj = (Trajectory.zeros(n, nx, nu), Trajectory.zeros(n, nx, nu))
+        self.gains = Gains.zeros(n, nx, nu)
+        self.zero = Gains.zeros(n, nx, nu)
+
+    @classmethod
+    def for_problem(cls, problem: Problem) -> DDPData:
+        """Buffers sized for ``problem`` (N, nx, nu)."""
+        return cls(problem.N, problem.nx, problem.nu)
+
+    def check(self, problem: Problem) -> None:
+        """Raise ValueError unless these buffers fit ``problem``."""
+        if self.shape != (problem.N, problem.nx, problem.nu):
+            raise ValueError(
+                f"DDPData sized (N, nx, nu) = {self.shape} used for a problem of "
+                f"{(problem.N, problem.nx, problem.nu)}"
+            )
 
 
-_WORKSPACES: dict[tuple[int, int, int], _Workspace] = {}
-
-
-def _workspace(n: int, nx: int, nu: int) -> _Workspace:
-    key = (n, nx, nu)
-    ws = _WORKSPACES.get(key)
-    if ws is None:
-        ws = _WORKSPACES[key] = _Workspace(n, nx, nu)
-    return ws
-
-
-def _result(status, xs, xp, us, K, kff, cost, it, outer, dv) -> SolveResult:
+def _result(status, traj: Trajectory, gains: Gains, cost, it, outer, dv) -> SolveResult:
     return SolveResult(
-        status=status, xs=xs.copy(), xs_plus=xp.copy(), us=us.copy(), K=K.copy(),
-        kff=kff.copy(), cost=float(cost), iterations=it, outer=outer, dv=float(dv),
+        status=status, xs=traj.xs.copy(), xs_plus=traj.xs_plus.copy(), us=traj.us.copy(),
+        K=gains.K.copy(), kff=gains.kff.copy(), cost=float(cost), iterations=it, outer=outer,
+        dv=float(dv),
     )
 
 
-def _regularized_backward(d: Derivatives, mu: float, s: DDPSettings, K, kff):
-    """Backward pass, raising mu on failure; returns (ok, mu, dv1)."""
+def _regularized_backward(d: Derivatives, mu: float, s: DDPSettings, gains: Gains):
+    """Backward pass into ``gains``, raising mu on failure; returns (ok, mu, dv1)."""
     while True:
         ok, dv1, _dv2 = backward_pass(
             d.A, d.B, d.lx, d.lu, d.lxx, d.luu, d.lux, d.lxN, d.lxxN, d.jump, d.P,
-            d.phix, d.phixx, mu, K, kff,
+            d.phix, d.phixx, mu, gains.K, gains.kff,
         )
         if ok and np.isfinite(dv1):
             return True, mu, dv1
@@ -94,30 +104,28 @@ def _regularized_backward(d: Derivatives, mu: float, s: DDPSettings, K, kff):
             return False, mu, 0.0
 
 
-def _line_search(problem, x0, ws, cur, nxt, K, kff, J, dv1, s: DDPSettings):
-    """Backtracking; the accepted roll-out is left in buffer ``nxt``; None if none."""
+def _line_search(problem: Problem, x0, ws: DDPData, cur, nxt, J, dv1, s: DDPSettings):
+    """Backtracking along ``ws.gains``; the accepted roll-out is left in buffer ``nxt``;
+    None if none."""
     for alpha in s.alphas:
-        Jn = problem.rollout(
-            x0, ws.xp[cur], ws.us[cur], K, kff, alpha, ws.xs[nxt], ws.xp[nxt], ws.us[nxt]
-        )
+        Jn = problem.rollout(x0, ws.traj[cur], ws.gains, alpha, ws.traj[nxt])
         if np.isfinite(Jn) and Jn <= J + s.armijo * alpha * (1.0 - 0.5 * alpha) * dv1:
             return Jn
     return None
 
 
-def _rerun(problem, x0, ws, cur, nxt) -> float:
+def _rerun(problem: Problem, x0, ws: DDPData, cur, nxt) -> float:
     """Roll out the iterate in buffer ``cur`` again (into ``nxt``), no step."""
-    return problem.rollout(
-        x0, ws.xp[cur], ws.us[cur], ws.K0, ws.k0, 0.0, ws.xs[nxt], ws.xp[nxt], ws.us[nxt]
-    )
+    return problem.rollout(x0, ws.traj[cur], ws.zero, 0.0, ws.traj[nxt])
 
 
 def feedback_gains(
     problem: Problem,
+    data: DDPData,
     xs: np.ndarray,
     xs_plus: np.ndarray,
     us: np.ndarray,
-    settings: DDPSettings | None = None,
+    settings: DDPSettings,
 ) -> np.ndarray | None:
     """Time-varying LQR gains (N, nu, nx) of the problem linearized along a guess.
 
@@ -128,71 +136,74 @@ def feedback_gains(
     diverge. None if the derivatives are non-finite or no regularization makes Q_uu
     positive definite.
     """
-    s = settings or DDPSettings()
-    n, nx, nu = problem.N, problem.nx, problem.nu
-    ws = _workspace(n, nx, nu)
-    xs = np.ascontiguousarray(xs, dtype=float)
-    xs_plus = np.ascontiguousarray(xs_plus, dtype=float)
-    us = np.ascontiguousarray(us, dtype=float)
-    if not problem.derivatives(xs, xs_plus, us, ws.d):
+    s = settings
+    data.check(problem)
+    n, nx, nu = data.shape
+    traj = Trajectory(np.ascontiguousarray(xs, dtype=float),
+                      np.ascontiguousarray(xs_plus, dtype=float),
+                      np.ascontiguousarray(us, dtype=float))
+    if not problem.derivatives(traj):
         return None
-    K = np.zeros((n, nu, nx))
-    ok, _mu, _dv1 = _regularized_backward(ws.d, s.mu_init, s, K, np.zeros((n, nu)))
-    return K if ok else None
+    gains = Gains.zeros(n, nx, nu)
+    ok, _mu, _dv1 = _regularized_backward(problem.derivs, s.mu_init, s, gains)
+    return gains.K if ok else None
 
 
 def solve(
     problem: Problem,
+    data: DDPData,
     x0: np.ndarray,
     xbar: np.ndarray,
     ubar: np.ndarray,
     K: np.ndarray | None = None,
-    settings: DDPSettings | None = None,
+    *,
+    settings: DDPSettings,
 ) -> SolveResult:
-    """Solve ``problem`` from the initial state ``x0`` (nx,).
+    """Solve ``problem`` from the initial state ``x0`` (nx,) in the buffers ``data``.
 
     Warm start: the first roll-out applies ``u_k = ubar_k + K_k (x_k^+ - xbar_k^+)``
     (``xbar`` (N+1, nx), ``ubar`` (N, nu), ``K`` (N, nu, nx) or None for open loop).
     Never returns NaN: if the warm start itself cannot be rolled out, the result holds
     ``xbar``/``ubar`` (made finite) with status NONFINITE.
     """
-    s = settings or DDPSettings()
-    n, nx, nu = problem.N, problem.nx, problem.nu
-    ws = _workspace(n, nx, nu)
-    d = ws.d
+    s = settings
+    data.check(problem)
+    ws = data
+    d = problem.derivs
     cur, nxt = 0, 1
-    Kw = ws.K0 if K is None else K
-    J = problem.rollout(x0, xbar, ubar, Kw, ws.k0, 0.0, ws.xs[cur], ws.xp[cur], ws.us[cur])
+    guess = Trajectory.guess(xbar, ubar)
+    warm = ws.zero if K is None else Gains(np.ascontiguousarray(K, dtype=float), ws.zero.kff)
+    J = problem.rollout(x0, guess, warm, 0.0, ws.traj[cur])
     if not np.isfinite(J) and K is not None:
-        J = problem.rollout(x0, xbar, ubar, ws.K0, ws.k0, 0.0, ws.xs[cur], ws.xp[cur], ws.us[cur])
+        J = problem.rollout(x0, guess, ws.zero, 0.0, ws.traj[cur])
     if not np.isfinite(J):
         xb = np.nan_to_num(np.asarray(xbar, float), nan=0.0, posinf=0.0, neginf=0.0)
         ub = np.nan_to_num(np.asarray(ubar, float), nan=0.0, posinf=0.0, neginf=0.0)
-        return _result(SolveStatus.NONFINITE, xb, xb, ub, ws.K0, ws.k0, np.inf, 0, 0, 0.0)
+        return _result(SolveStatus.NONFINITE, Trajectory(xb, xb, ub), ws.zero, np.inf, 0, 0,
+                       0.0)
     mu = s.mu_init
     status = SolveStatus.ITERATION_LIMIT
     iters = 0
     outer_done = 0
     dv1 = 0.0
-    Kg, kg = ws.K, ws.kff
-    Kg[:] = 0.0
-    kg[:] = 0.0
+    ws.gains.K[:] = 0.0
+    ws.gains.kff[:] = 0.0
     stop = False
     for _outer in range(s.max_outer):
         converged = False
         moved = False
         for _inner in range(s.max_inner):
-            if not problem.derivatives(ws.xs[cur], ws.xp[cur], ws.us[cur], d):
+            if not problem.derivatives(ws.traj[cur]):
                 status, stop = SolveStatus.NONFINITE, True
                 break
-            ok, mu, dv1 = _regularized_backward(d, mu, s, Kg, kg)
+            ok, mu, dv1 = _regularized_backward(d, mu, s, ws.gains)
             if not ok:
                 status, stop = SolveStatus.REGULARIZATION_FAILED, True
                 break
             if abs(dv1) < s.tol_dv:
                 converged = True
                 break
-            Jn = _line_search(problem, x0, ws, cur, nxt, Kg, kg, J, dv1, s)
+            Jn = _line_search(problem, x0, ws, cur, nxt, J, dv1, s)
             if Jn is not None:
                 cur, nxt = nxt, cur
                 J = Jn
@@ -216,7 +227,7 @@ def solve(
             # on, and stiffening them again would only worsen the conditioning of the retry
             # (with a larger mu)
             continue
-        satisfied = problem.update_penalties(ws.xs[cur], ws.xp[cur], ws.us[cur])
+        satisfied = problem.update_penalties(ws.traj[cur])
         if converged and satisfied:
             status = SolveStatus.CONVERGED
             break
@@ -224,4 +235,4 @@ def solve(
             break  # the cost is reported with the parameters it was computed with
         J = _rerun(problem, x0, ws, cur, nxt)
         cur, nxt = nxt, cur
-    return _result(status, ws.xs[cur], ws.xp[cur], ws.us[cur], Kg, kg, J, iters, outer_done, dv1)
+    return _result(status, ws.traj[cur], ws.gains, J, iters, outer_done, dv1)

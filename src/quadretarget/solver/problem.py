@@ -10,10 +10,15 @@ Notation (fixed for the solver package):
   on node ``N`` into its terminal cost.
 - Running cost ``l_k(x_k^+, u_k)``, dynamics ``x_{k+1}^- = F_k(x_k^+, u_k)``, terminal
   cost ``l_N(x_N^-)``.
-- A roll-out applies ``u_k = ubar_k + alpha kff_k + K_k (x_k^+ - xbar_k^+)``.
+- A roll-out applies ``u_k = ubar_k + alpha kff_k + K_k (x_k^+ - xbar_k^+)``: the
+  guess (``xbar^+``, ``ubar``) is a :class:`Trajectory`, (``K``, ``kff``) are
+  :class:`Gains`, and it writes another :class:`Trajectory`.
 
 The problem owns its penalty parameters (augmented Lagrangian multipliers, barrier
-weights); :meth:`Problem.update_penalties` is the solver's outer loop hook.
+weights); :meth:`Problem.update_penalties` is the solver's outer loop hook. It also owns
+its :class:`Derivatives` (one set per problem, allocated once): a derivative evaluation
+fills them and the solver reads them. The solver's own buffers (iterates, gains) live in a
+:class:`~quadretarget.solver.ddp.DDPData` the caller creates for the problem.
 """
 
 from __future__ import annotations
@@ -26,7 +31,9 @@ import numpy as np
 
 @dataclasses.dataclass
 class Derivatives:
-    """Derivative buffers for one problem, pre-sized once (filled by ``Problem.derivatives``).
+    """Derivative buffers of one problem, pre-sized once and owned by it (filled by
+    ``Problem.derivatives``; all zero at allocation, so a problem that writes only the
+    structural non-zeros of a block may rely on the rest staying zero).
 
     Running node k (0 <= k < N), with respect to ``x_k^+`` and ``u_k``:
       A: (N, nx, nx) dF/dx; B: (N, nx, nu) dF/du;
@@ -63,6 +70,67 @@ class Derivatives:
         )
 
 
+def _checked(a: np.ndarray, shape: tuple[int, ...], what: str) -> np.ndarray:
+    if a.dtype != np.float64 or not a.flags.c_contiguous or a.shape != shape:
+        raise ValueError(f"{what} must be a C-contiguous float64 array of shape {shape}, "
+                         f"got {a.dtype} {a.shape}")
+    return a
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Trajectory:
+    """States and controls of one iterate (buffers; the arrays are fixed, their content
+    is not): xs (N+1, nx) states before each node's reset map, xs_plus (N+1, nx) after
+    it, us (N, nu) controls; C-contiguous float64.
+
+    ``addresses`` are the data addresses of (xs, xs_plus, us), taken once, for problems
+    evaluated by compiled code."""
+
+    xs: np.ndarray
+    xs_plus: np.ndarray
+    us: np.ndarray
+    addresses: tuple[int, int, int] = dataclasses.field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n1, nx = self.xs.shape
+        _checked(self.xs, (n1, nx), "xs")
+        _checked(self.xs_plus, (n1, nx), "xs_plus")
+        _checked(self.us, (n1 - 1, self.us.shape[-1]), "us")
+        object.__setattr__(self, "addresses", (self.xs.ctypes.data, self.xs_plus.ctypes.data,
+                                               self.us.ctypes.data))
+
+    @classmethod
+    def zeros(cls, n: int, nx: int, nu: int) -> Trajectory:
+        return cls(np.zeros((n + 1, nx)), np.zeros((n + 1, nx)), np.zeros((n, nu)))
+
+    @classmethod
+    def guess(cls, xs_plus: np.ndarray, us: np.ndarray) -> Trajectory:
+        """A guess to roll out around: only ``xs_plus`` and ``us`` are read (xs is
+        xs_plus); copies only where the input is not C-contiguous float64."""
+        xp = np.ascontiguousarray(xs_plus, dtype=float)
+        return cls(xp, xp, np.ascontiguousarray(us, dtype=float))
+
+
+@dataclasses.dataclass(frozen=True, eq=False)
+class Gains:
+    """Feedback K (N, nu, nx) on ``x^+`` and feed-forward steps kff (N, nu) (buffers,
+    C-contiguous float64); ``addresses`` of (K, kff) as for :class:`Trajectory`."""
+
+    K: np.ndarray
+    kff: np.ndarray
+    addresses: tuple[int, int] = dataclasses.field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        n, nu, nx = self.K.shape
+        _checked(self.K, (n, nu, nx), "K")
+        _checked(self.kff, (n, nu), "kff")
+        object.__setattr__(self, "addresses", (self.K.ctypes.data, self.kff.ctypes.data))
+
+    @classmethod
+    def zeros(cls, n: int, nx: int, nu: int) -> Gains:
+        return cls(np.zeros((n, nu, nx)), np.zeros((n, nu)))
+
+
 class Problem(Protocol):
     """What the DDP solver needs from a problem (see the module docstring for notation)."""
 
@@ -71,22 +139,26 @@ class Problem(Protocol):
     nu: int
 
     def rollout(
-        self, x0: np.ndarray, xbar: np.ndarray, ubar: np.ndarray, K: np.ndarray,
-        kff: np.ndarray, alpha: float, xs: np.ndarray, xs_plus: np.ndarray, us: np.ndarray,
+        self, x0: np.ndarray, guess: Trajectory, gains: Gains, alpha: float, out: Trajectory
     ) -> float:
-        """Simulate from ``x0`` (nx,) with the affine policy; fill xs, xs_plus (N+1, nx)
-        and us (N, nu); return the total cost (``inf`` if anything became non-finite)."""
+        """Simulate from ``x0`` (nx,) with ``u_k = guess.us_k + alpha gains.kff_k +
+        gains.K_k (x_k^+ - guess.xs_plus_k)``; fill ``out``; return the total cost (``inf``
+        if anything became non-finite)."""
         ...
 
-    def derivatives(
-        self, xs: np.ndarray, xs_plus: np.ndarray, us: np.ndarray, d: Derivatives
-    ) -> bool:
-        """Fill ``d`` along the trajectory; return False if any entry is non-finite."""
+    def derivatives(self, traj: Trajectory) -> bool:
+        """Fill the problem's :attr:`derivs` along ``traj``; return False if any entry is
+        non-finite."""
         ...
 
-    def update_penalties(self, xs: np.ndarray, xs_plus: np.ndarray, us: np.ndarray) -> bool:
+    @property
+    def derivs(self) -> Derivatives:
+        """The problem's own derivative buffers (valid after :meth:`derivatives`)."""
+        ...
+
+    def update_penalties(self, traj: Trajectory) -> bool:
         """Outer-loop update of AL/barrier parameters; return True if all constraints hold.
 
-        Called right after a roll-out of the current iterate (xs, xs_plus, us), so a problem
-        may use constraint values it recorded during that roll-out."""
+        Called right after a roll-out of the current iterate ``traj``, so a problem may use
+        constraint values it recorded during that roll-out."""
         ...
