@@ -15,6 +15,7 @@ import casadi as ca
 import numpy as np
 
 from quadretarget.constants import GRAVITY
+from quadretarget.core.state import BODY, EUL, OMEGA, POS, VEL
 from quadretarget.hkd import layout as L
 from quadretarget.robots.kinematics import casadi_foot_position
 from quadretarget.robots.model import Robot
@@ -68,13 +69,13 @@ class HKDSymbolic:
     # -- pieces ----------------------------------------------------------------------------
     def foot_world(self, x, i):
         """World foot-sphere centre of leg i from its joint angles (swing meaning of qd)."""
-        R = rotation(x[0:3])
+        R = rotation(x[EUL])
         fk = casadi_foot_position(self.robot, i, x[L.leg(i)])
-        return x[3:6] + ca.mtimes(R, fk - ca.DM(self.com_offset))
+        return x[POS] + ca.mtimes(R, fk - ca.DM(self.com_offset))
 
     def flow(self, x, u, c):
         """Continuous dynamics x' [24] for stance flags c [4]."""
-        eul, p, w, v = x[0:3], x[3:6], x[6:9], x[9:12]
+        eul, p, w, v = x[EUL], x[POS], x[OMEGA], x[VEL]
         pitch, roll = eul[1], eul[2]
         sr, cr = ca.sin(roll), ca.cos(roll)
         a = sr * w[1] + cr * w[2]
@@ -91,18 +92,18 @@ class HKDSymbolic:
             ftot += c[i] * f
         w_dot = ca.solve(Inn, torque - ca.cross(w, ca.mtimes(Inn, w)))
         v_dot = ftot / self.mass + ca.DM([0.0, 0.0, -GRAVITY])
-        qd_dot = ca.vertcat(*[(1 - c[i]) * u[12 + 3 * i: 15 + 3 * i] for i in range(L.N_LEGS)])
+        qd_dot = ca.vertcat(*[(1 - c[i]) * u[L.leg(i)] for i in range(L.N_LEGS)])  # qdot
         return ca.vertcat(eul_dot, v, w_dot, v_dot, qd_dot)
 
     def tracking(self, x, par):
         """State tracking + foot regularization, 1/2 sum w r^2 (no dt)."""
         c, xr, wx = par[L.P_C], par[L.P_XR], par[L.P_WX]
-        e = x[0:12] - xr[0:12]
-        cost = 0.5 * ca.sum1(wx[0:12] * e * e)
+        e = x[BODY] - xr[BODY]
+        cost = 0.5 * ca.sum1(wx[BODY] * e * e)
         for i in range(L.N_LEGS):
             s = L.leg(i)
             ej = x[s] - xr[s]
-            ef = (x[s] - x[3:6]) - (xr[s] - xr[3:6])
+            ef = (x[s] - x[POS]) - (xr[s] - xr[POS])
             cost += 0.5 * ca.sum1(wx[s] * ((1 - c[i]) * ej * ej + c[i] * ef * ef))
         return cost
 
@@ -210,7 +211,7 @@ class HKDSymbolic:
         """Reset map: swing -> stance foothold = FK with z on the ground; stance -> swing
         joints = q_default; otherwise identity."""
         cp, cn, qdef = rpar[L.R_CPREV], rpar[L.R_CNEXT], rpar[L.R_QDEF]
-        parts = [x[0:12]]
+        parts = [x[BODY]]
         for i in range(L.N_LEGS):
             td = (1 - cp[i]) * cn[i]
             lo = cp[i] * (1 - cn[i])
