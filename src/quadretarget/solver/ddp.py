@@ -82,7 +82,8 @@ class DDPData:
             )
 
 
-def _result(status, traj: Trajectory, gains: Gains, cost, it, outer, dv) -> SolveResult:
+def _result(status: SolveStatus, traj: Trajectory, gains: Gains, cost: float, it: int,
+            outer: int, dv: float) -> SolveResult:
     return SolveResult(
         status=status, xs=traj.xs.copy(), xs_plus=traj.xs_plus.copy(), us=traj.us.copy(),
         K=gains.K.copy(), kff=gains.kff.copy(), cost=float(cost), iterations=it, outer=outer,
@@ -90,7 +91,9 @@ def _result(status, traj: Trajectory, gains: Gains, cost, it, outer, dv) -> Solv
     )
 
 
-def _regularized_backward(d: Derivatives, mu: float, s: DDPSettings, gains: Gains):
+def _regularized_backward(
+    d: Derivatives, mu: float, s: DDPSettings, gains: Gains
+) -> tuple[bool, float, float]:
     """Backward pass into ``gains``, raising mu on failure; returns (ok, mu, dv1)."""
     while True:
         ok, dv1, _dv2 = backward_pass(
@@ -98,13 +101,14 @@ def _regularized_backward(d: Derivatives, mu: float, s: DDPSettings, gains: Gain
             d.phix, d.phixx, mu, gains.K, gains.kff,
         )
         if ok and np.isfinite(dv1):
-            return True, mu, dv1
+            return True, mu, float(dv1)
         mu = max(mu * s.mu_increase, s.mu_fail_min)
         if mu > s.mu_max:
             return False, mu, 0.0
 
 
-def _line_search(problem: Problem, x0, ws: DDPData, cur, nxt, J, dv1, s: DDPSettings):
+def _line_search(problem: Problem, x0: np.ndarray, ws: DDPData, cur: int, nxt: int, J: float,
+                 dv1: float, s: DDPSettings) -> float | None:
     """Backtracking along ``ws.gains``; the accepted roll-out is left in buffer ``nxt``;
     None if none."""
     for alpha in s.alphas:
@@ -114,7 +118,7 @@ def _line_search(problem: Problem, x0, ws: DDPData, cur, nxt, J, dv1, s: DDPSett
     return None
 
 
-def _rerun(problem: Problem, x0, ws: DDPData, cur, nxt) -> float:
+def _rerun(problem: Problem, x0: np.ndarray, ws: DDPData, cur: int, nxt: int) -> float:
     """Roll out the iterate in buffer ``cur`` again (into ``nxt``), no step."""
     return problem.rollout(x0, ws.traj[cur], ws.zero, 0.0, ws.traj[nxt])
 

@@ -13,8 +13,10 @@ from collections.abc import Callable
 
 import numpy as np
 
+Func = Callable[[np.ndarray], "np.ndarray | float"]
 
-def fd_jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, eps: float = 1e-6):
+
+def fd_jacobian(f: Func, x: np.ndarray, eps: float = 1e-6) -> np.ndarray:
     """(m, n) central-difference Jacobian of f at x (n,)."""
     x = np.asarray(x, dtype=float)
     f0 = np.atleast_1d(np.asarray(f(x), dtype=float)).ravel()
@@ -28,14 +30,15 @@ def fd_jacobian(f: Callable[[np.ndarray], np.ndarray], x: np.ndarray, eps: float
     return J
 
 
-def jacobian_error(f, J, x, eps: float = 1e-6) -> float:
+def jacobian_error(f: Func, J: np.ndarray, x: np.ndarray, eps: float = 1e-6) -> float:
     """max |J - J_fd| / (1 + max |J_fd|)."""
     Jfd = fd_jacobian(f, x, eps)
     J = np.asarray(J, dtype=float).reshape(Jfd.shape)
     return float(np.abs(J - Jfd).max() / (1.0 + np.abs(Jfd).max()))
 
 
-def assert_jacobian(f, J, x, eps: float = 1e-6, tol: float = 1e-6, what: str = "") -> None:
+def assert_jacobian(f: Func, J: np.ndarray, x: np.ndarray, eps: float = 1e-6, tol: float = 1e-6,
+                    what: str = "") -> None:
     """Raise AssertionError if the analytic Jacobian J differs from finite differences."""
     err = jacobian_error(f, J, x, eps)
     if not err <= tol:
