@@ -40,9 +40,9 @@ def _reference(name: str, shared: Path):
 def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     """The stored arrays of golden run ``name`` with the code as it is now."""
     from quadretarget.control.settings import load_control_settings
-    from quadretarget.eval.closed_loop import run_closed_loop
     from quadretarget.mpc import HKDMPC, load_mpc_settings
     from quadretarget.robots import get_robot
+    from quadretarget.runtime.loop import run_closed_loop
     from quadretarget.sim import make_simulator
 
     ref = _reference(name, shared)

@@ -10,12 +10,12 @@ import pytest
 
 from quadretarget.cli import main
 from quadretarget.control.settings import load_control_settings
-from quadretarget.eval.closed_loop import run_closed_loop
-from quadretarget.eval.metrics import RMS_KEYS, compute_metrics
+from quadretarget.core.metrics import RMS_KEYS, Metrics
 from quadretarget.mpc import HKDMPC, load_mpc_settings
 from quadretarget.reference import load_reference
 from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
+from quadretarget.runtime.loop import run_closed_loop
 from quadretarget.sim import make_simulator
 
 LATENCY = 0.006  # s, fixed policy lag: reproducible runs
@@ -34,11 +34,11 @@ def _run(reference, kind, duration):
 
 
 def _check_tracking(log, duration):
-    m = compute_metrics(log)
-    assert not m["fell"], m["fall_reason"]
-    assert m["survived_s"] == pytest.approx(duration, abs=0.003)
-    assert m["rms"]["vx"] <= 0.15 and m["rms"]["z"] <= 0.03
-    assert m["rms"]["roll"] <= 0.08 and m["rms"]["pitch"] <= 0.08
+    m = Metrics.from_log(log)
+    assert not m.fell, m.fall_reason
+    assert m.survived_s == pytest.approx(duration, abs=0.003)
+    assert m.rms.vx <= 0.15 and m.rms.z <= 0.03
+    assert m.rms.roll <= 0.08 and m.rms.pitch <= 0.08
     assert np.all(np.isfinite(log.tau))
     n = len(log.time)
     assert n == round(duration / 0.002)

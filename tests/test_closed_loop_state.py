@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from quadretarget.eval.closed_loop import planned_swing_joints
+from quadretarget.runtime.measure import planned_swing_joints
 
 
 def _plan():

@@ -11,10 +11,10 @@ import pytest
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController, swing_intervals
 from quadretarget.control.settings import FallSettings, load_control_settings
-from quadretarget.eval.closed_loop import com_state, measured_state, start_pose
 from quadretarget.reference import ContactSchedule
 from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
+from quadretarget.runtime.measure import com_state, measured_state, start_pose
 from quadretarget.sim import make_simulator
 
 
@@ -23,9 +23,10 @@ def _skew(v):
 
 
 class _ForcePlan:
-    """One-entry plan whose stance forces the test sets each tick."""
+    """One-entry plan on ``schedule`` whose stance forces the test sets each tick."""
 
-    def __init__(self):
+    def __init__(self, schedule):
+        self.schedule = schedule
         self.forces = np.zeros((1, 4, 3))
         self.footholds = np.zeros((4, 3))
 
@@ -33,9 +34,9 @@ class _ForcePlan:
         return 0
 
 
-def _balance_forces(robot, state, z_des):
+def _balance_forces(robot, body, state, z_des):
     """World GRFs (4,3) by least-squares wrench distribution: PD on CoM height and attitude."""
-    com, vel = com_state(robot, state)
+    com, vel = com_state(body, state)
     m = robot.total_mass
     force = m * np.array([-20 * vel[0], -20 * vel[1], 9.81 + 100 * (z_des - com[2]) - 10 * vel[2]])
     torque = state.R @ (np.array([-60 * state.eul[2], -60 * state.eul[1], 0.0]) - 5 * state.omega)
@@ -51,7 +52,7 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
     robot = get_robot("mini_cheetah")
     settings = load_control_settings()
     stand_all = ContactSchedule(np.ones((1, 4), bool), np.array([0.0]), np.array([10.0]))
-    low = LowLevelController(robot, settings, stand_all)
+    low = LowLevelController(robot, settings)
     q0 = np.tile(settings.stand.start_q, 4)
     ref = make_gait(robot, "trot", duration=1.0)
     base, eul = start_pose(robot, ref, q0)
@@ -67,19 +68,19 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
         assert np.allclose(state.q, robot.nominal_q, atol=0.1)  # PD sag under load
         assert abs(state.base_pos[2] - robot.nominal_height) < 0.015
         assert state.foot_contact.all()
-        plan, z_des = _ForcePlan(), 0.25
+        plan, z_des = _ForcePlan(stand_all), 0.25
         for k in range(500):
             state = sim.state()
-            plan.forces[0] = _balance_forces(robot, state, z_des)
+            plan.forces[0] = _balance_forces(robot, low.body, state, z_des)
             tau = low.track_torque(k * settings.control_dt, state, plan, np.ones(4, bool))
             assert np.all(np.isfinite(tau))
             sim.step(tau)
         state = sim.state()
-        com, vel = com_state(robot, state)
+        com, vel = com_state(low.body, state)
         assert abs(com[2] - z_des) < 0.015
         assert np.all(np.abs(state.eul[1:]) < 0.03) and np.linalg.norm(vel) < 0.05
         assert detect_fall(state, robot.nominal_height, settings.fall) is None
-        x = measured_state(robot, state, np.array([True, False, True, False]))
+        x = measured_state(low.body, state, np.array([True, False, True, False]))
         assert np.allclose(x[12:15], state.foot_pos[0]) and np.allclose(x[15:18], state.q[3:6])
     finally:
         sim.close()

@@ -7,8 +7,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from quadretarget.eval.closed_loop import ClosedLoopLog
-from quadretarget.eval.metrics import compute_metrics, heading_velocity
+from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.metrics import Metrics, heading_velocity
 from quadretarget.eval.plots import plot_tracking
 
 
@@ -46,13 +46,13 @@ def test_rms_in_the_heading_frame_and_wrapped_yaw():
     vel = np.zeros((k, 3))
     vel[:, 0] = -0.4  # 0.4 m/s forward along the measured heading
     log = dataclasses.replace(log, eul=eul, ref_state=ref, com_vel=vel)
-    m = compute_metrics(log)
-    assert m["rms"]["yaw"] == pytest.approx(0.02, abs=1e-9)
-    assert m["rms"]["vx"] == pytest.approx(0.1, abs=2e-3)
-    assert m["rms"]["z"] == pytest.approx(0.0)
-    assert m["solve_ms"]["median"] == pytest.approx(3.0)  # the initial solve reported apart
-    assert m["solve_ms"]["initial"] == 40.0 and m["solve_ms"]["max"] == 4.0
-    assert m["realtime_factor"] == pytest.approx(8.5)
+    m = Metrics.from_log(log)
+    assert m.rms.yaw == pytest.approx(0.02, abs=1e-9)
+    assert m.rms.vx == pytest.approx(0.1, abs=2e-3)
+    assert m.rms.z == pytest.approx(0.0)
+    assert m.solve_ms.median == pytest.approx(3.0)  # the initial solve reported apart
+    assert m.solve_ms.initial == 40.0 and m.solve_ms.max == 4.0
+    assert m.realtime_factor == pytest.approx(8.5)
 
 
 def test_tracking_plot(tmp_path):

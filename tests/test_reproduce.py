@@ -13,6 +13,8 @@ import pytest
 from quadretarget.cli import main
 from quadretarget.errors import QuadretargetError
 from quadretarget.eval import reproduce as rp
+from quadretarget.eval.catalogue import default_data_dir, load_catalogue
+from quadretarget.eval.report import criteria
 from quadretarget.eval.snapshots import (
     FRAME_SIZE,
     PoseReplay,
@@ -91,13 +93,13 @@ def test_out_that_is_a_file(tmp_path: Path, capsys) -> None:
 
 def test_default_data_dir_is_shared_next_to_the_repository(monkeypatch, tmp_path: Path) -> None:
     monkeypatch.chdir(tmp_path)  # no ../shared/data from here
-    found = rp.default_data_dir()
+    found = default_data_dir()
     repo_shared = Path(rp.__file__).resolve().parents[3].parent / "shared" / "data"
     assert found == (repo_shared if repo_shared.is_dir() else None)
     (tmp_path / "work").mkdir()
     (tmp_path / "shared" / "data").mkdir(parents=True)
     monkeypatch.chdir(tmp_path / "work")
-    assert rp.default_data_dir() == tmp_path / "shared" / "data"
+    assert default_data_dir() == tmp_path / "shared" / "data"
 
 
 # --------------------------------------------------------------------------- machinery
@@ -165,15 +167,16 @@ def test_baseline_plot(tmp_path: Path) -> None:
 def test_criteria() -> None:
     good = {"fell": False, "survived_s": 20.0,
             "rms": {"vx": 0.1, "vy": 0.1, "z": 0.02, "roll": 0.05, "pitch": 0.05, "yaw": 1.0}}
-    assert rp.criteria("a1_trot", good, 20.0) == (True, "")
+    cat = rp.CATALOGUE
+    assert criteria(cat, "a1_trot", good, 20.0) == (True, "")
     bad = dict(good, rms=dict(good["rms"], z=0.05))
-    ok, why = rp.criteria("a1_trot", bad, 20.0)
+    ok, why = criteria(cat, "a1_trot", bad, 20.0)
     assert not ok and "RMS z 0.050 > 0.03" in why
-    ok, why = rp.criteria("a1_trot", dict(good, fell=True, survived_s=3.0), 20.0)
+    ok, why = criteria(cat, "a1_trot", dict(good, fell=True, survived_s=3.0), 20.0)
     assert not ok and "fell at 3.00 s" in why
-    assert rp.criteria("baseline", {"fell": True, "survived_s": 1.0}, 20.0)[0]
-    assert not rp.criteria("baseline", {"fell": True, "survived_s": 3.5}, 20.0)[0]
-    assert not rp.criteria("baseline", {"fell": False, "survived_s": 5.0}, 20.0)[0]
+    assert criteria(cat, "baseline", {"fell": True, "survived_s": 1.0}, 20.0)[0]
+    assert not criteria(cat, "baseline", {"fell": True, "survived_s": 3.5}, 20.0)[0]
+    assert not criteria(cat, "baseline", {"fell": False, "survived_s": 5.0}, 20.0)[0]
 
 
 def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
@@ -183,19 +186,19 @@ def test_track_reference_with_a_built_in_gait(tmp_path: Path) -> None:
     ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=3.0)
     folder = tmp_path / "trot"
     m = rp.track_reference(ref, folder, "trot", "built-in trot", 1.0, True,
-                           rp._Progress(True, 1))
+                           rp.Progress(True, 1))
     for f in ("metrics.json", "log.npz", "tracking.png", "snapshots.png", "video.mp4"):
         assert (folder / f).is_file(), f
-    assert set(m["rms"]) == {"vx", "vy", "z", "roll", "pitch", "yaw"}
-    assert 0.0 < m["survived_s"] <= 1.0 + 1e-9 and m["realtime_factor"] > 0
+    assert set(m.rms.as_dict()) == {"vx", "vy", "z", "roll", "pitch", "yaw"}
+    assert 0.0 < m.survived_s <= 1.0 + 1e-9 and m.realtime_factor > 0
     saved = json.loads((folder / "metrics.json").read_text())
-    assert saved["survived_s"] == m["survived_s"]
+    assert saved["survived_s"] == m.survived_s
     import imageio.v2 as imageio
 
     reader = imageio.get_reader(str(folder / "video.mp4"))
     n = sum(1 for _ in reader)
     reader.close()
-    expected = int(m["survived_s"] * rp.VIDEO_FPS)
+    expected = int(m.survived_s * rp.CATALOGUE.video_fps)
     assert abs(n - expected) <= 2 and n > 0
 
 
@@ -211,7 +214,7 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
     assert code == 0, captured.err
     assert "[4/4] baseline" in captured.err  # progress
     summary = json.loads((out / "summary.json").read_text())
-    assert list(summary) == list(rp.CASE_NAMES)
+    assert list(summary) == list(rp.CATALOGUE.names)
     for name, e in summary.items():
         assert isinstance(e["fell"], bool)
         assert 0.0 <= e["survived_s"] <= 2.0 + 0.05
@@ -227,7 +230,7 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
             assert _png(out / name / "snapshots.png").std() > 0.05
     assert summary["baseline"]["fell"] and summary["baseline"]["survived_s"] < 2.0
     report = (out / "report.md").read_text()
-    for name in rp.CASE_NAMES:
+    for name in rp.CATALOGUE.names:
         assert re.search(rf"^\| {name} \| (yes|no) \|", report, re.M), name
     for link in re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report):
         assert (out / link).is_file(), link
@@ -236,3 +239,74 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
     assert report.count("video.mp4)") == 4
     assert not _leftovers(tmp_path)
     assert "wrote" in captured.out
+
+
+# --------------------------------------------------------------------------- catalogue
+
+
+def test_catalogue_holds_the_papers_cases_and_thresholds() -> None:
+    cat = load_catalogue()
+    assert cat.names == ("a1_trot", "laikago_pace", "a1_left_turn", "baseline")
+    pace = cat.case("laikago_pace")  # the paper's Laikago adjustment
+    assert (pace.velocity_scale, pace.height_scale, pace.max_height) == (0.5, 1.0, 0.28)
+    assert cat.case("a1_trot").height_scale is None and cat.case("a1_trot").max_height is None
+    assert dict(cat.thresholds.items()) == {"vx": 0.15, "vy": 0.15, "z": 0.03, "roll": 0.08,
+                                            "pitch": 0.08}
+    assert cat.baseline.fall_before == 3.0 and cat.baseline.sim == "pybullet"
+    assert cat.parse_cases("baseline, a1_trot") == ["a1_trot", "baseline"]
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (("  a1_trot:\n", "  a1_trot:\n    speed: 2\n"), "unknown key(s) speed"),
+        (("velocity_scale: 0.5", "velocity_scale: -0.5"), "velocity_scale must be a positive"),
+        (("  max_duration: 5.0", "  max_duration: 5.0\n  colour: red"), "unknown key(s) colour"),
+        (("  vx: 0.15", "  vx: 0.15\n  yaw: 0.1"), "unknown key(s) yaw"),
+    ],
+)
+def test_catalogue_rejects_bad_entries(tmp_path: Path, edit, message: str) -> None:
+    from quadretarget.config import preset_path
+
+    text = preset_path("reproduce_cases").read_text()
+    assert edit[0] in text
+    bad = tmp_path / "cases.yaml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    with pytest.raises(QuadretargetError, match=re.escape(message)):
+        load_catalogue(bad)
+
+
+def test_bad_latency(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "rep"
+    code = main(["reproduce", "--data", str(tmp_path), "--out", str(out), "--latency", "-0.1"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "--latency must be" in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.slow
+def test_reproduce_with_a_fixed_latency_is_deterministic(tmp_path: Path, shared_dir: Path,
+                                                         capsys) -> None:
+    """Two short runs with ``--latency``: the same summary.json but for wall-clock keys; the
+    baseline is simulated once per run and its snapshots replay that run's own log."""
+    summaries = []
+    for k in range(2):
+        out = tmp_path / f"rep{k}"
+        code = main(["reproduce", "--data", str(shared_dir / "data"), "--out", str(out),
+                     "--duration", "1.5", "--cases", "a1_trot,baseline", "--latency", "0.003",
+                     "--quiet"])
+        assert code == 0, capsys.readouterr().err
+        summaries.append(json.loads((out / "summary.json").read_text()))
+    a, b = summaries
+    assert list(a) == ["a1_trot", "baseline"]
+    assert a["a1_trot"]["rms"]["vx"] is not None and not a["a1_trot"]["fell"]
+    for e in (a, b):
+        for entry in e.values():
+            entry.pop("realtime_factor")
+            entry.pop("solve_ms")
+    assert a == b
+    case = json.loads((tmp_path / "rep0" / "a1_trot" / "metrics.json").read_text())
+    assert case["latency_s"] == 0.003 and case["case"] == "a1_trot"
+    base = json.loads((tmp_path / "rep0" / "baseline" / "metrics.json").read_text())
+    assert base["snapshot_replay_height_dev_m"] == 0.0
+    assert "--latency 0.003" in (tmp_path / "rep0" / "report.md").read_text()

@@ -3,7 +3,7 @@
 import pytest
 
 from quadretarget.errors import QuadretargetError
-from quadretarget.eval.reproduce import README_BEGIN, README_END, _check_readme, update_readme
+from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, update_readme
 
 
 def test_update_readme_replaces_only_the_marked_block(tmp_path):
@@ -13,7 +13,7 @@ def test_update_readme_replaces_only_the_marked_block(tmp_path):
                                    "[v](case/video.mp4) [web](https://example.org/x)\n")
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{README_BEGIN}\nold table\n{README_END}\noutro\n")
-    _check_readme(readme)
+    check_readme(readme)
     update_readme(readme, out)
     text = readme.read_text()
     assert text.startswith("intro\n" + README_BEGIN) and text.endswith(README_END + "\noutro\n")
@@ -29,6 +29,6 @@ def test_readme_without_markers_is_refused(tmp_path):
     readme = tmp_path / "README.md"
     readme.write_text("no markers\n")
     with pytest.raises(QuadretargetError, match="lacks the lines"):
-        _check_readme(readme)
+        check_readme(readme)
     with pytest.raises(QuadretargetError, match="no such file"):
-        _check_readme(tmp_path / "none.md")
+        check_readme(tmp_path / "none.md")

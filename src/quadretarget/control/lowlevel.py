@@ -42,6 +42,7 @@ class PlanLike(Protocol):
 
     forces: np.ndarray  # (N, 4, 3) world ground reaction forces, N
     footholds: np.ndarray  # (4, 3) world next-touchdown foot positions, m
+    schedule: ContactSchedule  # the schedule the plan was made on: the swing windows
 
     def at(self, t: float) -> int: ...
 
@@ -66,9 +67,13 @@ def swing_intervals(schedule: ContactSchedule) -> list[np.ndarray]:
 
 
 class LowLevelController:
-    """Joint torques at 500 Hz from the simulator state, the schedule and the MPC plan."""
+    """Joint torques at 500 Hz from the simulator state and the MPC plan.
 
-    def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
+    Swing windows come from the plan's ``schedule`` (:func:`swing_intervals`, computed
+    once per schedule object), so the low level and the MPC share one contact timing.
+    """
+
+    def __init__(self, robot: Robot, settings: ControlSettings):
         self.robot = robot
         self.settings = settings
         self.kin = LegKinematics(robot)
@@ -88,7 +93,8 @@ class LowLevelController:
         self.stance_damping = settings.stance.joint_damping * scale
         self.nominal_q = np.asarray(robot.nominal_q, dtype=float).reshape(12)
         self.touchdown_z = float(robot.foot_radius) - settings.swing.touchdown_depth
-        self.intervals = swing_intervals(schedule)
+        self._schedule: ContactSchedule | None = None  # the one ``intervals`` is of
+        self.intervals: list[np.ndarray] = []
         n_avg = max(1, round(settings.swing.foothold_window / settings.control_dt))
         self._fh_buf = np.zeros((4, n_avg, 3))
         self._fh_n = np.zeros(4, dtype=int)
@@ -120,8 +126,15 @@ class LowLevelController:
 
     # ------------------------------------------------------------------ walking
 
-    def _swing_window(self, leg: int, t: float) -> tuple[float, float] | None:
-        iv = self.intervals[leg]
+    def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
+        if schedule is not self._schedule:
+            self.intervals = swing_intervals(schedule)
+            self._schedule = schedule
+        return self.intervals
+
+    def _swing_window(self, leg: int, t: float, schedule: ContactSchedule
+                      ) -> tuple[float, float] | None:
+        iv = self._swing_intervals(schedule)[leg]
         if len(iv) == 0:
             return None
         k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
@@ -165,7 +178,7 @@ class LowLevelController:
                 swing = (self.reach_time > 0.0 and self._swinging[leg] and not contact[leg]
                          and t < self._t1[leg] + self.reach_time)
             else:
-                window = self._swing_window(leg, t)
+                window = self._swing_window(leg, t, plan.schedule)
                 if window is not None:
                     if abs(window[1] - self._t1[leg]) > 1e-9:  # a new swing
                         self._swinging[leg] = True

@@ -8,19 +8,21 @@ under temporary names and renamed, so bad input leaves no output behind.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
-import sys
 import tempfile
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from quadretarget.core.metrics import BaselineMetrics, Metrics, RunLabels
 from quadretarget.errors import QuadretargetError
 from quadretarget.eval.checks import check_duration, check_out_dir, json_safe
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
+    from quadretarget.core.log import ClosedLoopLog
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
 
@@ -33,11 +35,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--target", default="mini_cheetah", help="target robot (default: %(default)s)"
     )
-    _common_arguments(parser)
+    add_run_arguments(parser)
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
 
 
-def _common_arguments(parser: argparse.ArgumentParser) -> None:
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options ``retarget`` and ``demo`` share: --sim, --duration, --preset, --latency,
+    --video."""
     parser.add_argument("--sim", choices=("mujoco", "pybullet"), default="mujoco")
     parser.add_argument("--duration", type=float, default=None, metavar="S",
                         help="seconds of the reference to track (default: all of it)")
@@ -77,13 +81,20 @@ def validate_reference(
     ref.require_duration(load_mpc_settings(settings.mpc_preset).horizon, where=where)
 
 
-
-
-
-
-
-
 # --------------------------------------------------------------------------- running
+
+
+def write_metrics(path: Path, metrics: Metrics | BaselineMetrics) -> None:
+    """``metrics.json`` (NaN and inf as null)."""
+    path.write_text(json.dumps(json_safe(metrics.to_json()), indent=2) + "\n")
+
+
+def write_run_files(folder: Path, log: ClosedLoopLog, title: str) -> None:
+    """``folder/log.npz`` and ``folder/tracking.png`` of a run."""
+    from quadretarget.eval.plots import plot_tracking
+
+    log.save_npz(str(folder / "log.npz"))
+    plot_tracking(log, folder / "tracking.png", title=title)
 
 
 def execute(
@@ -97,61 +108,37 @@ def execute(
     video: bool = False,
     progress: bool = True,
     title: str = "",
-) -> dict[str, Any]:
+) -> Metrics:
     """Run the closed loop and write the output files into ``out``; returns the metrics."""
-    from tqdm import tqdm
-
     from quadretarget.control.settings import load_control_settings
-    from quadretarget.eval.closed_loop import run_closed_loop
-    from quadretarget.eval.metrics import compute_metrics
-    from quadretarget.eval.plots import plot_tracking
-    from quadretarget.eval.video import VideoRecorder, frame_stride
-    from quadretarget.mpc import HKDMPC, load_mpc_settings
-    from quadretarget.sim import make_simulator
+    from quadretarget.eval.video import VideoObserver
+    from quadretarget.runtime.experiment import run
+    from quadretarget.runtime.observers import ProgressBar
 
     settings = settings or load_control_settings()
     out = check_out_dir(out)
     check_duration(duration)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
-    mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
-    sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt)
     tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-", dir=out.resolve().parent))
     recorder = None
+    bar = None
     try:
-        stride = 0
-        on_frame = None
         if video:
-            stride, fps = frame_stride(settings.control_dt)
-            recorder = VideoRecorder(tmp / "video.mp4", fps)
-
-            def on_frame(_state: Any) -> None:
-                recorder.add(sim.render(recorder.width, recorder.height))
-
-        bar = tqdm(total=1, unit="tick", file=sys.stderr, disable=not progress,
-                   desc=f"{robot.name} {sim_kind}", mininterval=0.5, leave=True)
-
-        def on_tick(k: int, n: int) -> None:
-            if bar.total != n:
-                bar.total = n
-            if k % 50 == 0 or k == n - 1:
-                bar.update(k + 1 - bar.n)
-
-        log = run_closed_loop(robot, reference, sim, mpc, settings, duration=duration,
-                              latency=latency, on_tick=on_tick, on_frame=on_frame,
-                              frame_every=stride)
-        bar.close()
+            recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
+        bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
+                          disable=not progress)
+        observers = [o for o in (recorder, bar) if o is not None]
+        log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
+                  latency=latency, observers=observers)
         if recorder is not None:
             recorder.close()
             recorder = None
-        metrics = compute_metrics(log)
-        metrics.update(
-            target=robot.name, sim=sim_kind, reference=str(getattr(reference, "source", "")),
-            latency_s=latency,
-        )
-        (tmp / "metrics.json").write_text(json.dumps(json_safe(metrics), indent=2) + "\n")
-        log.save_npz(str(tmp / "log.npz"))
-        plot_tracking(log, tmp / "tracking.png", title=title or f"{robot.name} ({sim_kind})")
+        labels = RunLabels(target=robot.name, sim=sim_kind,
+                           reference=str(getattr(reference, "source", "")), latency_s=latency)
+        metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
+        write_metrics(tmp / "metrics.json", metrics)
+        write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
         out.mkdir(parents=True, exist_ok=True)
         for f in sorted(tmp.iterdir()):
             os.replace(f, out / f.name)
@@ -159,7 +146,8 @@ def execute(
     finally:
         if recorder is not None:
             recorder.close()
-        sim.close()
+        if bar is not None:
+            bar.close()
         shutil.rmtree(tmp, ignore_errors=True)
 
 
@@ -174,15 +162,16 @@ def run(args: argparse.Namespace) -> int:
     check_duration(args.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
                       settings=settings, latency=args.latency, video=args.video)
-    _print_summary(metrics, args.out)
+    print_summary(metrics, args.out)
     return 0
 
 
-def _print_summary(m: dict[str, Any], out: str | Path) -> None:
-    rms = m["rms"]
+def print_summary(m: Metrics, out: str | Path) -> None:
+    """The run's outcome on stdout, three lines."""
+    rms = m.rms.as_dict()
     parts = " ".join(f"{k}={v:.3f}" for k, v in rms.items() if v is not None)
-    state = f"FELL at {m['survived_s']:.2f} s ({m['fall_reason']})" if m["fell"] else "no fall"
-    print(f"{state}; survived {m['survived_s']:.2f}/{m['duration_s']:.2f} s; rms {parts}")
-    print(f"solve ms median {m['solve_ms']['median']:.2f} p90 {m['solve_ms']['p90']:.2f}"
-          f" max {m['solve_ms']['max']:.2f}; realtime factor {m['realtime_factor']:.2f}")
+    state = f"FELL at {m.survived_s:.2f} s ({m.fall_reason})" if m.fell else "no fall"
+    print(f"{state}; survived {m.survived_s:.2f}/{m.duration_s:.2f} s; rms {parts}")
+    print(f"solve ms median {m.solve_ms.median:.2f} p90 {m.solve_ms.p90:.2f}"
+          f" max {m.solve_ms.max:.2f}; realtime factor {m.realtime_factor:.2f}")
     print(f"wrote {out}")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from quadretarget.eval.commands import _common_arguments, _print_summary
+from quadretarget.eval.commands import add_run_arguments, print_summary
 
 DEMO_ROBOT = "mini_cheetah"
 DEMO_GAIT = "trot"
@@ -23,7 +23,7 @@ DEMO_TAIL = 0.5  # s
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="quadretarget-demo", metavar="DIR",
                         help="output directory (default: ./%(default)s)")
-    _common_arguments(parser)
+    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -43,5 +43,5 @@ def run(args: argparse.Namespace) -> int:
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,
                       settings=settings, latency=args.latency, video=args.video,
                       title=f"demo: {DEMO_GAIT} {DEMO_SPEED} m/s, {robot.name} ({args.sim})")
-    _print_summary(metrics, args.out)
+    print_summary(metrics, args.out)
     return 0

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadretarget.eval.closed_loop import ClosedLoopLog
-from quadretarget.eval.metrics import tracked_series
+from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.metrics import tracked_series
 
 _LABELS = {
     "vx": "vx [m/s]", "vy": "vy [m/s]", "z": "z [m]",

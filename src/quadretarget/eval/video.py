@@ -1,10 +1,17 @@
-"""Offscreen video of a closed-loop run: frames from ``Simulator.render`` into an mp4."""
+"""Offscreen video of a closed-loop run: frames from ``Simulator.render`` into an mp4
+(:class:`VideoRecorder`; :class:`VideoObserver` records a run as it goes)."""
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+from quadretarget.runtime.observers import Observer
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.sim import SimState, Simulator
 
 
 class VideoRecorder:
@@ -37,3 +44,23 @@ def frame_stride(control_dt: float, fps: float = 30.0) -> tuple[int, float]:
     exact frame rate that gives real-time playback."""
     stride = max(1, round(1.0 / (fps * control_dt)))
     return stride, 1.0 / (stride * control_dt)
+
+
+class VideoObserver(Observer):
+    """Closed-loop observer: every ``stride`` ticks (about 30 frames per simulated second)
+    a frame of the simulator into ``path`` (mp4)."""
+
+    def __init__(self, path: str | Path, control_dt: float) -> None:
+        self.stride, fps = frame_stride(control_dt)
+        self.recorder = VideoRecorder(path, fps)
+        self.sim: Simulator | None = None
+
+    def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
+        self.sim = sim
+
+    def on_tick(self, k: int, n: int, state: SimState) -> None:
+        if self.sim is not None and k % self.stride == 0:
+            self.recorder.add(self.sim.render(self.recorder.width, self.recorder.height))
+
+    def close(self) -> None:
+        self.recorder.close()

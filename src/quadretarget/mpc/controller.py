@@ -307,6 +307,7 @@ class HKDMPC:
         return Plan(
             t0=float(t), dt=self.dt, states=res.xs_plus.copy(), forces=forces,
             contacts=cN.copy(), footholds=footholds, status=res.status.value, solve_ms=ms,
+            schedule=self._reference.schedule,
         )
 
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.reference import ContactSchedule
 
 
 @dataclasses.dataclass(frozen=True)
@@ -29,6 +33,9 @@ class Plan:
         terminal swing foot projected to the ground.
       status: solver status name (``quadretarget.solver.SolveStatus`` value).
       solve_ms: wall time of the solve, ms.
+      schedule: the contact schedule the MPC planned on (its ``contacts`` are this
+        schedule at each node's middle); the low level and the closed loop take their
+        contact timing (swing windows, scheduled stance) from it.
     """
 
     t0: float
@@ -39,6 +46,7 @@ class Plan:
     footholds: np.ndarray
     status: str
     solve_ms: float
+    schedule: ContactSchedule
 
     @property
     def nodes(self) -> int:

@@ -1,0 +1,265 @@
+"""Tracking metrics of a closed-loop run (``metrics.json``), typed.
+
+Velocities are compared in the heading frame: the measured CoM velocity rotated by the
+measured yaw, the reference's by the reference's yaw (vx forward, vy left). Angles are
+compared with the yaw difference wrapped to (-pi, pi]. RMS over the ticks tracked.
+
+:class:`Metrics` is a retargeted run (``retarget``, ``demo``, a ``reproduce`` case),
+:class:`BaselineMetrics` the ``reproduce`` baseline (the source policy on the target).
+``to_json()`` gives each file's dictionary (keys in their order; numbers may be NaN,
+which the writers turn into null); ``summary()`` the ``summary.json`` entry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+
+from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.state import StateView
+
+RMS_KEYS = ("vx", "vy", "z", "roll", "pitch", "yaw")
+
+
+def heading_velocity(vel: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """(K, 2) [forward, left] velocity from world ``vel`` (K, 3) and heading ``yaw`` (K,)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.stack([c * vel[:, 0] + s * vel[:, 1], -s * vel[:, 0] + c * vel[:, 1]], axis=1)
+
+
+def tracked_series(log: ClosedLoopLog) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per RMS key the (measured, reference) series (K,) each, units m/s, m, rad."""
+    ref = StateView(log.ref_state)
+    v_meas = heading_velocity(log.com_vel, log.eul[:, 0])
+    v_ref = heading_velocity(ref.vel, ref.yaw)
+    yaw_ref = ref.yaw
+    yaw_meas = yaw_ref + np.angle(np.exp(1j * (log.eul[:, 0] - yaw_ref)))
+    return {
+        "vx": (v_meas[:, 0], v_ref[:, 0]),
+        "vy": (v_meas[:, 1], v_ref[:, 1]),
+        "z": (log.com[:, 2], ref.pos[:, 2]),
+        "roll": (log.eul[:, 2], ref.roll),
+        "pitch": (log.eul[:, 1], ref.pitch),
+        "yaw": (yaw_meas, yaw_ref),
+    }
+
+
+def _pct(a: np.ndarray, p: float) -> float:
+    return float(np.percentile(a, p)) if len(a) else float("nan")
+
+
+@dataclasses.dataclass(frozen=True)
+class Rms:
+    """RMS tracking errors (None: no tick tracked): vx, vy m/s (heading frame), z m (CoM
+    height), roll, pitch, yaw rad."""
+
+    vx: float | None
+    vy: float | None
+    z: float | None
+    roll: float | None
+    pitch: float | None
+    yaw: float | None
+
+    @classmethod
+    def none(cls) -> Rms:
+        return cls(None, None, None, None, None, None)
+
+    def as_dict(self) -> dict[str, float | None]:
+        return {k: getattr(self, k) for k in RMS_KEYS}
+
+
+@dataclasses.dataclass(frozen=True)
+class SolveStats:
+    """MPC solve wall times, ms: the running solves' median, p90, max, mean (the initial,
+    cold one apart: ``initial``); ``count`` solves in all, ``failed`` not accepted."""
+
+    median: float
+    p90: float
+    max: float
+    mean: float
+    initial: float
+    count: int
+    failed: int
+
+    def as_dict(self) -> dict[str, float | int]:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True)
+class RunLabels:
+    """What ran: target robot name, simulator (``mujoco`` / ``pybullet``), the reference's
+    source (path or description), the fixed policy lag in s (None: the measured solve time)."""
+
+    target: str
+    sim: str
+    reference: str
+    latency_s: float | None
+
+
+@dataclasses.dataclass(frozen=True)
+class CaseInfo:
+    """A ``reproduce`` case: the source policy, its roll-out and the reference adjustment.
+
+    policy, motion: paths; velocity_scale, height_scale (None: the robots' height ratio),
+    max_height m (None: no cap); lead_time_s: the reference's stand and blend-in, s;
+    rollout_steps, rollout_fell, rollout_wall_s (s); source_offset_s: roll-out time of
+    reference time 0, s.
+    """
+
+    case: str
+    source: str
+    policy: str
+    motion: str
+    velocity_scale: float
+    height_scale: float | None
+    max_height: float | None
+    lead_time_s: float
+    rollout_steps: int
+    rollout_fell: bool
+    rollout_wall_s: float
+    source_offset_s: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Metrics:
+    """The metrics of one retargeted closed-loop run.
+
+    fell, fall_reason; survived_s, duration_s (s, rounded to 0.1 ms); rms; solve_ms;
+    realtime_factor: simulated / wall time (``reproduce``: rendering excluded); sim_s,
+    wall_s: simulated and wall time of the loop, s. ``run``: what ran (None: unlabelled);
+    ``render_s``: wall time spent rendering, s (``reproduce``); ``case``: the
+    ``reproduce`` case.
+    """
+
+    fell: bool
+    fall_reason: str
+    survived_s: float
+    duration_s: float
+    rms: Rms
+    solve_ms: SolveStats
+    realtime_factor: float
+    sim_s: float
+    wall_s: float
+    run: RunLabels | None = None
+    render_s: float | None = None
+    case: CaseInfo | None = None
+
+    @classmethod
+    def from_log(cls, log: ClosedLoopLog) -> Metrics:
+        """The metrics of ``log`` (unlabelled; add ``run`` etc. with ``dataclasses.replace``)."""
+        rms: dict[str, float | None] = {}
+        for key, (meas, ref) in tracked_series(log).items():
+            rms[key] = float(np.sqrt(np.mean((meas - ref) ** 2))) if len(meas) else None
+        ms = np.asarray(log.solve_ms, dtype=float)
+        running = ms[1:] if len(ms) > 1 else ms  # the first, initial solve is reported apart
+        solve = SolveStats(
+            median=_pct(running, 50),
+            p90=_pct(running, 90),
+            max=float(running.max()) if len(running) else float("nan"),
+            mean=float(running.mean()) if len(running) else float("nan"),
+            initial=float(ms[0]) if len(ms) else float("nan"),
+            count=int(len(ms)),
+            failed=int(np.count_nonzero(~np.asarray(log.solve_ok, dtype=bool))),
+        )
+        return cls(
+            fell=bool(log.fell),
+            fall_reason=str(log.fall_reason),
+            survived_s=round(float(log.survived_s), 4),
+            duration_s=round(float(log.duration_s), 4),
+            rms=Rms(**rms),
+            solve_ms=solve,
+            realtime_factor=float(log.sim_s / log.wall_s) if log.wall_s > 0 else math.inf,
+            sim_s=round(float(log.sim_s), 4),
+            wall_s=float(log.wall_s),
+        )
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``metrics.json`` dictionary."""
+        out: dict[str, Any] = {
+            "fell": self.fell,
+            "fall_reason": self.fall_reason,
+            "survived_s": self.survived_s,
+            "duration_s": self.duration_s,
+            "rms": self.rms.as_dict(),
+            "solve_ms": self.solve_ms.as_dict(),
+            "realtime_factor": self.realtime_factor,
+            "sim_s": self.sim_s,
+            "wall_s": self.wall_s,
+        }
+        if self.run is not None:
+            out.update(target=self.run.target, sim=self.run.sim,
+                       reference=self.run.reference, latency_s=self.run.latency_s)
+        if self.render_s is not None:
+            out["render_s"] = self.render_s
+        if self.case is not None:
+            out.update(dataclasses.asdict(self.case))
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` entry."""
+        return {
+            "fell": self.fell,
+            "fall_reason": self.fall_reason,
+            "survived_s": self.survived_s,
+            "duration_s": self.duration_s,
+            "rms": self.rms.as_dict(),
+            "solve_ms": {"median": self.solve_ms.median, "p90": self.solve_ms.p90},
+            "realtime_factor": self.realtime_factor,
+            "sim": self.run.sim if self.run is not None else None,
+        }
+
+
+@dataclasses.dataclass(frozen=True)
+class BaselineMetrics:
+    """The ``reproduce`` baseline: the source policy run directly on the target.
+
+    fell, fall_reason, survived_s, duration_s (s, rounded to 0.1 ms); realtime_factor
+    (None: no wall time); case, source, target, sim (``pybullet``), policy, motion;
+    max_abs_roll_deg, max_abs_pitch_deg, min_height_m (base height); and
+    snapshot_replay_height_dev_m, the largest base-height difference, m, between the run
+    and the poses the snapshots replay.
+    """
+
+    fell: bool
+    fall_reason: str
+    survived_s: float
+    duration_s: float
+    realtime_factor: float | None
+    case: str
+    source: str
+    target: str
+    sim: str
+    policy: str
+    motion: str
+    max_abs_roll_deg: float
+    max_abs_pitch_deg: float
+    min_height_m: float
+    snapshot_replay_height_dev_m: float
+
+    def to_json(self) -> dict[str, Any]:
+        """The ``metrics.json`` dictionary (no tracking: RMS and solve times null)."""
+        out = dataclasses.asdict(self)
+        head = {k: out.pop(k) for k in ("fell", "fall_reason", "survived_s", "duration_s")}
+        return {
+            **head,
+            "rms": Rms.none().as_dict(),
+            "solve_ms": {"median": None, "p90": None},
+            **{"realtime_factor": out.pop("realtime_factor")},
+            **out,
+        }
+
+    def summary(self) -> dict[str, Any]:
+        """The ``summary.json`` entry."""
+        return {
+            "fell": self.fell,
+            "fall_reason": self.fall_reason,
+            "survived_s": self.survived_s,
+            "duration_s": self.duration_s,
+            "rms": Rms.none().as_dict(),
+            "solve_ms": {"median": None, "p90": None},
+            "realtime_factor": self.realtime_factor,
+            "sim": self.sim,
+        }

@@ -1,0 +1,226 @@
+"""The receding-horizon closed loop: stand-up, then HKD-MPC replans and the 500 Hz low level.
+
+Timing (shared/facts/hkd-mpc.md, "MPC timing"): the loop ticks every ``control_dt`` (2 ms);
+every ``replan_ticks`` ticks (22 ms) it requests a plan from the state measured at that
+tick, at reference time ``t``. The plan is applied from ``t + lag``: ``lag`` is the solve's
+measured wall time (the paper's "policy lag") or, for reproducible runs, a fixed latency;
+until then the previous plan stays in use. The low level reads the plan entry for the
+current time (``plan.at(t)``), so entries that expired while solving are skipped. While a
+solve is in flight no new request is made. A failed solve (or one with non-finite numbers)
+keeps the previous plan; a non-finite torque is replaced by the last finite one.
+
+Contact timing has one source, the plan in use: the low level takes its swing windows
+from ``plan.schedule`` and the per-tick scheduled ``stance`` is ``plan.schedule`` at ``t``.
+
+Reference time ``t = 0`` is the first MPC tick; the stand-up runs at negative times.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quadretarget.control.fall import detect_fall
+from quadretarget.control.lowlevel import LowLevelController
+from quadretarget.control.settings import ControlSettings
+from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.state import NX
+from quadretarget.runtime.measure import com_state, controller_state, start_pose
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.mpc.plan import Plan
+    from quadretarget.reference import Reference
+    from quadretarget.robots import Robot
+    from quadretarget.runtime.controller import Controller
+    from quadretarget.runtime.observers import Observer
+    from quadretarget.sim import SimState, Simulator
+
+
+def plan_ok(plan: Plan) -> bool:
+    """A plan is usable unless the solver flagged non-finite numbers or it holds any.
+
+    (A failed line search or regularization returns the last accepted iterate: usable.)
+    """
+    if str(getattr(plan, "status", "")).lower() == "nonfinite":
+        return False
+    return bool(np.all(np.isfinite(plan.forces)) and np.all(np.isfinite(plan.footholds)))
+
+
+class _Recorder:
+    """Per-tick arrays of the tracking part, pre-sized to ``n`` ticks."""
+
+    def __init__(self, n: int) -> None:
+        self.n = 0
+        self.a = {
+            "time": np.zeros(n), "com": np.zeros((n, 3)), "com_vel": np.zeros((n, 3)),
+            "eul": np.zeros((n, 3)), "omega": np.zeros((n, 3)), "base_pos": np.zeros((n, 3)),
+            "q": np.zeros((n, 12)), "qd": np.zeros((n, 12)), "tau": np.zeros((n, 12)),
+            "foot_contact": np.zeros((n, 4), bool), "stance": np.zeros((n, 4), bool),
+            "ref_state": np.zeros((n, NX)), "plan_age": np.zeros(n),
+        }
+
+    def add(self, **values: Any) -> None:
+        for k, v in values.items():
+            self.a[k][self.n] = v
+        self.n += 1
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: v[: self.n].copy() for k, v in self.a.items()}
+
+
+class Runner:
+    """One closed-loop run of ``controller`` + the low level on ``sim`` along ``reference``.
+
+    ``controller``: ``contact_at(t)``, ``solve(t, x) -> Plan`` (``quadretarget.mpc.HKDMPC``).
+    ``latency``: fixed policy lag, s; None uses each solve's measured wall time.
+    ``observers``: :class:`~quadretarget.runtime.observers.Observer` hooks. The runner owns
+    its low level, and through it the robot's :class:`~quadretarget.control.WholeBody`.
+    """
+
+    def __init__(
+        self, robot: Robot, reference: Reference, sim: Simulator, controller: Controller,
+        settings: ControlSettings, latency: float | None = None,
+        observers: Sequence[Observer] = (),
+    ) -> None:
+        self.dt = settings.control_dt
+        if abs(sim.control_dt - self.dt) > 1e-12:
+            raise ValueError(f"simulator control_dt {sim.control_dt} != settings {self.dt}")
+        self.robot, self.reference, self.sim = robot, reference, sim
+        self.controller, self.settings = controller, settings
+        self.latency = latency
+        self.observers = tuple(observers)
+        self.low = LowLevelController(robot, settings)
+        self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
+        # per-run state, set by run()
+        self.plan: Plan | None = None
+        self.plan_t = 0.0
+        self.pending: tuple[float, float, Plan] | None = None  # (apply_from, requested_at, plan)
+        self.replan_t: list[float] = []
+        self.solve_ms: list[float] = []
+        self.solve_ok: list[bool] = []
+
+    # ------------------------------------------------------------------ ticks
+
+    def _replan(self, t: float, state: SimState) -> str:
+        """Request a plan at ``t``; returns a fall reason if the initial solve failed."""
+        planned = self.plan if self.settings.swing_joint_state == "planned" else None
+        x = controller_state(self.controller, self.low.body, state, t, planned)
+        w0 = _time.perf_counter()
+        new = self.controller.solve(t, x)
+        ms = (_time.perf_counter() - w0) * 1e3
+        ok = plan_ok(new)
+        self.replan_t.append(t)
+        self.solve_ms.append(ms)
+        self.solve_ok.append(ok)
+        for obs in self.observers:
+            obs.on_plan(t, new, ok)
+        if self.plan is None:  # the initial solve runs during the stand-up hold
+            if not ok:
+                return "the initial MPC solve failed"
+            self.plan, self.plan_t = new, t
+        elif ok:
+            lag = ms * 1e-3 if self.latency is None else float(self.latency)
+            self.pending = (t + lag, t, new)
+        return ""
+
+    def _track(self, i: int, state: SimState, rec: _Recorder) -> tuple[np.ndarray | None, str]:
+        """Tracking tick ``i``: (torque, fall reason); torque None if the run must stop."""
+        t = i * self.dt
+        if i % self.settings.replan_ticks == 0 and self.pending is None:
+            reason = self._replan(t, state)
+            if reason:
+                return None, reason
+        if self.pending is not None and t + 1e-12 >= self.pending[0]:
+            self.plan, self.plan_t = self.pending[2], self.pending[1]
+            self.pending = None
+        plan = self.plan
+        assert plan is not None  # the initial solve at i = 0 set it or stopped the run
+        stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
+        tau = self.low.track_torque(t, state, plan, stance)
+        com, vel = com_state(self.low.body, state)
+        rec.add(
+            time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
+            base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,
+            foot_contact=state.foot_contact, stance=stance,
+            ref_state=self.reference.state24_at(t), plan_age=t - self.plan_t,
+        )
+        return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""
+
+    # ------------------------------------------------------------------ run
+
+    def run(self, duration: float | None = None) -> ClosedLoopLog:
+        """Stand up, then track the reference for ``duration`` s (default: its length)."""
+        dt, sim, settings = self.dt, self.sim, self.settings
+        total = float(self.reference.duration) if duration is None else float(duration)
+        n_track = int(round(total / dt))
+        n_all = self.n_stand + n_track
+        q_start = np.tile(np.asarray(settings.stand.start_q, dtype=float), 4)
+        base_pos, eul = start_pose(self.robot, self.reference, q_start)
+        sim.reset(base_pos, eul, q_start)
+        self.plan, self.plan_t, self.pending = None, 0.0, None
+        self.replan_t, self.solve_ms, self.solve_ok = [], [], []
+        rec = _Recorder(n_track)
+        for obs in self.observers:
+            obs.on_start(sim, self.n_stand, n_all)
+        fell, reason = False, ""
+        tau_prev = np.zeros(12)
+        wall0 = _time.perf_counter()
+        for k in range(n_all):
+            state = sim.state()
+            if k < self.n_stand:
+                tau = self.low.stand_torque(k * dt, state, q_start)
+                reason = detect_fall(state, self.robot.nominal_height, settings.fall,
+                                     check_height=False) or ""
+            else:
+                tau_or_none, reason = self._track(k - self.n_stand, state, rec)
+                if tau_or_none is None:
+                    fell = True
+                    break
+                tau = tau_or_none
+            if reason:
+                fell = True
+                break
+            if not np.all(np.isfinite(tau)):
+                tau = tau_prev
+            tau_prev = tau
+            for obs in self.observers:
+                obs.on_tick(k, n_all, state)
+            sim.step(tau)
+        wall = _time.perf_counter() - wall0
+        log = self._log(rec, fell, reason, total, wall)
+        for obs in self.observers:
+            obs.on_end(log)
+        return log
+
+    def _log(self, rec: _Recorder, fell: bool, reason: str, total: float,
+             wall: float) -> ClosedLoopLog:
+        arrays = rec.arrays()
+        dt = self.dt
+        survived = float(arrays["time"][-1] + dt) if rec.n and not fell else (
+            float(arrays["time"][-1]) if rec.n else 0.0
+        )
+        return ClosedLoopLog(
+            **arrays,
+            replan_time=np.array(self.replan_t), solve_ms=np.array(self.solve_ms),
+            solve_ok=np.array(self.solve_ok, dtype=bool),
+            fell=fell, fall_reason=reason or "", survived_s=survived, duration_s=total,
+            wall_s=wall, sim_s=self.sim.time,
+        )
+
+
+def run_closed_loop(
+    robot: Robot,
+    reference: Reference,
+    sim: Simulator,
+    controller: Controller,
+    settings: ControlSettings,
+    duration: float | None = None,
+    latency: float | None = None,
+    observers: Sequence[Observer] = (),
+) -> ClosedLoopLog:
+    """Stand up, then track ``reference`` for ``duration`` s (default: its length):
+    :meth:`Runner.run` of a new :class:`Runner`."""
+    return Runner(robot, reference, sim, controller, settings, latency, observers).run(duration)

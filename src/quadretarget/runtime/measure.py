@@ -1,0 +1,99 @@
+"""The MPC's measured state from the simulator, and the start pose of a run.
+
+States are HKD states, layout :mod:`quadretarget.core.state`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from quadretarget.core import state as S
+from quadretarget.robots.kinematics import foot_positions
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.control.wholebody import WholeBody
+    from quadretarget.mpc.plan import Plan
+    from quadretarget.reference import Reference
+    from quadretarget.robots import Robot
+    from quadretarget.runtime.controller import Controller
+    from quadretarget.sim import SimState
+
+
+def com_state(body: WholeBody, state: SimState) -> tuple[np.ndarray, np.ndarray]:
+    """Whole-body CoM position (3,) and velocity (3,), world, from the full configuration.
+
+    The MPC's rigid body is the whole robot, so its state is the true CoM of the current
+    configuration (:meth:`WholeBody.com`), not the nominal-stance ``robot.com_offset``
+    point of the base. ``body``: the robot's Pinocchio model (the caller owns it).
+    """
+    return body.com(state.base_pos, state.R, state.base_vel, state.omega, state.q, state.qd)
+
+
+def measured_state(body: WholeBody, state: SimState, stance: np.ndarray) -> np.ndarray:
+    """(24,) HKD state from the simulator.
+
+    CoM and its velocity: the whole-body ones (:func:`com_state`); ``omega``: the base's.
+    Per leg the world foot position (full FK) when ``stance`` (4,) says stance, else the
+    joint angles (shared/facts/hkd-mpc.md, "Model").
+    """
+    com, vel = com_state(body, state)
+    legs = S.leg_coordinates(stance, state.foot_pos, state.q)
+    return S.pack(state.eul, com, state.omega, vel, legs)
+
+
+def planned_swing_joints(plan: Plan | None, t: float, leg: int) -> np.ndarray | None:
+    """(3,) joint angles of swing leg ``leg`` at ``t`` in ``plan`` (linear between nodes),
+    or None where the plan does not have it swinging then."""
+    if plan is None:
+        return None
+    u = (t - float(plan.t0)) / float(plan.dt)
+    k = int(np.floor(u + 1e-9))
+    n = len(plan.contacts)
+    if k < 0 or k >= n or plan.contacts[k, leg]:
+        return None
+    j = S.leg(leg)
+    a = np.asarray(plan.states[k, j], dtype=float)
+    if k + 1 < n and plan.contacts[k + 1, leg]:
+        return a  # touches down at the next node: its entry holds a foot position
+    b = np.asarray(plan.states[k + 1, j], dtype=float)
+    return a + (b - a) * min(max(u - k, 0.0), 1.0)
+
+
+def controller_state(
+    controller: Controller, body: WholeBody, state: SimState, t: float,
+    plan: Plan | None = None,
+) -> np.ndarray:
+    """The controller's measured state at ``t``: stance flags as its node 0 expects them.
+
+    With ``plan`` (the plan in use), a swinging leg's joint angles are the plan's own
+    prediction for ``t`` instead of the measured ones: the low level swings the foot along
+    its own curve, not the MPC's joint plan, so measured swing angles feed back a foot
+    that the MPC then tries to bring down (by lowering the body) for its touchdown.
+    """
+    contact = np.asarray(controller.contact_at(t), dtype=bool)
+    x = measured_state(body, state, contact)
+    if plan is not None:
+        for leg in np.flatnonzero(~contact):
+            q = planned_swing_joints(plan, t, int(leg))
+            if q is not None:
+                x[S.leg(int(leg))] = q
+    return x
+
+
+def start_pose(
+    robot: Robot, reference: Reference, q_start: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Base position (3,) and eul (3,) that put the feet of pose ``q_start`` on the ground
+    under the reference's first CoM position and heading."""
+    feet = foot_positions(robot, q_start)
+    yaw = float(reference.eul[0, 0])
+    eul = np.array([yaw, 0.0, 0.0])
+    c, s = math.cos(yaw), math.sin(yaw)
+    off = np.asarray(robot.com_offset, dtype=float)
+    off_w = np.array([c * off[0] - s * off[1], s * off[0] + c * off[1]])
+    z = float(robot.foot_radius) - float(feet[:, 2].min()) + 1e-3
+    xy = np.asarray(reference.pos[0, :2], dtype=float) - off_w
+    return np.array([xy[0], xy[1], z]), eul

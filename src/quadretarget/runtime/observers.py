@@ -1,0 +1,61 @@
+"""Hooks into the closed loop: what progress bars, video and snapshots watch.
+
+The runner calls, in this order: ``on_start`` once after the simulator is reset;
+``on_plan`` after every MPC solve; ``on_tick`` every control tick that is stepped, after
+the torque is known and before the simulator steps (``state`` is the state that tick's
+torque was computed from, so a frame rendered here shows it); ``on_end`` once with the log
+(not after an exception). Ticks ``k`` count from the start of the stand-up: ``k -
+n_stand`` is the tracking tick, at reference time ``(k - n_stand) * control_dt``.
+Observers only watch: they must not step or reset the simulator.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import TYPE_CHECKING, Protocol
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.core.log import ClosedLoopLog
+    from quadretarget.mpc.plan import Plan
+    from quadretarget.sim import SimState, Simulator
+
+
+class Observer(Protocol):
+    """Closed-loop hooks; subclasses override the ones they need (the others do nothing)."""
+
+    def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
+        """The run begins: ``n_stand`` stand-up ticks, then tracking; ``n_ticks`` in all."""
+
+    def on_tick(self, k: int, n: int, state: SimState) -> None:
+        """Tick ``k`` of ``n`` is about to be stepped from ``state``."""
+
+    def on_plan(self, t: float, plan: Plan, accepted: bool) -> None:
+        """A solve requested at reference time ``t`` returned ``plan`` (``accepted``: it
+        will be used)."""
+
+    def on_end(self, log: ClosedLoopLog) -> None:
+        """The run ended (tracked to the end, fell, or the initial solve failed)."""
+
+
+class ProgressBar(Observer):
+    """A tqdm bar of control ticks on stderr, updated every ``every`` ticks."""
+
+    def __init__(self, desc: str, every: int = 50, leave: bool = True,
+                 disable: bool = False) -> None:
+        from tqdm import tqdm
+
+        self.every = int(every)
+        self.bar = tqdm(total=1, unit="tick", file=sys.stderr, disable=disable, desc=desc,
+                        mininterval=0.5, leave=leave)
+
+    def on_tick(self, k: int, n: int, state: SimState) -> None:
+        if self.bar.total != n:
+            self.bar.total = n
+        if k % self.every == 0 or k == n - 1:
+            self.bar.update(k + 1 - self.bar.n)
+
+    def close(self) -> None:
+        self.bar.close()
+
+    def on_end(self, log: ClosedLoopLog) -> None:
+        self.close()
