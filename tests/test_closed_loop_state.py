@@ -1,4 +1,5 @@
-"""The MPC's measured state in the closed loop: swing-leg joint angles from the plan."""
+"""The MPC's measured state in the closed loop: swing-leg joint angles from the plan; the
+low level's contact timing from the plan's schedule."""
 
 from __future__ import annotations
 
@@ -35,3 +36,38 @@ def test_planned_swing_joints_none_where_the_plan_has_the_leg_standing():
     assert planned_swing_joints(plan, 0.9, 0) is None  # before the plan
     assert planned_swing_joints(plan, 2.0, 0) is None  # after it
     assert planned_swing_joints(None, 1.015, 0) is None
+
+
+def test_the_low_level_takes_its_swing_windows_from_the_plans_schedule():
+    """One contact timing: the same state and stance flags, two plans that differ only in
+    their schedule; leg 0 swings only under the plan whose schedule has it swinging."""
+    from quadretarget.control.lowlevel import LowLevelController
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.reference import ContactSchedule
+    from quadretarget.robots import get_robot
+    from quadretarget.sim import make_simulator
+
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    swing0 = np.ones((3, 4), bool)
+    swing0[1, 0] = False  # leg 0 swings over [0.1, 0.3)
+    schedules = {
+        "swing": ContactSchedule(swing0, np.array([0.0, 0.1, 0.3]), np.array([0.1, 0.3, 1.0])),
+        "stand": ContactSchedule(np.ones((1, 4), bool), np.array([0.0]), np.array([1.0])),
+    }
+    sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
+    try:
+        sim.reset(np.array([0.0, 0.0, robot.nominal_height]), np.zeros(3), robot.nominal_q)
+        state = sim.state()
+    finally:
+        sim.close()
+    stance = np.array([False, True, True, True])
+    targets = {}
+    for name, schedule in schedules.items():
+        plan = SimpleNamespace(forces=np.zeros((1, 4, 3)), footholds=state.foot_pos.copy(),
+                               schedule=schedule, at=lambda t: 0)
+        low = LowLevelController(robot, settings)
+        low.track_torque(0.2, state, plan, stance)
+        targets[name] = low.last_swing_target[0].copy()
+    assert np.all(np.isfinite(targets["swing"]))  # a swing target was computed
+    assert np.all(np.isnan(targets["stand"]))  # no swing window: held as stance
