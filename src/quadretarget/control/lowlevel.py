@@ -40,9 +40,14 @@ if TYPE_CHECKING:  # pragma: no cover
 class PlanLike(Protocol):
     """What the low level reads from an MPC plan (``quadretarget.mpc.Plan``)."""
 
-    forces: np.ndarray  # (N, 4, 3) world ground reaction forces, N
-    footholds: np.ndarray  # (4, 3) world next-touchdown foot positions, m
-    schedule: ContactSchedule  # the schedule the plan was made on: the swing windows
+    @property
+    def forces(self) -> np.ndarray: ...  # (N, 4, 3) world ground reaction forces, N
+
+    @property
+    def footholds(self) -> np.ndarray: ...  # (4, 3) world next-touchdown foot positions, m
+
+    @property
+    def schedule(self) -> ContactSchedule: ...  # the plan's schedule: the swing windows
 
     def at(self, t: float) -> int: ...
 

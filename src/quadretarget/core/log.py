@@ -58,4 +58,4 @@ class ClosedLoopLog:
         """Write every field to ``path`` (.npz; strings and scalars as 0-d arrays)."""
         data = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
         with open(path, "wb") as fh:
-            np.savez_compressed(fh, **data)
+            np.savez_compressed(fh, **data)  # type: ignore[arg-type]

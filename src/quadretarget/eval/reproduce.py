@@ -225,8 +225,9 @@ class _CaseFrames(Observer):
         if not (want_snap or want_video):
             return
         r0 = _time.perf_counter()
-        self.sim.render_shadows = want_snap  # video frames without: 2.5x faster
-        img = self.sim.render(*self.size)
+        sim: Any = self.sim  # MuJoCo's renderer has the shadow switch
+        sim.render_shadows = want_snap  # video frames without: 2.5x faster
+        img = sim.render(*self.size)
         if want_snap:
             self.frames[self.snap_k[i]] = img
         if self.recorder is not None and want_video:
@@ -311,7 +312,7 @@ def track_reference(
                                      for t in snap_t]))
         rows.append((f"target: {cat.target} ({cat.sim})",
                      [frames.frames.get(j, fell_note) for j in range(len(snap_t))]))
-        compose_snapshots(rows, snap_t, folder / "snapshots.png", title=title)
+        compose_snapshots(rows, [float(t) for t in snap_t], folder / "snapshots.png", title=title)
         metrics = dataclasses.replace(
             metrics, render_s=frames.render_s + _time.perf_counter() - r0)
         write_metrics(folder / "metrics.json", metrics)
@@ -382,8 +383,8 @@ def run_baseline_case(
                 recorder.close()
     finally:
         replay.close()
-    compose_snapshots([(f"{cat.target} (PyBullet)", frames)], snap_t, folder / "snapshots.png",
-                      title=case.title + (f"; falls at {fell_at:.2f} s" if fell_at else ""))
+    compose_snapshots([(f"{cat.target} (PyBullet)", frames)], [float(t) for t in snap_t],
+                      folder / "snapshots.png", title=case.title + (f"; falls at {fell_at:.2f} s" if fell_at else ""))
     metrics = BaselineMetrics(
         fell=bool(res.fell),
         fall_reason=res.fell_reason,

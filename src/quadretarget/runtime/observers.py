@@ -25,16 +25,20 @@ class Observer(Protocol):
 
     def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
         """The run begins: ``n_stand`` stand-up ticks, then tracking; ``n_ticks`` in all."""
+        return None
 
     def on_tick(self, k: int, n: int, state: SimState) -> None:
         """Tick ``k`` of ``n`` is about to be stepped from ``state``."""
+        return None
 
     def on_plan(self, t: float, plan: Plan, accepted: bool) -> None:
         """A solve requested at reference time ``t`` returned ``plan`` (``accepted``: it
         will be used)."""
+        return None
 
     def on_end(self, log: ClosedLoopLog) -> None:
         """The run ended (tracked to the end, fell, or the initial solve failed)."""
+        return None
 
 
 class ProgressBar(Observer):
@@ -42,7 +46,7 @@ class ProgressBar(Observer):
 
     def __init__(self, desc: str, every: int = 50, leave: bool = True,
                  disable: bool = False) -> None:
-        from tqdm import tqdm
+        from tqdm import tqdm  # type: ignore[import-untyped]
 
         self.every = int(every)
         self.bar = tqdm(total=1, unit="tick", file=sys.stderr, disable=disable, desc=desc,
