@@ -384,7 +384,8 @@ def run_baseline_case(
     finally:
         replay.close()
     compose_snapshots([(f"{cat.target} (PyBullet)", frames)], [float(t) for t in snap_t],
-                      folder / "snapshots.png", title=case.title + (f"; falls at {fell_at:.2f} s" if fell_at else ""))
+                      folder / "snapshots.png",
+                      title=case.title + (f"; falls at {fell_at:.2f} s" if fell_at else ""))
     metrics = BaselineMetrics(
         fell=bool(res.fell),
         fall_reason=res.fell_reason,
