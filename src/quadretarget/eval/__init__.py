@@ -1,3 +1,4 @@
-"""Closed-loop evaluation: the receding-horizon runner, metrics, plots, video and the
-``retarget`` / ``demo`` commands (:mod:`.closed_loop`, :mod:`.metrics`, :mod:`.plots`,
-:mod:`.video`, :mod:`.commands`, :mod:`.demo`)."""
+"""Experiments and their evidence: the ``retarget`` / ``demo`` commands (:mod:`.commands`,
+:mod:`.demo`) and ``reproduce`` (:mod:`.reproduce` over the case catalogue
+:mod:`.catalogue`, the report :mod:`.report`, the README section :mod:`.readme`), plots,
+video and snapshots. The closed loop itself is :mod:`quadretarget.runtime`."""
