@@ -12,10 +12,10 @@ from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController, LowLevelModel, swing_intervals
 from quadretarget.control.settings import load_control_settings
 from quadretarget.core import state as hkd_state
-from quadretarget.eval.closed_loop import com_state, measured_state, start_pose
 from quadretarget.reference import ContactSchedule
 from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
+from quadretarget.runtime.measure import com_state, measured_state, start_pose
 from quadretarget.sim import make_simulator
 
 
@@ -24,9 +24,10 @@ def _skew(v):
 
 
 class _ForcePlan:
-    """One-entry plan whose stance forces the test sets each tick."""
+    """One-entry plan on ``schedule`` whose stance forces the test sets each tick."""
 
-    def __init__(self):
+    def __init__(self, schedule):
+        self.schedule = schedule
         self.forces = np.zeros((1, 4, 3))
         self.footholds = np.zeros((4, 3))
 
@@ -34,9 +35,9 @@ class _ForcePlan:
         return 0
 
 
-def _balance_forces(robot, state, z_des):
+def _balance_forces(robot, body, state, z_des):
     """World GRFs (4,3) by least-squares wrench distribution: PD on CoM height and attitude."""
-    com, vel = com_state(robot, state)
+    com, vel = com_state(body, state)
     m = robot.total_mass
     force = m * np.array([-20 * vel[0], -20 * vel[1], 9.81 + 100 * (z_des - com[2]) - 10 * vel[2]])
     torque = state.R @ (np.array([-60 * state.eul[2], -60 * state.eul[1], 0.0]) - 5 * state.omega)
@@ -52,7 +53,7 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
     robot = get_robot("mini_cheetah")
     settings = load_control_settings()
     stand_all = ContactSchedule(np.ones((1, 4), bool), np.array([0.0]), np.array([10.0]))
-    low = LowLevelController(robot, settings, stand_all)
+    low = LowLevelController(robot, settings)
     q0 = np.tile(settings.stand.start_q, 4)
     ref = make_gait(robot, "trot", duration=1.0)
     base, eul = start_pose(robot, ref, q0)
@@ -68,19 +69,19 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
         assert np.allclose(state.q, robot.nominal_q, atol=0.1)  # PD sag under load
         assert abs(state.base_pos[2] - robot.nominal_height) < 0.015
         assert state.foot_contact.all()
-        plan, z_des = _ForcePlan(), 0.25
+        plan, z_des = _ForcePlan(stand_all), 0.25
         for k in range(500):
             state = sim.state()
-            plan.forces[0] = _balance_forces(robot, state, z_des)
+            plan.forces[0] = _balance_forces(robot, low.body, state, z_des)
             tau = low.track_torque(k * settings.control_dt, state, plan, np.ones(4, bool))
             assert np.all(np.isfinite(tau))
             sim.step(tau)
         state = sim.state()
-        com, vel = com_state(robot, state)
+        com, vel = com_state(low.body, state)
         assert abs(com[2] - z_des) < 0.015
         assert np.all(np.abs(state.eul[1:]) < 0.03) and np.linalg.norm(vel) < 0.05
         assert detect_fall(state, robot.nominal_height, settings.fall) is None
-        x = measured_state(robot, state, np.array([True, False, True, False]))
+        x = measured_state(low.body, state, np.array([True, False, True, False]))
         assert np.allclose(x[hkd_state.leg(0)], state.foot_pos[0])  # stance: the foot
         assert np.allclose(x[hkd_state.leg(1)], state.q.reshape(4, 3)[1])  # swing: the joints
     finally:
@@ -134,7 +135,8 @@ def test_fall_detector():
 class _SwingPlan:
     """One-entry plan with given footholds and the static vertical split as forces."""
 
-    def __init__(self, robot, footholds):
+    def __init__(self, robot, footholds, schedule):
+        self.schedule = schedule
         self.forces = np.zeros((1, 4, 3))
         self.forces[0, :, 2] = robot.total_mass * 9.81 / 4
         self.footholds = np.asarray(footholds, dtype=float)
@@ -152,7 +154,7 @@ def _trot_inputs(robot, n):
     finally:
         sim.close()
     ref = make_gait(robot, "trot", duration=1.0)
-    plan = _SwingPlan(robot, state.foot_pos + np.array([0.05, 0.0, 0.0]))
+    plan = _SwingPlan(robot, state.foot_pos + np.array([0.05, 0.0, 0.0]), ref.schedule)
     times = [0.45 + k * 0.002 for k in range(n)]  # stand, then a swing of each diagonal
     return state, ref, plan, times
 
@@ -162,7 +164,7 @@ def test_one_model_serves_independent_runs():
     settings = load_control_settings()
     state, ref, plan, times = _trot_inputs(robot, 150)
     model = LowLevelModel(robot, settings)
-    a, b = model.create_data(ref.schedule), model.create_data(ref.schedule)
+    a, b = model.create_data(), model.create_data()
     kp = model.swing_kp.copy()
     # interleaved: run a one tick ahead of b, on the same model
     ta, tb = [], []
@@ -172,7 +174,7 @@ def test_one_model_serves_independent_runs():
             tp = times[k - 1]
             tb.append(model.track_torque(b, tp, state, plan, ref.contact_at(tp)))
     # a wrapper of its own (own model and data) gives the same torques, bit for bit
-    alone = LowLevelController(robot, settings, ref.schedule)
+    alone = LowLevelController(robot, settings)
     tc = [alone.track_torque(t, state, plan, ref.contact_at(t)) for t in times]
     assert all(np.array_equal(x, y) for x, y in zip(ta, tc))
     assert all(np.array_equal(x, y) for x, y in zip(tb, tc[:-1]))
@@ -182,7 +184,7 @@ def test_one_model_serves_independent_runs():
     assert np.all(np.isfinite(a.last_swing_target[swung]))
     assert np.allclose(a.last_swing_target[swung, :2], plan.footholds[swung, :2])
     assert np.array_equal(model.swing_kp, kp)
-    fresh = model.create_data(ref.schedule)
+    fresh = model.create_data()
     assert np.all(np.isneginf(fresh.t1)) and np.all(np.isnan(fresh.last_swing_target))
 
 

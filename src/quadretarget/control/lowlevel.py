@@ -22,8 +22,8 @@ Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_ma
 
 Model/Data, after Crocoddyl: :class:`LowLevelModel` is the fixed description (robot,
 settings, mass-scaled gains, leg kinematics, whole-body model) and never changes after
-construction; :class:`LowLevelData` (``model.create_data(schedule)``) owns everything one
-run changes (the schedule's swing windows, the current swing's lift-off point and times,
+construction; :class:`LowLevelData` (``model.create_data()``) owns everything one
+run changes (the plan schedule's swing windows, the current swing's lift-off point and times,
 the foothold moving-average buffer, the last swing target). ``model.track_torque(data,
 ...)`` reads the model and updates the data; one model serves any number of runs.
 :class:`LowLevelController` holds one of each for the closed loop.
@@ -53,8 +53,14 @@ if TYPE_CHECKING:  # pragma: no cover
 class PlanLike(Protocol):
     """What the low level reads from an MPC plan (``quadretarget.mpc.Plan``)."""
 
-    forces: np.ndarray  # (N, 4, 3) world ground reaction forces, N
-    footholds: np.ndarray  # (4, 3) world next-touchdown foot positions, m
+    @property
+    def forces(self) -> np.ndarray: ...  # (N, 4, 3) world ground reaction forces, N
+
+    @property
+    def footholds(self) -> np.ndarray: ...  # (4, 3) world next-touchdown foot positions, m
+
+    @property
+    def schedule(self) -> ContactSchedule: ...  # the plan's schedule: the swing windows
 
     def at(self, t: float) -> int: ...
 
@@ -142,9 +148,9 @@ class LowLevelModel:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to delete {name!r})")
 
-    def create_data(self, schedule: ContactSchedule) -> LowLevelData:
-        """A fresh per-run state for a run along ``schedule``'s swing windows."""
-        return LowLevelData(swing_intervals(schedule), self.n_average)
+    def create_data(self) -> LowLevelData:
+        """A fresh per-run state."""
+        return LowLevelData(self.n_average)
 
     # ------------------------------------------------------------------ stand-up
 
@@ -187,7 +193,7 @@ class LowLevelModel:
             return state.base_pos + R @ pos[leg]
 
         for leg in range(4):
-            if not data.update_swing(leg, t, bool(stance[leg]), foot_world):
+            if not data.update_swing(leg, t, bool(stance[leg]), foot_world, plan.schedule):
                 force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
                 damping[leg] = self.stance_damping
                 continue
@@ -233,7 +239,8 @@ class LowLevelModel:
 class LowLevelData:
     """Everything one run of the low level changes (see :class:`LowLevelModel`).
 
-    ``intervals`` per leg (K, 2) [lift-off, touchdown] s (:func:`swing_intervals`); per leg
+    ``intervals`` per leg (K, 2) [lift-off, touchdown] s (:func:`swing_intervals`) of the
+    plan's schedule (recomputed only when the plan in use brings another schedule); per leg
     l: ``swinging[l]`` in a swing now; ``p0[l]`` (3,) world lift-off foot position, m;
     ``t0[l]``, ``t1[l]`` s its lift-off time and scheduled touchdown (``-inf``: none yet);
     ``fh_buf[l]`` (n_average, 3) the last MPC footholds, world m, ``fh_n[l]`` how many were
@@ -241,8 +248,9 @@ class LowLevelData:
     curve last aimed at (NaN before a leg's first swing).
     """
 
-    def __init__(self, intervals: list[np.ndarray], n_average: int) -> None:
-        self.intervals = intervals
+    def __init__(self, n_average: int) -> None:
+        self.schedule: ContactSchedule | None = None  # the one ``intervals`` is of
+        self.intervals: list[np.ndarray] = []
         self.fh_buf = np.zeros((4, n_average, 3))
         self.fh_n = np.zeros(4, dtype=int)
         self.swinging = np.zeros(4, dtype=bool)
@@ -251,8 +259,16 @@ class LowLevelData:
         self.t1 = np.full(4, -np.inf)
         self.last_swing_target = np.full((4, 3), np.nan)
 
-    def _swing_window(self, leg: int, t: float) -> tuple[float, float] | None:
-        iv = self.intervals[leg]
+    def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
+        if schedule is not self.schedule:
+            self.intervals = swing_intervals(schedule)
+            self.schedule = schedule
+        return self.intervals
+
+    def _swing_window(
+        self, leg: int, t: float, schedule: ContactSchedule
+    ) -> tuple[float, float] | None:
+        iv = self._swing_intervals(schedule)[leg]
         if len(iv) == 0:
             return None
         k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
@@ -261,13 +277,15 @@ class LowLevelData:
         return None
 
     def update_swing(
-        self, leg: int, t: float, stance: bool, foot_world: Callable[[int], np.ndarray]
+        self, leg: int, t: float, stance: bool, foot_world: Callable[[int], np.ndarray],
+        schedule: ContactSchedule,
     ) -> bool:
-        """True if leg ``leg`` swings at ``t`` s (``stance``: scheduled stance); a new swing
-        window starts a swing from ``foot_world(leg)`` (3,) world m, its foot position now."""
+        """True if leg ``leg`` swings at ``t`` s (``stance``: scheduled stance) in the swing
+        windows of ``schedule``; a new swing window starts a swing from ``foot_world(leg)``
+        (3,) world m, its foot position now."""
         swing = False
         if not stance:
-            window = self._swing_window(leg, t)
+            window = self._swing_window(leg, t, schedule)
             if window is not None:
                 if abs(window[1] - self.t1[leg]) > 1e-9:  # a new swing
                     self.swinging[leg] = True
@@ -293,12 +311,13 @@ class LowLevelData:
 
 
 class LowLevelController:
-    """Joint torques at 500 Hz from the simulator state, the schedule and the MPC plan: one
-    :class:`LowLevelModel` and the :class:`LowLevelData` of one run."""
+    """Joint torques at 500 Hz from the simulator state and the MPC plan (whose
+    ``schedule`` gives the swing windows, so the low level and the MPC share one contact
+    timing): one :class:`LowLevelModel` and the :class:`LowLevelData` of one run."""
 
-    def __init__(self, robot: Robot, settings: ControlSettings, schedule: ContactSchedule):
+    def __init__(self, robot: Robot, settings: ControlSettings):
         self.model = LowLevelModel(robot, settings)
-        self.data = self.model.create_data(schedule)
+        self.data = self.model.create_data()
 
     @property
     def robot(self) -> Robot:

@@ -6,6 +6,7 @@ import dataclasses
 
 import numpy as np
 
+from quadretarget.core.schedule import ContactSchedule
 from quadretarget.core.status import SolveStatus
 
 __all__ = ["Plan", "SolveStatus"]
@@ -30,6 +31,10 @@ class Plan:
       status: how the solve ended (:class:`~quadretarget.core.status.SolveStatus`; its
         value name is accepted and converted, and the member equals that name).
       solve_ms: wall time of the solve, ms.
+      schedule: the contact schedule the MPC planned on (its ``contacts`` are this
+        schedule at each node's middle); the low level and the closed loop take their
+        contact timing (swing windows, scheduled stance) from it, so contact timing has
+        one source: the plan in use.
     """
 
     t0: float
@@ -40,6 +45,7 @@ class Plan:
     footholds: np.ndarray
     status: SolveStatus
     solve_ms: float
+    schedule: ContactSchedule
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", SolveStatus(self.status))
