@@ -15,7 +15,7 @@ from quadretarget.core import state as hkd_state
 from quadretarget.reference import ContactSchedule
 from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
-from quadretarget.runtime.measure import com_state, measured_state, start_pose
+from quadretarget.runtime.measure import com_state, start_pose, state_from_sim
 from quadretarget.sim import make_simulator
 
 
@@ -81,7 +81,7 @@ def test_stand_up_then_stance_forces_hold_the_robot(kind):
         assert abs(com[2] - z_des) < 0.015
         assert np.all(np.abs(state.eul[1:]) < 0.03) and np.linalg.norm(vel) < 0.05
         assert detect_fall(state, robot.nominal_height, settings.fall) is None
-        x = measured_state(low.body, state, np.array([True, False, True, False]))
+        x = state_from_sim(low.body, state, np.array([True, False, True, False]))
         assert np.allclose(x[hkd_state.leg(0)], state.foot_pos[0])  # stance: the foot
         assert np.allclose(x[hkd_state.leg(1)], state.q.reshape(4, 3)[1])  # swing: the joints
     finally:

@@ -11,6 +11,7 @@ import pytest
 
 from quadretarget.core import state
 from quadretarget.core.plan import Plan
+from quadretarget.core.schedule import ContactSchedule
 from quadretarget.core.status import SolveStatus
 
 CORE = Path(__file__).resolve().parents[1] / "src" / "quadretarget" / "core"
@@ -19,7 +20,8 @@ CORE = Path(__file__).resolve().parents[1] / "src" / "quadretarget" / "core"
 def _plan(status) -> Plan:
     return Plan(t0=0.0, dt=0.011, states=np.zeros((3, 24)), forces=np.zeros((2, 4, 3)),
                 contacts=np.ones((2, 4), bool), footholds=np.zeros((4, 3)), status=status,
-                solve_ms=1.0)
+                solve_ms=1.0,
+                schedule=ContactSchedule(np.ones((1, 4), bool), np.zeros(1), np.ones(1)))
 
 
 def test_plan_status_is_the_solver_enum_and_still_compares_by_name():

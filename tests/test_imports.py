@@ -21,10 +21,6 @@ PKG_ROOT = Path(__file__).resolve().parents[1] / "src" / "quadretarget"
 PKG = "quadretarget"
 # shared one-file utilities (README "Layout"): any stage may import them
 UTILITIES = {"errors", "fileio", "constants", "config", "spatial", "quat"}
-CYCLES_REASON = (
-    "issue 9: reference <-> source, reference.types <-> reference.csv_format and sim.base <-> "
-    "its back ends are being removed on other branches; the lead drops this xfail after the merge"
-)
 
 
 def module_names(root: Path, package: str) -> dict[str, Path]:
@@ -227,7 +223,6 @@ def test_the_real_graph_is_read(graph):
 # ------------------------------------------------------------------ the package
 
 
-@pytest.mark.xfail(strict=False, reason=CYCLES_REASON)
 def test_no_import_cycles(graph):
     found = cycles(graph)
     assert not found, "import cycles (function-local imports counted):\n" + "\n".join(
@@ -259,7 +254,6 @@ def test_utilities_import_no_stage(graph):
     assert not bad, "utilities import stages:\n" + _listing(bad)
 
 
-@pytest.mark.xfail(strict=False, reason=CYCLES_REASON)
 def test_source_and_reference_do_not_import_each_other(graph):
     bad = {m: {t for t in ts if stage(t) == other} for here, other in
            (("source", "reference"), ("reference", "source"))

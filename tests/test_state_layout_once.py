@@ -82,9 +82,6 @@ def test_pattern_ignores_other_arrays(line):
     assert not layout_written_out(line)
 
 
-@pytest.mark.xfail(strict=False, reason=(
-    "issue 9: the packing sites (reference, mpc, eval, hkd.symbolic) move onto core.state on "
-    "other branches; the lead drops this xfail after the merge"))
 def test_state_layout_is_written_only_in_core_state():
     found = []
     for path in sorted(SRC.rglob("*.py")):

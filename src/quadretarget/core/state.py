@@ -74,6 +74,12 @@ def pack(
                            np.asarray(vel, float), lg], axis=-1)
 
 
+def pack_body(eul: np.ndarray, pos: np.ndarray, omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
+    """The body part ``[..., 12]`` (``x[BODY]``) from its parts (each ``[..., 3]``)."""
+    return np.concatenate([np.asarray(eul, float), np.asarray(pos, float),
+                           np.asarray(omega, float), np.asarray(vel, float)], axis=-1)
+
+
 class StateView:
     """Named read access to state(s) ``x`` [..., 24] (no copy: the fields are views)."""
 

@@ -16,7 +16,18 @@ import time
 import numpy as np
 
 from quadretarget.constants import GRAVITY
-from quadretarget.core.state import EUL, FORCES, LEGS, NU, NX, POS, leg, leg_coordinates, pack
+from quadretarget.core.state import (
+    EUL,
+    FORCES,
+    LEGS,
+    NU,
+    NX,
+    POS,
+    leg,
+    leg_coordinates,
+    pack,
+    pack_body,
+)
 from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import HKDModel, HKDProblem, load_library
 from quadretarget.mpc._horizon import (
@@ -87,7 +98,7 @@ class MPCModel:
         s = settings
         model_robot = _rigid_body_robot(robot, s.body_inertia)
         w, tm = s.weights, s.terminal
-        wbody = np.concatenate([w.eul, w.pos, w.omega, w.vel]).astype(float)
+        wbody = pack_body(w.eul, w.pos, w.omega, w.vel)
         wjoint = np.asarray(w.swing_joint, float)
         wfoot = np.asarray(w.foot, float)
         weights = np.zeros((2, W_COLS))
@@ -413,7 +424,7 @@ class HKDMPC:
         footholds = self._footholds(res, cflags)
         return Plan(
             t0=float(t), dt=self.dt, states=res.xs_plus.copy(), forces=forces,
-            contacts=cN.copy(), footholds=footholds, status=res.status.value, solve_ms=ms,
+            contacts=cN.copy(), footholds=footholds, status=res.status, solve_ms=ms,
             schedule=self._reference.schedule,
         )
 

@@ -31,10 +31,10 @@ from quadretarget.core.state import NX
 from quadretarget.runtime.measure import com_state, controller_state, start_pose
 
 if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.core.controller import Controller
     from quadretarget.mpc.plan import Plan
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
-    from quadretarget.runtime.controller import Controller
     from quadretarget.runtime.observers import Observer
     from quadretarget.sim import SimState, Simulator
 

@@ -11,14 +11,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadretarget.core import state as S
+from quadretarget.core.measure import measured_state
 from quadretarget.robots.kinematics import foot_positions
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.wholebody import WholeBody
+    from quadretarget.core.controller import Controller
     from quadretarget.mpc.plan import Plan
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
-    from quadretarget.runtime.controller import Controller
     from quadretarget.sim import SimState
 
 
@@ -32,16 +33,16 @@ def com_state(body: WholeBody, state: SimState) -> tuple[np.ndarray, np.ndarray]
     return body.com(state.base_pos, state.R, state.base_vel, state.omega, state.q, state.qd)
 
 
-def measured_state(body: WholeBody, state: SimState, stance: np.ndarray) -> np.ndarray:
-    """(24,) HKD state from the simulator.
+def state_from_sim(body: WholeBody, state: SimState, stance: np.ndarray) -> np.ndarray:
+    """(24,) HKD state from the simulator, by :func:`quadretarget.core.measure.measured_state`.
 
     CoM and its velocity: the whole-body ones (:func:`com_state`); ``omega``: the base's.
-    Per leg the world foot position (full FK) when ``stance`` (4,) says stance, else the
-    joint angles (shared/facts/hkd-mpc.md, "Model").
+    Per leg the world foot position (the simulator's full FK) when ``stance`` (4,) says
+    stance, else the joint angles (shared/facts/hkd-mpc.md, "Model").
     """
     com, vel = com_state(body, state)
-    legs = S.leg_coordinates(stance, state.foot_pos, state.q)
-    return S.pack(state.eul, com, state.omega, vel, legs)
+    return measured_state(body.robot, com, state.eul, state.omega, vel, state.q,
+                          state.foot_pos, stance)
 
 
 def planned_swing_joints(plan: Plan | None, t: float, leg: int) -> np.ndarray | None:
@@ -74,7 +75,7 @@ def controller_state(
     that the MPC then tries to bring down (by lowering the body) for its touchdown.
     """
     contact = np.asarray(controller.contact_at(t), dtype=bool)
-    x = measured_state(body, state, contact)
+    x = state_from_sim(body, state, contact)
     if plan is not None:
         for leg in np.flatnonzero(~contact):
             q = planned_swing_joints(plan, t, int(leg))
