@@ -45,18 +45,23 @@ or leaves the joint limits.
    ``yaw_rate_scale`` in ``SCALE_BOUNDS`` = [0.2, 1.5]; the target's CoM height and
    ``max_height`` in ``HEIGHT_BOUNDS`` = [0.5, 1.1] times the target's nominal CoM height.
 
-Against the paper (registry robots, g 9.81; statistics measured from the oracle roll-outs,
-see ``tests/test_reference_scaling.py``):
+Against the paper (registry robots, g 9.81; statistics measured from the oracle roll-outs
+after the 0.25 s warm-up, 30 Hz toe contacts debounced as in the paper, CoM = base height +
+the registry's CoM offset; see ``tests/test_reference_scaling.py``):
 
-- Laikago pace -> Mini Cheetah (forward 1.06 m/s, CoM 0.402 m, stance 0.32 s, yaw ~0):
-  Froude gives v x0.88 (reach allows x1.2 at the margin; it does not bind), yaw x1.14,
-  CoM 0.281 m (x0.70), ``max_height`` 0.281 m (the +10 % ceiling). The height matches the
-  paper's 0.28 m; the velocity scale does not: the paper's x0.5 is more conservative than
-  dynamic similarity (x0.88) and than equal relative stride (``law="geometric"``: x0.77).
-  The x0.5 is what the closed-loop runs in the README hold with; x0.88 is untested in the
-  closed loop.
-- A1 trot -> Mini Cheetah (1.24 m/s, CoM 0.292 m, stance 0.15 s): v x0.99, CoM 0.268 m,
-  ``max_height`` 0.281 m (the paper: x1, no cap).
+- Laikago pace -> Mini Cheetah (forward 1.055 m/s, CoM 0.402 m, i.e. base 0.444 m, stance
+  0.350 s, yaw 0.001 rad/s): ``v x0.88 (froude x0.88, reach allows 0.93), yaw x1.14,
+  z 0.278 m (x0.69), z <= 0.281 m (+10 % over nominal)``. Stride 0.324 m of the 0.430 m
+  that fits at 0.278 m, so the reach cap does not bind. The height matches the paper's
+  0.28 m; the velocity scale does not: the paper's x0.5 is more conservative than dynamic
+  similarity (x0.88) and than equal relative stride (``law="geometric"``: x0.77). The x0.5
+  is what the README's closed-loop runs hold with; x0.88 has not been run in closed loop.
+- A1 trot -> Mini Cheetah (1.229 m/s, CoM 0.292 m, stance 0.195 s, yaw 0.10 rad/s):
+  ``v x0.99, yaw x1.01, z 0.264 m (x0.91), z <= 0.281 m`` (the paper: x1, no cap); the
+  A1 left turn likewise (x0.99, z 0.259 m). 0.264 m is the CoM height at which the Mini
+  Cheetah's own trot_02 policy walks.
+- A1's own trot stands 1.17 x its registry nominal CoM height (the nominal pose is
+  crouched), above ``HEIGHT_BOUNDS``: A1 -> A1 therefore caps it at 0.274 m.
 """
 
 from __future__ import annotations
@@ -185,8 +190,10 @@ def _extension(robot: Robot, leg: int, p_base: np.ndarray) -> float:
     return float(d / (l1 + l2))
 
 
-def _max_extension(robot: Robot, z_com: float, half_stride: float = 0.0, half_turn: float = 0.0) -> float:
-    """Largest leg extension over the four legs and the two ends of a stance.
+def _max_extension(robot: Robot, z_com: float, half_stride: float = 0.0, half_turn: float = 0.0,
+                   stop_above: float = np.inf) -> float:
+    """Largest leg extension over the four legs and the two ends of a stance (returned as
+    soon as one exceeds ``stop_above``).
 
     Level body, CoM at ``z_com``; each foot on the ground under its nominal point of the
     centred footprint at mid-stance; at the stance's ends the body has moved
@@ -205,7 +212,7 @@ def _max_extension(robot: Robot, z_com: float, half_stride: float = 0.0, half_tu
                 rel = np.array([[c, s], [-s, c]]) @ (f0 - d)  # R(-psi) (f0 - d)
                 p = np.array([rel[0], rel[1], robot.foot_radius - z_com]) + robot.com_offset
                 worst = max(worst, _extension(robot, leg, p))
-                if not np.isfinite(worst):
+                if worst > stop_above:
                     return worst
     return worst
 
@@ -233,7 +240,7 @@ def _height_at_extension(robot: Robot, extension: float) -> float:
     hi = 2.0 * leg_length(robot) + robot.foot_radius + abs(float(robot.com_offset[2]))
 
     def fits(z: float) -> bool:
-        e = _max_extension(robot, z)
+        e = _max_extension(robot, z, stop_above=extension)
         # below the nominal stance, an IK failure is a leg folded past its joint limits
         return e <= extension or (z < z_nom and not np.isfinite(e))
 
@@ -359,7 +366,9 @@ def adapt_size(
 
     # velocity: similarity, capped by the stride the target reaches at z_t
     c_sim = float(np.sqrt(ratio)) if law == "froude" else float(ratio)
-    half_max = _largest(lambda h: _max_extension(tgt, z_t, h) <= max_leg_extension, 2.0 * l_t)
+    half_max = _largest(
+        lambda h: _max_extension(tgt, z_t, h, stop_above=max_leg_extension) <= max_leg_extension, 2.0 * l_t
+    )
     max_stride = 2.0 * half_max
     c_reach = min(reach_margin * max_stride / (v_s * t_st), hi_s) if v_s * t_st > 0 else hi_s
     c = _cap(c_sim, c_reach, "reach", "clip velocity", limits)
@@ -368,7 +377,8 @@ def adapt_size(
     half_stride = 0.5 * c * v_s * t_st
     if w_s * t_st > 0:
         turn_max = _largest(
-            lambda a: _max_extension(tgt, z_t, half_stride, a) <= max_leg_extension, _MAX_HALF_TURN
+            lambda a: _max_extension(tgt, z_t, half_stride, a, max_leg_extension) <= max_leg_extension,
+            _MAX_HALF_TURN,
         )
         y_reach = min(reach_margin * 2.0 * turn_max / (w_s * t_st), hi_s)
     else:
