@@ -112,6 +112,60 @@ def test_authors_csv_reference(shared_dir, tmp_path):
     np.testing.assert_array_equal(back.contact, ref.contact)
 
 
+def _to_second_layout(src, dst, shared_rows: bool):
+    """Rewrite a layout-1 CSV pair (``horizon`` column, phase-indexed rows) in the second
+    layout (``startIdx, endIdx`` columns, bare rows); with ``shared_rows`` a phase starts on
+    the row its predecessor ended on (its last row is dropped), else on the next one."""
+    dst.mkdir()
+    phases = [line.split(",") for line in (src / "contact_post.csv").read_text().splitlines()[1:]]
+    states = [line.split(",", 1)[1] for line in (src / "state_post.csv").read_text().splitlines()]
+    lines_c, lines_s, row, start = ["FR,RL,HR,HL,startTime,endTime,startIdx, endIdx,"], [], 0, 0
+    for p in phases:
+        h = int(p[6])
+        rows = states[row:row + h + 1]
+        row += h + 1
+        if shared_rows and lines_s:
+            start = len(lines_s) - 1
+            lines_s[-1:] = rows
+        else:
+            start = len(lines_s)
+            lines_s += rows
+        lines_c.append(",".join(p[:6]) + f",{start},{start + h},")
+    (dst / "contact_post.csv").write_text("\n".join(lines_c) + "\n")
+    (dst / "state_post.csv").write_text("\n".join(lines_s) + "\n")
+    return dst
+
+
+@pytest.mark.parametrize("shared_rows", [False, True])
+def test_second_csv_layout_reads_as_the_first(tmp_path, trot, shared_rows):
+    first = trot.to_csv(tmp_path / "first")
+    a = Reference.from_csv(first)
+    b = Reference.from_csv(_to_second_layout(first, tmp_path / "second", shared_rows))
+    for name in ("time", "eul", "pos", "omega", "vel", "joint", "foot_rel", "contact"):
+        np.testing.assert_array_equal(getattr(b, name), getattr(a, name), err_msg=name)
+    np.testing.assert_array_equal(b.schedule.contacts, a.schedule.contacts)
+    np.testing.assert_array_equal(b.schedule.end, a.schedule.end)
+
+
+def test_authors_trot_in_the_second_layout(shared_dir, tmp_path):
+    src = shared_dir / "data/references/hkd_csv/trot_a1"
+    a = Reference.from_csv(src)
+    b = Reference.from_csv(_to_second_layout(src, tmp_path / "second", shared_rows=False))
+    assert b.schedule.n_phases == 148 and b.duration == pytest.approx(a.duration)
+    np.testing.assert_array_equal(b.pos, a.pos)
+    np.testing.assert_array_equal(b.contact, a.contact)
+
+
+def test_second_csv_layout_rejects_bad_row_ranges(tmp_path, trot):
+    second = _to_second_layout(trot.to_csv(tmp_path / "first"), tmp_path / "second", False)
+    text = (second / "contact_post.csv").read_text().splitlines()
+    cells = text[2].split(",")
+    cells[6] = "100000"
+    (second / "contact_post.csv").write_text("\n".join(text[:2] + [",".join(cells)] + text[3:]))
+    with pytest.raises(QuadretargetError, match="startIdx"):
+        Reference.from_csv(second)
+
+
 def test_corrupt_csv(tmp_path):
     (tmp_path / "contact_post.csv").write_text("FR,RL,HR,HL,startTime,endTime,horizon,\n1,1,1,1,0,0.1,x\n")
     (tmp_path / "state_post.csv").write_text("0,1,2\n")
