@@ -12,6 +12,7 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from typing import Protocol, cast
 
 from quadretarget.errors import QuadretargetError
 
@@ -33,15 +34,25 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
-def _build_parser(argv: Sequence[str]) -> tuple[argparse.ArgumentParser, object | None]:
+class CommandModule(Protocol):
+    """What a command's module provides."""
+
+    def add_arguments(self, parser: argparse.ArgumentParser) -> None: ...
+
+    def run(self, args: argparse.Namespace) -> int | None: ...
+
+
+def _build_parser(
+    argv: Sequence[str],
+) -> tuple[argparse.ArgumentParser, CommandModule | None]:
     parser = argparse.ArgumentParser(prog="quadretarget", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    module = None
+    module: CommandModule | None = None
     wanted = next((a for a in argv if not a.startswith("-")), None)
     for name, (mod_name, help_text) in COMMANDS.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         if name == wanted:
-            module = importlib.import_module(mod_name)
+            module = cast(CommandModule, importlib.import_module(mod_name))
             module.add_arguments(p)
     return parser, module
 

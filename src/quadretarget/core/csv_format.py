@@ -91,7 +91,8 @@ def _check_step(ph: np.ndarray, horizon: np.ndarray) -> float:
 def _rows_per_phase(horizon: np.ndarray) -> np.ndarray:
     """How many nodes of each phase the reference keeps: h each, the last phase h + 1 (its
     end row)."""
-    return np.r_[horizon[:-1], horizon[-1] + 1]
+    rows: np.ndarray = np.r_[horizon[:-1], horizon[-1] + 1]
+    return rows
 
 
 def _layout_horizon(directory: Path) -> tuple[np.ndarray, np.ndarray, float]:

@@ -26,6 +26,7 @@ kernels, the integer offsets ``*_0``); nowhere else are the index ranges written
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 NX = 24
 NU = 24
@@ -54,7 +55,9 @@ def force(i: int) -> slice:
     return slice(3 * i, 3 * i + 3)
 
 
-def leg_coordinates(contact: np.ndarray, feet: np.ndarray, joints: np.ndarray) -> np.ndarray:
+def leg_coordinates(
+    contact: npt.ArrayLike, feet: npt.ArrayLike, joints: npt.ArrayLike
+) -> np.ndarray:
     """The 12 leg numbers ``[..., 12]``: ``feet`` [..., 4, 3] where ``contact`` [..., 4]
     says stance, else ``joints`` ([..., 4, 3] or [..., 12])."""
     c = np.asarray(contact, dtype=bool)
@@ -64,7 +67,8 @@ def leg_coordinates(contact: np.ndarray, feet: np.ndarray, joints: np.ndarray) -
 
 
 def pack(
-    eul: np.ndarray, pos: np.ndarray, omega: np.ndarray, vel: np.ndarray, legs: np.ndarray
+    eul: npt.ArrayLike, pos: npt.ArrayLike, omega: npt.ArrayLike, vel: npt.ArrayLike,
+    legs: npt.ArrayLike,
 ) -> np.ndarray:
     """State(s) ``[..., 24]`` from its parts (each ``[..., 3]``, legs ``[..., 12]`` or
     ``[..., 4, 3]``)."""
@@ -74,7 +78,9 @@ def pack(
                            np.asarray(vel, float), lg], axis=-1)
 
 
-def pack_body(eul: np.ndarray, pos: np.ndarray, omega: np.ndarray, vel: np.ndarray) -> np.ndarray:
+def pack_body(
+    eul: npt.ArrayLike, pos: npt.ArrayLike, omega: npt.ArrayLike, vel: npt.ArrayLike
+) -> np.ndarray:
     """The body part ``[..., 12]`` (``x[BODY]``) from its parts (each ``[..., 3]``)."""
     return np.concatenate([np.asarray(eul, float), np.asarray(pos, float),
                            np.asarray(omega, float), np.asarray(vel, float)], axis=-1)

@@ -57,7 +57,7 @@ def model_key(robot: Robot) -> str:
         return np.round(np.asarray(a, dtype=float), 12).ravel().tolist()
 
     data = {
-        "version": CODE_VERSION, "casadi": casadi.__version__, "cflags": CFLAGS,
+        "version": CODE_VERSION, "casadi": casadi.CasadiMeta.version(), "cflags": CFLAGS,
         "cpu": _cpu_tag(), "mass": robot.total_mass, "inertia": arr(robot.lumped_inertia),
         "com": arr(robot.com_offset), "radius": robot.foot_radius,
         "sign": arr(robot.joint_sign), "zero": arr(robot.joint_zero),

@@ -94,7 +94,7 @@ def bench_solver(robot_name: str, reference=None, nodes: int | None = None, repl
 def _node_list(values) -> list[int | None]:
     if not values:
         return [None]
-    out = []
+    out: list[int | None] = []
     for v in values:
         for part in str(v).split(","):
             part = part.strip()

@@ -299,7 +299,7 @@ class HKDMPC:
         N = self.N
         prev = self.data.prev
         shift = None if prev is None else int(round((t - prev[0]) / self.dt))
-        if prev is None or shift < 0 or shift >= N:
+        if shift is None or shift < 0 or shift >= N:
             self._reset_penalties(slice(None))
             return np.zeros((N + 1, NX)), ur[:N].copy(), None, None, True
         xbar, ubar, K, up = self._shift_horizon(shift, cflags, ur)
@@ -413,7 +413,7 @@ class HKDMPC:
             feet = xr[:, LEGS].reshape(-1, 4, 3).copy()
             for i in np.flatnonzero(c[0]):
                 holding = np.cumprod(c[:, i]).astype(bool)
-                feet[holding, i] = x0[leg(i)]
+                feet[holding, i] = x0[leg(int(i))]
             fz[many] = static_vertical_forces((feet - xr[:, None, POS])[many], c[many], mass)
         hkd.set_force_reference(fz)
 

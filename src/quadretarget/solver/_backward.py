@@ -20,7 +20,8 @@ from numba import njit
 
 
 @njit(cache=True, fastmath=True)
-def _split(M, dg, er, ec, ev):
+def _split(M: np.ndarray, dg: np.ndarray, er: np.ndarray, ec: np.ndarray,
+           ev: np.ndarray) -> int:
     """dg = diag(M); (er, ec, ev)[:m] = off-diagonal non-zeros of the square M; returns m."""
     n = M.shape[0]
     m = 0
@@ -38,7 +39,7 @@ def _split(M, dg, er, ec, ev):
 
 
 @njit(cache=True, fastmath=True)
-def _column_nonzeros(M, cnt, idx):
+def _column_nonzeros(M: np.ndarray, cnt: np.ndarray, idx: np.ndarray) -> None:
     """cnt[j] = number of non-zero rows in column j of M, idx[j, :cnt[j]] their indices."""
     nr, nc = M.shape
     for j in range(nc):
@@ -51,7 +52,8 @@ def _column_nonzeros(M, cnt, idx):
 
 
 @njit(cache=True, fastmath=True)
-def _grad(g, dg, er, ec, ev, m, v, out):
+def _grad(g: np.ndarray, dg: np.ndarray, er: np.ndarray, ec: np.ndarray, ev: np.ndarray,
+          m: int, v: np.ndarray, out: np.ndarray) -> None:
     """out = g + G^T v for G = diag(dg) + off-diagonal entries."""
     n = dg.shape[0]
     for j in range(n):
@@ -61,7 +63,8 @@ def _grad(g, dg, er, ec, ev, m, v, out):
 
 
 @njit(cache=True, fastmath=True)
-def _sandwich(dg, er, ec, ev, m, V, T, out):
+def _sandwich(dg: np.ndarray, er: np.ndarray, ec: np.ndarray, ev: np.ndarray, m: int,
+              V: np.ndarray, T: np.ndarray, out: np.ndarray) -> None:
     """out = G^T V G (V symmetric) for G = diag(dg) + off-diagonal entries; T scratch."""
     n = dg.shape[0]
     for j in range(n):
@@ -82,7 +85,7 @@ def _sandwich(dg, er, ec, ev, m, V, T, out):
 
 
 @njit(cache=True, fastmath=True)
-def _cholesky(M, n, L):
+def _cholesky(M: np.ndarray, n: int, L: np.ndarray) -> bool:
     """Lower Cholesky factor of M[:n,:n] into L; False if not positive definite."""
     for j in range(n):
         s = M[j, j]
@@ -101,8 +104,11 @@ def _cholesky(M, n, L):
 
 
 @njit(cache=True, fastmath=True)
-def _active_blocks(Bk, luuk, luxk, Vxx, mu, act, na, cntB, idxB, dg, er, ec, ev, m, BtV,
-                   Qu, Quu_a, W, w):
+def _active_blocks(Bk: np.ndarray, luuk: np.ndarray, luxk: np.ndarray, Vxx: np.ndarray,
+                   mu: float, act: np.ndarray, na: int, cntB: np.ndarray, idxB: np.ndarray,
+                   dg: np.ndarray, er: np.ndarray, ec: np.ndarray, ev: np.ndarray, m: int,
+                   BtV: np.ndarray, Qu: np.ndarray, Quu_a: np.ndarray, W: np.ndarray,
+                   w: np.ndarray) -> None:
     """Q_uu (+ mu I) and Q_ux = lux + B^T Vxx A restricted to the active controls."""
     nx = Vxx.shape[0]
     for a in range(na):
@@ -133,7 +139,7 @@ def _active_blocks(Bk, luuk, luxk, Vxx, mu, act, na, cntB, idxB, dg, er, ec, ev,
 
 
 @njit(cache=True, fastmath=True)
-def _lower_solve(L, na, W, w):
+def _lower_solve(L: np.ndarray, na: int, W: np.ndarray, w: np.ndarray) -> None:
     """W <- L^-1 W, w <- L^-1 w (forward substitution)."""
     nx = W.shape[1]
     for a in range(na):
@@ -149,7 +155,7 @@ def _lower_solve(L, na, W, w):
 
 
 @njit(cache=True, fastmath=True)
-def _upper_solve(L, na, W, w):
+def _upper_solve(L: np.ndarray, na: int, W: np.ndarray, w: np.ndarray) -> None:
     """W <- L^-T W, w <- L^-T w (back substitution)."""
     nx = W.shape[1]
     for a in range(na - 1, -1, -1):
@@ -165,7 +171,8 @@ def _upper_solve(L, na, W, w):
 
 
 @njit(cache=True, fastmath=True)
-def _value_update(Qx, Qxx, W, w, na, Vx, Vxx):
+def _value_update(Qx: np.ndarray, Qxx: np.ndarray, W: np.ndarray, w: np.ndarray, na: int,
+                  Vx: np.ndarray, Vxx: np.ndarray) -> None:
     """Vx = Q_x - W^T w, Vxx = Q_xx - W^T W (W = L^-1 Q_ux, w = L^-1 Q_u), symmetrized."""
     nx = Qx.shape[0]
     for i in range(nx):
@@ -187,7 +194,9 @@ def _value_update(Qx, Qxx, W, w, na, Vx, Vxx):
 
 
 @njit(cache=True, fastmath=True)
-def _q_vectors(lxk, luk, Bk, dg, er, ec, ev, m, cntB, idxB, Vx, Qx, Qu):
+def _q_vectors(lxk: np.ndarray, luk: np.ndarray, Bk: np.ndarray, dg: np.ndarray,
+               er: np.ndarray, ec: np.ndarray, ev: np.ndarray, m: int, cntB: np.ndarray,
+               idxB: np.ndarray, Vx: np.ndarray, Qx: np.ndarray, Qu: np.ndarray) -> None:
     """Q_x = l_x + A^T V_x, Q_u = l_u + B^T V_x."""
     _grad(lxk, dg, er, ec, ev, m, Vx, Qx)
     for j in range(Qu.shape[0]):
@@ -199,7 +208,7 @@ def _q_vectors(lxk, luk, Bk, dg, er, ec, ev, m, cntB, idxB, Vx, Qx, Qu):
 
 
 @njit(cache=True, fastmath=True)
-def _is_coupled(j, cntB, luuk, luxk):
+def _is_coupled(j: int, cntB: np.ndarray, luuk: np.ndarray, luxk: np.ndarray) -> bool:
     """A control is active unless it has no effect and a decoupled diagonal cost."""
     if cntB[j] > 0:
         return True
@@ -213,7 +222,9 @@ def _is_coupled(j, cntB, luuk, luxk):
 
 
 @njit(cache=True, fastmath=True)
-def _decoupled_controls(k, cntB, luuk, luxk, mu, Qu, act, K, kff, dv):
+def _decoupled_controls(k: int, cntB: np.ndarray, luuk: np.ndarray, luxk: np.ndarray,
+                        mu: float, Qu: np.ndarray, act: np.ndarray, K: np.ndarray,
+                        kff: np.ndarray, dv: np.ndarray) -> int:
     """Closed form k_j = -Q_u,j / (l_uu,jj + mu), K_j = 0 for the inactive controls; the
     active ones are listed in act. Returns their number, or -1 if some h <= 0."""
     na = 0
@@ -235,7 +246,9 @@ def _decoupled_controls(k, cntB, luuk, luxk, mu, Qu, act, K, kff, dv):
 
 
 @njit(cache=True, fastmath=True)
-def _through_reset(Pk, phixk, phixxk, dg, er, ec, ev, T, Qx, Qxx, Vx, Vxx):
+def _through_reset(Pk: np.ndarray, phixk: np.ndarray, phixxk: np.ndarray, dg: np.ndarray,
+                   er: np.ndarray, ec: np.ndarray, ev: np.ndarray, T: np.ndarray,
+                   Qx: np.ndarray, Qxx: np.ndarray, Vx: np.ndarray, Vxx: np.ndarray) -> None:
     """V_x <- P^T V_x + phi_x, V_xx <- P^T V_xx P + phi_xx."""
     nx = Vx.shape[0]
     mp = _split(Pk, dg, er, ec, ev)
@@ -248,7 +261,11 @@ def _through_reset(Pk, phixk, phixxk, dg, er, ec, ev, T, Qx, Qxx, Vx, Vxx):
 
 
 @njit(cache=True, fastmath=True)
-def backward_pass(A, B, lx, lu, lxx, luu, lux, lxN, lxxN, jump, P, phix, phixx, mu, K, kff):
+def backward_pass(A: np.ndarray, B: np.ndarray, lx: np.ndarray, lu: np.ndarray,
+                  lxx: np.ndarray, luu: np.ndarray, lux: np.ndarray, lxN: np.ndarray,
+                  lxxN: np.ndarray, jump: np.ndarray, P: np.ndarray, phix: np.ndarray,
+                  phixx: np.ndarray, mu: float, K: np.ndarray,
+                  kff: np.ndarray) -> tuple[bool, float, float]:
     """Riccati recursion; fills K (N,nu,nx) and kff (N,nu).
 
     Returns (ok, dv1, dv2): ok False when Q_uu (+ mu I) is not positive definite at some
