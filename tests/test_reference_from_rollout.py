@@ -22,7 +22,8 @@ def trot(shared_dir):
 
 
 RAW = dict(stand_time=0.0, blend_time=0.0, min_phase=0.0, substep_timing=False, min_support=0,
-           max_single_stance=0.0, max_leg_extension=1.0, level_body=False)
+           max_single_stance=0.0, max_leg_extension=1.0, level_body=False, blend_out_time=0.0,
+           end_stand_time=0.0)
 
 
 def test_reference_from_trot(trot):
@@ -99,6 +100,23 @@ def test_reference_cli(trot, tmp_path, capsys):
     assert rc == 2 and "cannot read roll-out" in err[-1] and not (tmp_path / "y.npz").exists()
 
 
+def test_default_reference_ends_in_the_lead_out_stand(trot):
+    from quadretarget.reference.from_rollout import reference_options
+    from quadretarget.reference.leadout import ends_in_stand
+
+    mc = get_robot("mini_cheetah")
+    opts = reference_options()
+    ref = from_rollout(trot, mc, opts)
+    bare = from_rollout(trot, mc, blend_out_time=0.0, end_stand_time=0.0)
+    assert opts.end_stand_time > 0 and ends_in_stand(ref, opts.end_stand_time)
+    assert not ends_in_stand(bare, opts.end_stand_time)
+    # the lead-out changes only the last blend_out_time before its stop node, and after
+    k = int(np.flatnonzero(np.any(ref.pos[: len(bare.time)] != bare.pos[: len(ref.time)],
+                                  axis=1))[0])
+    assert k >= len(bare.time) - round((opts.blend_out_time + 0.5) / bare.dt)
+    np.testing.assert_array_equal(ref.contact[:k], bare.contact[:k])
+
+
 def test_lead_in_stand_then_blend(trot):
     from quadretarget.reference.from_rollout import (
         _flags_at,
@@ -109,7 +127,7 @@ def test_lead_in_stand_then_blend(trot):
     )
 
     mc = get_robot("mini_cheetah")
-    opts = reference_options(level_body=False)
+    opts = reference_options(level_body=False, blend_out_time=0.0, end_stand_time=0.0)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -167,7 +185,8 @@ def test_lead_in_stand_then_blend(trot):
     src_err = np.abs(np.diff(hs * trot.com[:, 2]) / trot.dt - 0.5 * (vz[1:] + vz[:-1]))
     assert err.mean() < 1.5 * src_err.mean() + 1e-3
     # no lead-in: starts moving at once
-    ref0 = from_rollout(trot, mc, stand_time=0.0, blend_time=0.0)
+    ref0 = from_rollout(trot, mc, stand_time=0.0, blend_time=0.0, blend_out_time=0.0,
+                        end_stand_time=0.0)
     assert np.linalg.norm(ref0.vel[0, :2]) > 0.1 and ref0.duration < ref.duration
 
 
@@ -267,8 +286,9 @@ def _rz(eul):
 def test_level_body_is_the_authors_post_processing(trot):
     """level_body: roll and pitch zero, velocity along the heading, one CoM height after
     the blend; positions still integrate the velocities; yaw and the schedule as without."""
-    ref = from_rollout(trot, "mini_cheetah", level_body=True)
-    raw = from_rollout(trot, "mini_cheetah")
+    no_out = dict(blend_out_time=0.0, end_stand_time=0.0)
+    ref = from_rollout(trot, "mini_cheetah", level_body=True, **no_out)
+    raw = from_rollout(trot, "mini_cheetah", **no_out)
     assert np.all(ref.eul[:, 1:] == 0) and np.all(ref.omega[:, :2] == 0)
     np.testing.assert_allclose(ref.eul[:, 0], raw.eul[:, 0])
     np.testing.assert_array_equal(ref.contact, raw.contact)

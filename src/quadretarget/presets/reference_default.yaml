@@ -14,6 +14,8 @@ substep_timing: true       # contact changes timed by the 1 kHz raw contacts (fa
 min_phase: 0.022           # s, shorter contact phases are merged (0: no clean-up)
 max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in stance
 max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
+blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in place (reference.leadout)
+end_stand_time: 1.0        # s, lead-out: the final four-leg stand held (0: no lead-out)
 # Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
 # sway or bounce; one CoM height). Not used by any shipped experiment.
 level_body: false

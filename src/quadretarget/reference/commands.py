@@ -2,7 +2,8 @@
 
 ``quadretarget reference --rollout DIR --target mini_cheetah [--velocity-scale S]
 [--max-height H] [--height-scale auto|K] [--dt DT] [--start-time T] [--stand-time S]
-[--blend-time S] [--min-phase S] [--max-single-stance S] [--max-leg-extension F]
+[--blend-time S] [--blend-out-time S] [--end-stand-time S] [--min-phase S]
+[--max-single-stance S] [--max-leg-extension F]
 [--policy-rate-timing] --out FILE`` writes the :class:`quadretarget.reference.Reference`
 as ``.npz`` (atomically; with ``--csv DIR`` also in the original CSV format) and prints a
 JSON summary with the contact-schedule statistics before and after the clean-up. The
@@ -64,6 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="lead-in standing on four feet, s (default: %(default)s)")
     parser.add_argument("--blend-time", type=float, default=d.blend_time,
                         help="source motion blended in over this, s (default: %(default)s)")
+    parser.add_argument("--blend-out-time", type=float, default=d.blend_out_time,
+                        help="lead-out: motion blended out to stepping in place over this, s"
+                             " (default: %(default)s)")
+    parser.add_argument("--end-stand-time", type=float, default=d.end_stand_time,
+                        help="lead-out: the final four-leg stand held, s (default: %(default)s;"
+                             " 0: no lead-out)")
     parser.add_argument("--min-phase", type=float, default=d.min_phase,
                         help="shorter contact phases are merged, s (default: %(default)s)")
     parser.add_argument("--max-single-stance", type=float, default=d.max_single_stance,
@@ -102,6 +109,8 @@ def run(args: argparse.Namespace) -> int:
         debounce_threshold=args.debounce_threshold,
         stand_time=args.stand_time,
         blend_time=args.blend_time,
+        blend_out_time=args.blend_out_time,
+        end_stand_time=args.end_stand_time,
         min_phase=args.min_phase,
         max_single_stance=args.max_single_stance,
         max_leg_extension=args.max_leg_extension,

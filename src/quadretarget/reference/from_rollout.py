@@ -80,6 +80,7 @@ from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
+from quadretarget.reference.leadout import add_lead_out
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
@@ -108,8 +109,10 @@ class RolloutReferenceOptions:
     substep_timing: transitions timed by the 1 kHz raw contacts. min_phase: s, shorter
     phases are merged (0: no clean-up). max_leg_extension: hip-to-foot distance / (thigh +
     calf) in stance. max_single_stance: s, one-leg phases up to this long join the
-    neighbour with more stance legs. level_body: experimental (off), the authors'
-    post-processing: no roll/pitch, sway or bounce.
+    neighbour with more stance legs. blend_out_time: s, the motion blended out before
+    the final stand; end_stand_time: s, the final four-leg stand held (0: no lead-out;
+    :mod:`.leadout`). level_body: experimental (off), the authors' post-processing: no
+    roll/pitch, sway or bounce.
     """
 
     dt: float
@@ -126,6 +129,8 @@ class RolloutReferenceOptions:
     min_phase: float
     max_leg_extension: float
     max_single_stance: float
+    blend_out_time: float
+    end_stand_time: float
     level_body: bool
 
     def __post_init__(self) -> None:
@@ -139,7 +144,7 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"max height must be positive, got {self.max_height}")
         if not (np.isfinite(self.start_time) and self.start_time >= 0):
             raise QuadretargetError(f"start time must be >= 0, got {self.start_time}")
-        for name in ("stand_time", "blend_time", "min_phase"):
+        for name in ("stand_time", "blend_time", "min_phase", "blend_out_time", "end_stand_time"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise QuadretargetError(f"{name.replace('_', ' ')} must be >= 0, got {v}")
@@ -626,15 +631,15 @@ def from_rollout_info(
         + (f" max_height={opts.max_height:g}" if opts.max_height is not None else "")
         + f" stand={k.t_lead:.3f}s blend={opts.blend_time:g}s source_start={k.tau0:.3f}s"
     )
-    ref = Reference(
+    ref = add_lead_out(Reference(
         robot=tgt.name, time=k.time, eul=eul, pos=pos, omega=omega, vel=vel,
         joint=joint.reshape(k.n, 12), foot_rel=feet, contact=contact, schedule=schedule,
         source=desc,
-    )
+    ), tgt, opts.blend_out_time, opts.end_stand_time)
     info = RolloutReferenceInfo(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,
-        schedule_after=schedule_stats(contact[k.n_lead:], dt), footholds=n_hold,
+        schedule_after=schedule_stats(ref.contact[k.n_lead:], dt), footholds=n_hold,
         footholds_clipped=n_clip,
     )
     return ref, info

@@ -1,0 +1,170 @@
+"""The lead-out of a reference: its motion blended out to a four-leg stand that it holds.
+
+The MPC plans one horizon (0.46 s) past the time it is at; past the end of a reference it
+sees the last sample held and the last phase of the schedule held forever: a robot at
+full speed, or with a leg in the air forever. Its last horizon is a cliff (the A1 trot
+roll-out fell 0.16 s before its end, the authors' pace CSV 0.1 s). :func:`add_lead_out`
+gives any reference an end the target can hold:
+
+1. **Stop node** ``k_stop``: the last node, at least ``blend_time`` after the start, at
+   which every leg that swings then lands again before the reference's end (the swings
+   under way finish as the reference has them).
+2. **Blend-out** over ``[t_stop - blend_time, t_stop]`` by a smoothstep weight ``w``
+   (1 -> 0), as the lead-in of :mod:`.from_rollout` blends in: horizontal CoM velocity and
+   yaw rate are ``w`` times the reference's, positions and yaw the integrals of the
+   weighted increments; roll, pitch, CoM height and the swing joints blend to the stand
+   (level body, the stand's CoM height, the nominal joints); each stance's foothold keeps
+   ``w`` (at its mid-stance, at most ``k_stop``) of its offset from the nominal foot under
+   the new body, so the strides shrink to stepping in place. After ``t_stop`` the body
+   stands still.
+3. **Landing**: from ``k_stop`` on, a leg that is in stance stays in stance; once every
+   leg stands, the four-leg stand is held for ``hold_time`` s (appended nodes).
+
+A reference that already ends in such a stand (its last ``hold_time`` s on four feet,
+at rest) is returned unchanged.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quadretarget.core.reference import Reference
+from quadretarget.core.schedule import ContactSchedule
+from quadretarget.errors import QuadretargetError
+from quadretarget.robots import Robot
+from quadretarget.robots.kinematics import centred_footprint, foot_position
+from quadretarget.spatial import rot_zyx
+
+REST_SPEED = 1e-6  # m/s and rad/s: "at rest"
+
+
+def ends_in_stand(ref: Reference, hold_time: float) -> bool:
+    """Whether ``ref``'s last ``hold_time`` s are a four-leg stand at rest."""
+    n = max(1, int(round(hold_time / ref.dt)))
+    if len(ref.time) < n:
+        return False
+    tail = slice(len(ref.time) - n, None)
+    still = (np.abs(ref.vel[tail]).max() < REST_SPEED and np.abs(ref.omega[tail]).max() < REST_SPEED)
+    return bool(ref.contact[tail].all() and ref.schedule.contacts[-1].all() and still)
+
+
+def _smoothstep(left: np.ndarray, span: float) -> tuple[np.ndarray, np.ndarray]:
+    """w = smoothstep of x = ``left`` / ``span`` (s to go over the blend's length) clipped
+    to [0, 1], and dw/dt = -(dw/dx) / span (time runs against ``left``), 1/s."""
+    x = np.clip(left / span, 0.0, 1.0)
+    inside = (left > 0) & (left < span)
+    return x * x * (3.0 - 2.0 * x), np.where(inside, -6.0 * x * (1.0 - x) / span, 0.0)
+
+
+def _stop_node(contact: np.ndarray, first: int) -> int:
+    """The last node >= ``first`` at which every swinging leg has a stance node later."""
+    n = len(contact)
+    # last stance node per leg (-1: never stands)
+    last_stance = np.array([np.flatnonzero(contact[:, leg])[-1] if contact[:, leg].any() else -1
+                            for leg in range(4)])
+    for k in range(n - 1, first - 1, -1):
+        swinging = ~contact[k]
+        if np.all(last_stance[swinging] > k):
+            return k
+    raise QuadretargetError("reference has no node from which every leg can land before its end")
+
+
+def _landing(contact: np.ndarray, k_stop: int) -> tuple[np.ndarray, int]:
+    """Flags [n,4] with every leg kept in stance from its first stance node >= k_stop, and
+    the node from which all four stand."""
+    c = contact.copy()
+    c[k_stop:] = np.maximum.accumulate(c[k_stop:], axis=0)
+    rows = np.flatnonzero(c[k_stop:].all(axis=1))
+    return c, k_stop + int(rows[0])
+
+
+def _runs(x: np.ndarray) -> list[tuple[int, int]]:
+    d = np.diff(np.concatenate([[0], x.astype(int), [0]]))
+    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
+
+
+def add_lead_out(
+    ref: Reference, robot: Robot, blend_time: float, hold_time: float
+) -> Reference:
+    """``ref`` ending in a four-leg stand held ``hold_time`` s (see the module docstring).
+
+    ``robot``: the reference's target (``ref.robot``); ``blend_time`` s of blend-out
+    (0: the body stops at once at the stop node), ``hold_time`` s of the final stand.
+    """
+    if robot.name != ref.robot:
+        raise QuadretargetError(f"lead-out for {robot.name!r} of a reference for {ref.robot!r}")
+    for name, v in (("blend time", blend_time), ("hold time", hold_time)):
+        if not (np.isfinite(v) and v >= 0):
+            raise QuadretargetError(f"lead-out {name} must be >= 0, got {v}")
+    if hold_time == 0 or ends_in_stand(ref, hold_time):
+        return ref
+    dt = ref.dt
+    n0 = len(ref.time)
+    n_blend = int(round(blend_time / dt))
+    k_stop = _stop_node(ref.contact, min(n_blend, n0 - 1))
+    landed, k_all = _landing(ref.contact, k_stop)
+    n = k_all + int(round(hold_time / dt))
+    kb = k_stop - n_blend  # first node the blend-out changes (earlier ones stay as they are)
+    time = ref.time[0] + np.arange(n) * dt
+    contact = np.ones((n, 4), dtype=bool)
+    contact[:k_all] = landed[:k_all]
+    src = np.minimum(np.arange(kb, n), n0 - 1)  # the reference's node (held past its end)
+
+    # the weight over nodes kb..n-1: 1 -> 0 at the stop node, 0 after
+    if n_blend > 0:
+        w, dw = _smoothstep(float(ref.time[k_stop]) - time[kb:], n_blend * dt)
+    else:
+        w, dw = np.zeros(n - kb), np.zeros(n - kb)
+    feet_c = centred_footprint(robot)
+    z_stand = float(-feet_c[:, 2].min() + robot.foot_radius)
+    w_mid = np.concatenate([[1.0], 0.5 * (w[1:] + w[:-1])])
+    d_pos = np.diff(ref.pos[np.r_[max(kb - 1, 0), src]], axis=0)
+    d_yaw = np.diff(ref.eul[np.r_[max(kb - 1, 0), src], 0])
+    pos, vel, eul, omega = (np.concatenate([a[:kb], np.empty((n - kb, 3))])
+                            for a in (ref.pos, ref.vel, ref.eul, ref.omega))
+    p0, y0 = ref.pos[max(kb - 1, 0)], ref.eul[max(kb - 1, 0), 0]
+    pos[kb:, :2] = p0[:2] + np.cumsum(w_mid[:, None] * d_pos[:, :2], axis=0)
+    z = ref.pos[src, 2]
+    pos[kb:, 2] = w * z + (1 - w) * z_stand
+    vel[kb:, :2] = w[:, None] * ref.vel[src, :2]
+    vel[kb:, 2] = w * ref.vel[src, 2] + dw * (z - z_stand)
+    eul[kb:, 0] = y0 + np.cumsum(w_mid * d_yaw)
+    eul[kb:, 1:] = w[:, None] * ref.eul[src, 1:]
+    omega[kb:] = w[:, None] * ref.omega[src]
+    omega[kb:, 0] += dw * ref.eul[src, 2]  # d(w roll)/dt about body x (small angles)
+    omega[kb:, 1] += dw * ref.eul[src, 1]
+    joint = np.concatenate([ref.joint[:kb], np.clip(
+        (1 - w)[:, None] * robot.nominal_q + w[:, None] * ref.joint[src],
+        robot.joint_lower, robot.joint_upper)])
+
+    # swing feet: FK of the joints; stance feet: the footholds, offsets scaled by w
+    rot = rot_zyx(eul)
+    rot_old = rot_zyx(ref.eul)
+    feet = np.concatenate([ref.foot_rel[:kb], np.empty((n - kb, 4, 3))])
+    for leg in range(4):
+        q3 = joint[kb:, 3 * leg : 3 * leg + 3]
+        fk = np.array([foot_position(robot, leg, q) for q in q3]) - robot.com_offset
+        feet[kb:, leg] = np.einsum("tij,tj->ti", rot[kb:], fk)
+    for leg in range(4):
+        for k0, k1 in _runs(contact[:, leg]):
+            if k1 <= kb:
+                continue  # before the blend-out: as it was
+            if k0 < kb:  # planted before the blend-out: the foot stays where it stood
+                foothold = ref.pos[k0] + ref.foot_rel[k0, leg]
+            else:
+                km = (k0 + min(k1, k_stop + 1) - 1) // 2 if k0 <= k_stop else k0
+                wk = w[km - kb]
+                foothold = pos[km] + rot[km] @ feet_c[leg]
+                j = min(km, n0 - 1)
+                if ref.contact[j, leg] and wk > 0:
+                    old_foot = ref.pos[j] + ref.foot_rel[j, leg]
+                    old_anchor = ref.pos[j] + rot_old[j] @ feet_c[leg]
+                    foothold[:2] += wk * (old_foot[:2] - old_anchor[:2])
+                foothold[2] = robot.foot_radius
+            feet[max(k0, kb):k1, leg] = foothold[None, :] - pos[max(k0, kb):k1]
+    schedule = ContactSchedule.from_samples(time, contact)
+    return Reference(
+        robot=ref.robot, time=time, eul=eul, pos=pos, omega=omega, vel=vel,
+        joint=joint.reshape(n, 12), foot_rel=feet, contact=contact, schedule=schedule,
+        source=ref.source + f" lead_out={blend_time:g}s+{hold_time:g}s",
+    )
