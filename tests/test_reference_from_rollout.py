@@ -22,6 +22,7 @@ def trot(shared_dir):
 
 
 RAW = dict(stand_time=0.0, blend_time=0.0, min_phase=0.0, substep_timing=False, min_support=0,
+           velocity_scale=1.0, max_height=None,
            max_single_stance=0.0, max_leg_extension=1.0, level_body=False, blend_out_time=0.0,
            end_stand_time=0.0)
 
@@ -60,7 +61,7 @@ def test_reference_from_trot(trot):
 
 def test_velocity_scale_and_height_cap(trot):
     base = from_rollout(trot, "mini_cheetah", **RAW)
-    half = from_rollout(trot, "mini_cheetah", velocity_scale=0.5, max_height=0.2, **RAW)
+    half = from_rollout(trot, "mini_cheetah", **{**RAW, "velocity_scale": 0.5, "max_height": 0.2})
     np.testing.assert_allclose(half.vel[:, :2], 0.5 * base.vel[:, :2], atol=1e-12)
     np.testing.assert_allclose(half.pos[:, :2], 0.5 * base.pos[:, :2], atol=1e-12)
     assert half.pos[:, 2].max() <= 0.2 + 1e-12
@@ -127,7 +128,8 @@ def test_lead_in_stand_then_blend(trot):
     )
 
     mc = get_robot("mini_cheetah")
-    opts = reference_options(level_body=False, blend_out_time=0.0, end_stand_time=0.0)
+    opts = reference_options(level_body=False, blend_out_time=0.0, end_stand_time=0.0,
+                             velocity_scale=1.0, max_height=None)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -308,7 +310,7 @@ def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
     from quadretarget.reference.from_rollout import _runs
 
     full = from_rollout(trot, "mini_cheetah", **RAW)
-    half = from_rollout(trot, "mini_cheetah", velocity_scale=0.5, **RAW)
+    half = from_rollout(trot, "mini_cheetah", **{**RAW, "velocity_scale": 0.5})
     same_width, forward_differs, total = 0, 0, 0
     for leg in range(4):
         for k0, k1 in _runs(full.contact[:, leg]):
@@ -357,3 +359,24 @@ def test_reference_options_come_from_the_preset(tmp_path):
         opts.dt, opts.start_time, opts.velocity_scale, opts.stand_time, opts.min_phase,
         opts.debounce_window, opts.max_height, opts.height_scale)
     assert not args.level_body and not opts.level_body  # experimental, off
+
+
+def test_auto_size_adaptation_is_the_default(trot):
+    from quadretarget.reference.from_rollout import from_rollout_info, reference_options
+    from quadretarget.reference.scaling import HEIGHT_BOUNDS, SCALE_BOUNDS
+
+    opts = reference_options()
+    assert opts.velocity_scale == "auto" and opts.max_height == "auto"
+    mc = get_robot("mini_cheetah")
+    ref, info = from_rollout_info(trot, mc)
+    assert SCALE_BOUNDS[0] <= info.velocity_scale <= SCALE_BOUNDS[1]
+    assert info.max_height is not None
+    z0 = nominal_com_height(mc)
+    assert HEIGHT_BOUNDS[0] * z0 - 1e-9 <= info.max_height <= HEIGHT_BOUNDS[1] * z0 + 1e-9
+    assert ref.pos[:, 2].max() <= info.max_height + 1e-12
+    assert "v x" in info.size_adaptation and f"{info.velocity_scale:g}" in ref.source
+    # explicit numbers are kept as given
+    _, fixed = from_rollout_info(trot, mc, velocity_scale=0.5, max_height=0.28)
+    assert fixed.velocity_scale == 0.5 and fixed.max_height == 0.28 and fixed.size_adaptation == ""
+    with pytest.raises(QuadretargetError, match="velocity scale"):
+        reference_options(velocity_scale="fast")

@@ -2,9 +2,12 @@
 # RolloutReferenceOptions; the `quadretarget reference` options default to these values).
 dt: 0.011                  # s, reference step (= the MPC's node step)
 start_time: 0.25           # s of the roll-out dropped at the start (the policy's warm-up)
-velocity_scale: 1.0        # horizontal CoM velocity and stride scale (paper's Laikago pace: 0.5)
+velocity_scale: auto       # horizontal CoM velocity and stride scale; auto: Froude similarity of the
+                           # two robots' legs, capped by the target's reach (reference.scaling;
+                           # paper's Laikago pace: 0.5)
 height_scale: null         # CoM height scale; null: target nominal CoM height / source's
-max_height: null           # m, cap on the CoM height (null: none; paper's Laikago pace: 0.28)
+max_height: auto           # m, cap on the CoM height; auto: what the target holds with its knees
+                           # bent (reference.scaling); null: none (paper's Laikago pace: 0.28)
 debounce_window: 5         # policy steps looked ahead by the contact debounce (paper: 5)
 debounce_threshold: 0.5    # on the mean of the window (paper: 0.5)
 stand_time: 0.5            # s, lead-in standing still on four feet (0: none)

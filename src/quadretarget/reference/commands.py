@@ -32,6 +32,19 @@ def _height_scale(text: str) -> float | None:
         raise argparse.ArgumentTypeError(f"expected 'auto' or a number, got {text!r}") from None
 
 
+def _auto_or_number(text: str) -> float | str:
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a number, got {text!r}") from None
+
+
+def _max_height(text: str) -> float | str | None:
+    return None if text == "none" else _auto_or_number(text)
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options; their defaults are the preset ``reference_default``."""
     from quadretarget.reference.from_rollout import reference_options
@@ -41,12 +54,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--target", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument(
         "--velocity-scale",
-        type=float,
+        type=_auto_or_number,
         default=d.velocity_scale,
-        help="scale on horizontal CoM velocity and stride (paper's pace: 0.5)",
+        help="scale on horizontal CoM velocity and stride, or 'auto': from the two robots'"
+             " sizes (Froude similarity, capped by the target's reach; reference.scaling)"
+             " (default: %(default)s; paper's Laikago pace: 0.5)",
     )
     parser.add_argument(
-        "--max-height", type=float, default=d.max_height, help="cap on the CoM height, m (paper's pace: 0.28)"
+        "--max-height", type=_max_height, default=d.max_height,
+        help="cap on the CoM height, m, 'auto' (what the target's legs hold bent) or 'none'"
+             " (default: %(default)s; paper's Laikago pace: 0.28)",
     )
     parser.add_argument(
         "--height-scale",

@@ -81,6 +81,7 @@ from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.leadout import add_lead_out
+from quadretarget.reference.scaling import adapt_size, motion_stats
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
@@ -90,6 +91,7 @@ from quadretarget.robots.kinematics import (
 )
 from quadretarget.spatial import rot_zyx
 
+AUTO = "auto"  # velocity_scale / max_height chosen by the automatic size adaptation
 PRESET = "reference_default"
 
 
@@ -117,9 +119,9 @@ class RolloutReferenceOptions:
 
     dt: float
     start_time: float
-    velocity_scale: float
+    velocity_scale: float | str
     height_scale: float | None
-    max_height: float | None
+    max_height: float | str | None
     debounce_window: int
     debounce_threshold: float
     stand_time: float
@@ -136,12 +138,12 @@ class RolloutReferenceOptions:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise QuadretargetError(f"reference dt must be positive, got {self.dt}")
-        if not (np.isfinite(self.velocity_scale) and self.velocity_scale > 0):
-            raise QuadretargetError(f"velocity scale must be positive, got {self.velocity_scale}")
+        if not _auto_or_positive(self.velocity_scale):
+            raise QuadretargetError(f"velocity scale must be 'auto' or positive, got {self.velocity_scale!r}")
         if self.height_scale is not None and not (np.isfinite(self.height_scale) and self.height_scale > 0):
             raise QuadretargetError(f"height scale must be positive, got {self.height_scale}")
-        if self.max_height is not None and not (np.isfinite(self.max_height) and self.max_height > 0):
-            raise QuadretargetError(f"max height must be positive, got {self.max_height}")
+        if self.max_height is not None and not _auto_or_positive(self.max_height):
+            raise QuadretargetError(f"max height must be 'auto' or positive, got {self.max_height!r}")
         if not (np.isfinite(self.start_time) and self.start_time >= 0):
             raise QuadretargetError(f"start time must be >= 0, got {self.start_time}")
         for name in ("stand_time", "blend_time", "min_phase", "blend_out_time", "end_stand_time"):
@@ -152,6 +154,12 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"min support must be 0..4 stance legs, got {self.min_support}")
         if not (np.isfinite(self.max_leg_extension) and 0 < self.max_leg_extension <= 1):
             raise QuadretargetError(f"max leg extension must be in (0, 1], got {self.max_leg_extension}")
+
+
+def _auto_or_positive(v: object) -> bool:
+    if isinstance(v, str):
+        return v == AUTO
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and bool(np.isfinite(v) and v > 0)
 
 
 def reference_options(
@@ -190,6 +198,10 @@ class RolloutReferenceInfo:
     schedule_after: dict = field(default_factory=dict)
     footholds: int = 0
     footholds_clipped: int = 0
+    velocity_scale: float = 1.0
+    height_scale: float = 1.0
+    max_height: float | None = None
+    size_adaptation: str = ""
 
 
 
@@ -493,7 +505,7 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     hs = opts.height_scale
     if hs is None:
         hs = nominal_com_height(tgt) / nominal_com_height(src)
-    c = opts.velocity_scale
+    c = float(opts.velocity_scale)  # "auto" is resolved before (_resolve_auto)
     eul_src = ro.eul[idx].copy()
     eul_src[:, 0] = np.unwrap(eul_src[:, 0])
     e_s = _interp(tau_c, t_src, eul_src)
@@ -510,8 +522,9 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     vel[:, :2] = c * w[:, None] * (v_s[:, :2] @ r0.T)
     z_src, vz_src = hs * com_s[:, 2], hs * v_s[:, 2]
     if opts.max_height is not None:
-        capped = z_src > opts.max_height
-        z_src[capped] = opts.max_height
+        cap = float(opts.max_height)
+        capped = z_src > cap
+        z_src[capped] = cap
         vz_src[capped] = 0.0
     feet_c = centred_footprint(tgt)
     z_stand = float(-feet_c[:, 2].min() + tgt.foot_radius)
@@ -556,7 +569,7 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
     off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
-    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([opts.velocity_scale, 1.0])))
+    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([float(opts.velocity_scale), 1.0])))
     checks = [k0, km, k1 - 1]
 
     def fits(xy):
@@ -601,6 +614,29 @@ def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceO
     return feet, n_hold, n_clip
 
 
+def _resolve_auto(s: _Source, src: Robot, tgt: Robot, opts: RolloutReferenceOptions
+                  ) -> tuple[RolloutReferenceOptions, str]:
+    """``opts`` with ``velocity_scale`` and ``max_height`` "auto" replaced by the automatic
+    size adaptation (:func:`quadretarget.reference.scaling.adapt_size`) of the source
+    motion's statistics; the adaptation's one-line explanation ("" if nothing was auto)."""
+    from dataclasses import replace
+
+    if opts.velocity_scale != AUTO and opts.max_height != AUTO:
+        return opts, ""
+    eul = s.ro.eul[s.idx]
+    try:
+        stats = motion_stats(s.t_src, s.ro.com[s.idx], eul[:, 0], s.contact_src,
+                             s.ro.com_vel[s.idx])
+        size = adapt_size(src, tgt, stats)
+    except ValueError as exc:
+        raise QuadretargetError(f"automatic size adaptation failed: {exc}") from None
+    return replace(
+        opts,
+        velocity_scale=size.velocity_scale if opts.velocity_scale == AUTO else opts.velocity_scale,
+        max_height=size.max_height if opts.max_height == AUTO else opts.max_height,
+    ), size.explanation
+
+
 def from_rollout_info(
     rollout,
     target: Robot | str = "mini_cheetah",
@@ -617,6 +653,7 @@ def from_rollout_info(
     dt = opts.dt
 
     s = _source_samples(ro, opts, where)
+    opts, size_note = _resolve_auto(s, src, tgt, opts)
     k = _clock(s, opts, where)
     contact, before = _contacts(s, k, opts, where)
     w, dw = _blend(k, opts.blend_time)
@@ -627,8 +664,8 @@ def from_rollout_info(
     schedule = ContactSchedule.from_samples(k.time, contact)
     desc = (
         f"rollout:{ro.robot} policy={Path(ro.policy).name} motion={Path(ro.motion).name} "
-        f"velocity_scale={opts.velocity_scale:g} height_scale={hs:.4g}"
-        + (f" max_height={opts.max_height:g}" if opts.max_height is not None else "")
+        f"velocity_scale={float(opts.velocity_scale):g} height_scale={hs:.4g}"
+        + (f" max_height={float(opts.max_height):g}" if opts.max_height is not None else "")
         + f" stand={k.t_lead:.3f}s blend={opts.blend_time:g}s source_start={k.tau0:.3f}s"
     )
     ref = add_lead_out(Reference(
@@ -640,6 +677,8 @@ def from_rollout_info(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,
         schedule_after=schedule_stats(ref.contact[k.n_lead:], dt), footholds=n_hold,
-        footholds_clipped=n_clip,
+        footholds_clipped=n_clip, velocity_scale=float(opts.velocity_scale), height_scale=hs,
+        max_height=None if opts.max_height is None else float(opts.max_height),
+        size_adaptation=size_note,
     )
     return ref, info
