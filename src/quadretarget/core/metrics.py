@@ -91,12 +91,16 @@ class SolveStats:
 @dataclasses.dataclass(frozen=True)
 class RunLabels:
     """What ran: target robot name, simulator (``mujoco`` / ``pybullet``), the reference's
-    source (path or description), the fixed policy lag in s (None: the measured solve time)."""
+    source (path or description), the fixed policy lag in s (None: the measured solve time),
+    the trunk payload in kg and the ground friction coefficient the simulator was given
+    (None: not given, i.e. no payload and the preset's friction)."""
 
     target: str
     sim: str
     reference: str
     latency_s: float | None
+    payload_kg: float | None = None
+    friction: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -191,7 +195,8 @@ class Metrics:
         }
         if self.run is not None:
             out.update(target=self.run.target, sim=self.run.sim,
-                       reference=self.run.reference, latency_s=self.run.latency_s)
+                       reference=self.run.reference, latency_s=self.run.latency_s,
+                       payload_kg=self.run.payload_kg, friction=self.run.friction)
         if self.render_s is not None:
             out["render_s"] = self.render_s
         if self.case is not None:

@@ -1,5 +1,9 @@
 """``quadretarget retarget``: run HKD-MPC on a target robot along a reference.
 
+``--payload KG`` and ``--friction MU`` perturb the simulated target only (a mass on the
+trunk, the ground's friction); ``metrics.json`` records them as ``payload_kg`` and
+``friction`` (null when not given), next to ``latency_s``.
+
 Writes ``DIR/metrics.json``, ``DIR/log.npz``, ``DIR/tracking.png`` and, with ``--video``,
 ``DIR/video.mp4``. Everything is validated before ``DIR`` is created; files are written
 under temporary names and renamed, so bad input leaves no output behind.
@@ -36,7 +40,31 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--target", default="mini_cheetah", help="target robot (default: %(default)s)"
     )
     add_run_arguments(parser)
+    add_perturbation_arguments(parser)
     parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+
+
+def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
+    """--payload, --friction: perturbations of the simulated target (the controller keeps
+    its nominal model), checked by :func:`check_perturbations`."""
+    parser.add_argument("--payload", type=float, default=None, metavar="KG",
+                        help="mass added to the simulated trunk at its centre of mass, kg"
+                        " (0 to 2x the target's mass; default: none)")
+    parser.add_argument("--friction", type=float, default=None, metavar="MU",
+                        help="ground-foot friction coefficient of the simulator (0 < MU <= 3;"
+                        " default: the robot preset's)")
+
+
+def check_perturbations(
+    robot: Robot, payload: float | None, friction: float | None
+) -> tuple[float | None, float | None]:
+    """``--payload`` and ``--friction`` checked with the simulator's own checks
+    (:mod:`quadretarget.sim.params`); returns them as floats, None kept."""
+    from quadretarget.sim.params import check_friction, check_payload
+
+    if payload is not None:
+        payload = check_payload(payload, robot.total_mass, name="--payload")
+    return payload, check_friction(friction, name="--friction")
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,8 +136,12 @@ def execute(
     video: bool = False,
     progress: bool = True,
     title: str = "",
+    payload: float | None = None,
+    friction: float | None = None,
 ) -> Metrics:
-    """Run the closed loop and write the output files into ``out``; returns the metrics."""
+    """Run the closed loop and write the output files into ``out``; returns the metrics.
+    ``payload`` (kg on the simulated trunk) and ``friction`` (ground coefficient): see
+    :func:`quadretarget.runtime.experiment.run`; None: not given."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
     from quadretarget.runtime.experiment import run
@@ -118,6 +150,7 @@ def execute(
     settings = settings or load_control_settings()
     out = check_out_dir(out)
     check_duration(duration)
+    payload, friction = check_perturbations(robot, payload, friction)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-", dir=out.resolve().parent))
@@ -130,12 +163,13 @@ def execute(
                           disable=not progress)
         observers = [o for o in (recorder, bar) if o is not None]
         log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
-                  latency=latency, observers=observers)
+                  latency=latency, observers=observers, payload=payload, friction=friction)
         if recorder is not None:
             recorder.close()
             recorder = None
         labels = RunLabels(target=robot.name, sim=sim_kind,
-                           reference=str(getattr(reference, "source", "")), latency_s=latency)
+                           reference=str(getattr(reference, "source", "")), latency_s=latency,
+                           payload_kg=payload, friction=friction)
         metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
         write_metrics(tmp / "metrics.json", metrics)
         write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
@@ -156,12 +190,14 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.robots import get_robot
 
     robot = get_robot(args.target)
+    payload, friction = check_perturbations(robot, args.payload, args.friction)
     settings = load_control_settings(args.preset)
     reference = load_reference(args.reference, robot, settings)
     check_out_dir(args.out)
     check_duration(args.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
-                      settings=settings, latency=args.latency, video=args.video)
+                      settings=settings, latency=args.latency, video=args.video,
+                      payload=payload, friction=friction)
     print_summary(metrics, args.out)
     return 0
 

@@ -25,15 +25,27 @@ def run(
     duration: float | None = None,
     latency: float | None = None,
     observers: Sequence[Observer] = (),
+    payload: float | None = None,
+    friction: float | None = None,
 ) -> ClosedLoopLog:
     """HKD-MPC (preset ``settings.mpc_preset``) + the low level on ``robot`` in ``sim_kind``
     along ``reference`` for ``duration`` s (default: all of it); ``latency``: fixed policy
-    lag, s (None: each solve's measured time). See :func:`~quadretarget.runtime.loop.run_closed_loop`."""
+    lag, s (None: each solve's measured time). ``payload``: kg added to the simulated
+    trunk at its CoM (None or 0: none); ``friction``: ground-foot friction coefficient of
+    the simulator (None: the robot preset's). Both perturb the simulated robot only: the
+    MPC and the low level keep the nominal robot model. See
+    :func:`~quadretarget.runtime.loop.run_closed_loop` and
+    :func:`~quadretarget.sim.factory.make_simulator`."""
     from quadretarget.mpc import HKDMPC, load_mpc_settings
     from quadretarget.sim import make_simulator
+    from quadretarget.sim.params import check_friction, check_payload
 
+    # before the MPC is built: a bad value costs nothing
+    payload = check_payload(payload, robot.total_mass)
+    friction = check_friction(friction)
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
-    sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt)
+    sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt, payload=payload,
+                         friction=friction)
     try:
         return run_closed_loop(robot, reference, sim, mpc, settings, duration=duration,
                                latency=latency, observers=observers)

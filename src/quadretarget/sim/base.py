@@ -21,6 +21,15 @@ A simulator is made by :func:`quadretarget.sim.factory.make_simulator`, then dri
 ``step`` holds the torque for ``n_substeps = control_dt / physics_dt`` physics steps (an
 integer, checked once at construction) and raises :class:`SimulationError` if the state
 becomes NaN/inf or the simulator reports an instability.
+
+Two perturbations, both fixed at construction (``make_simulator(..., payload=P,
+friction=mu)``), change the simulated robot but not the robot model the controller uses:
+
+- ``payload``: P kg rigidly added to the base link at its centre of mass (a uniform solid
+  sphere of radius :data:`quadretarget.sim.physics.PAYLOAD_RADIUS`, so the base's inertia
+  grows by 2/5 P r^2 about every axis); the model's total mass is the robot's + P.
+- ``friction``: the Coulomb coefficient of every robot-floor contact (default: the robot
+  preset's ``foot_friction``).
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.sim.params import check_payload
 from quadretarget.spatial import eul_from_rot, quat_from_eul, rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -111,11 +121,18 @@ class Simulator(abc.ABC):
       physics_dt: the physics engine's own step, s.
       n_substeps: control_dt / physics_dt (integer).
       time: simulated time since the last reset, s.
+      payload: mass added to the base at its CoM, kg (0: none).
+      friction: Coulomb friction coefficient of the robot-floor contacts (set by the back
+        end: the given one or the preset's).
     """
 
     kind: str = ""
 
-    def __init__(self, robot: Robot, control_dt: float, physics_dt: float) -> None:
+    def __init__(
+        self, robot: Robot, control_dt: float, physics_dt: float, payload: float = 0.0
+    ) -> None:
+        self.payload = check_payload(payload, robot.total_mass)
+        self.friction = float("nan")
         self.robot = robot
         self.control_dt = float(control_dt)
         self.physics_dt = float(physics_dt)
@@ -182,6 +199,11 @@ class Simulator(abc.ABC):
             body_contact=bool(bc),
             tau=self._tau.copy(),
         )
+
+    @abc.abstractmethod
+    def total_mass(self) -> float:
+        """Total mass of the simulated model, kg, read from the engine (the robot's mass
+        plus ``payload``)."""
 
     @abc.abstractmethod
     def render(self, width: int = 640, height: int = 480) -> np.ndarray:

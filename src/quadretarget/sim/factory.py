@@ -22,6 +22,8 @@ def make_simulator(
     robot: Robot,
     control_dt: float = 0.002,
     physics_dt: float | None = None,
+    payload: float = 0.0,
+    friction: float | None = None,
 ) -> Simulator:
     """Build a simulator of ``robot`` on flat ground.
 
@@ -32,13 +34,24 @@ def make_simulator(
       physics_dt: engine step, s; None takes the robot's preset (``robot_<name>.yaml``:
         ``mujoco_dt`` / ``pybullet_dt``, 0.001 for all four robots). ``control_dt`` must
         be an integer multiple of it.
+      payload: kg added rigidly to the base at its centre of mass (>= 0, at most twice
+        the robot's mass; 0: none). Only the simulated robot carries it.
+      friction: robot-floor Coulomb friction coefficient (0 < mu <= 3); None keeps the
+        robot preset's ``foot_friction``.
     """
+    # checked here too, so that a bad value fails before either engine is imported
+    from quadretarget.sim.params import check_friction, check_payload
+
+    check_payload(payload, robot.total_mass)
+    check_friction(friction)
     if kind == "mujoco":
         from quadretarget.sim.mujoco_sim import MujocoSimulator
 
-        return MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
+        return MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
+                               payload=payload, friction=friction)
     if kind == "pybullet":
         from quadretarget.sim.pybullet_sim import PybulletSimulator
 
-        return PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt)
+        return PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
+                                 payload=payload, friction=friction)
     raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")

@@ -20,6 +20,9 @@ The URDF (from ``pybullet_data``) is parsed by MuJoCo's own URDF importer into a
   0.001791, 0.002295 kg m^2). There the products of inertia are dropped and the URDF's
   own diagonal kept (0.001983, 0.002103, 0.000408: valid, same trace, the moments about the
   link axes unchanged). PyBullet gets the same tensor (its importer would zero it).
+- a trunk ``payload`` (kg, default 0: the model is not touched) is added to the base
+  body's mass at its centre of mass, with the isotropic inertia of a solid sphere
+  (:func:`quadretarget.sim.physics.payload_inertia`) added to its inertia tensor.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim._gl import choose_gl_backend
-from quadretarget.sim.physics import physical_inertia
+from quadretarget.sim.physics import payload_inertia, physical_inertia
 
 choose_gl_backend()  # before mujoco is imported: MUJOCO_GL is read then
 
@@ -69,9 +72,10 @@ FLOOR_NAME = "floor"
 
 
 def build_mujoco_model(
-    robot: Robot, physics_dt: float, params: SimParams
+    robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0
 ) -> tuple[mujoco.MjModel, MujocoModelInfo]:
-    """Compile the MuJoCo model of ``robot`` (see the module docstring)."""
+    """Compile the MuJoCo model of ``robot`` (see the module docstring); ``payload`` kg
+    on the base at its CoM."""
     try:
         spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
     except Exception as exc:  # mujoco raises ValueError with a multi-line text
@@ -103,6 +107,8 @@ def build_mujoco_model(
     if base is None:
         raise QuadretargetError(f"base link {robot.base_link!r} not in {robot.urdf_path.name}")
     base.add_freejoint(name="base_free")
+    if payload > 0:
+        _add_payload(base, float(payload), robot)
 
     mu = params.foot_friction
     for geom in spec.geoms:
@@ -132,6 +138,24 @@ def build_mujoco_model(
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise QuadretargetError(f"MuJoCo cannot compile {robot.urdf_path.name}: {msg}") from None
     return model, _model_info(model, robot, fixed)
+
+
+def _add_payload(base: mujoco.MjsBody, payload: float, robot: Robot) -> None:
+    """``payload`` kg at the base's CoM (``ipos`` unchanged), its isotropic inertia added
+    to the base's (given as a full tensor or as principal moments; either way in a frame
+    centred on the CoM, where an isotropic term adds to the diagonal)."""
+    if not base.explicitinertial or base.mass <= 0:
+        raise QuadretargetError(
+            f"base link {robot.base_link!r} of {robot.name} has no inertial: cannot add a payload"
+        )
+    extra = payload_inertia(payload)
+    full = np.array(base.fullinertia, dtype=float)
+    if np.any(full):
+        full[:3] += extra
+        base.fullinertia = full
+    else:
+        base.inertia = np.asarray(base.inertia, dtype=float) + extra
+    base.mass = float(base.mass) + payload
 
 
 def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams) -> None:

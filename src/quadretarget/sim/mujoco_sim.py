@@ -18,7 +18,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.sim._gl import choose_gl_backend
 from quadretarget.sim.base import Simulator
 from quadretarget.sim.mjcf import build_mujoco_model
-from quadretarget.sim.params import SimParams, sim_params
+from quadretarget.sim.params import SimParams, sim_params, with_friction
 from quadretarget.sim.physics import FOOT_ZONE
 
 choose_gl_backend()  # before mujoco is imported: MUJOCO_GL is read then
@@ -38,7 +38,10 @@ _BAD_WARNINGS = (
 
 class MujocoSimulator(Simulator):
     """See :class:`quadretarget.sim.base.Simulator`. ``params`` defaults to the robot's
-    ``robot_<name>.yaml`` preset."""
+    ``robot_<name>.yaml`` preset; ``friction`` (not None) replaces its ``foot_friction``
+    on the floor and every robot geom (MuJoCo takes the larger of a pair's two, so the
+    contact's coefficient is ``friction``); ``payload`` kg is added to the base body
+    (:func:`quadretarget.sim.mjcf.build_mujoco_model`)."""
 
     kind = "mujoco"
 
@@ -48,11 +51,16 @@ class MujocoSimulator(Simulator):
         control_dt: float = 0.002,
         physics_dt: float | None = None,
         params: SimParams | None = None,
+        payload: float = 0.0,
+        friction: float | None = None,
     ) -> None:
-        self.params = params if params is not None else sim_params(robot.name)
+        params = params if params is not None else sim_params(robot.name)
+        self.params = with_friction(params, friction)
         dt = self.params.mujoco_dt if physics_dt is None else float(physics_dt)
-        super().__init__(robot, control_dt, dt)
-        self.model, self.info = build_mujoco_model(robot, self.physics_dt, self.params)
+        super().__init__(robot, control_dt, dt, payload=payload)
+        self.friction = self.params.foot_friction
+        self.model, self.info = build_mujoco_model(robot, self.physics_dt, self.params,
+                                                   payload=self.payload)
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         self._camera: mujoco.MjvCamera | None = None
@@ -130,6 +138,9 @@ class MujocoSimulator(Simulator):
                 leg = legs[0]
             foot_contact[leg] = True
         return foot_contact, body_contact
+
+    def total_mass(self) -> float:
+        return float(self.model.body_mass.sum())
 
     def _invalid_state(self) -> str:
         d = self.data

@@ -2,14 +2,20 @@
 
 The robot's hardware numbers (torque limits, rotor armature, joint damping and dry
 friction) come from the registry (``presets/robots.yaml``); these files hold only what the
-simulators add: ground contact and engine settings.
+simulators add: ground contact and engine settings. :func:`check_payload` and
+:func:`check_friction` validate the two perturbations a simulator can be built with (a
+trunk payload and a ground friction other than the preset's); the command line uses the
+same checks.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from dataclasses import dataclass
 
 from quadretarget.config import load_preset
+from quadretarget.errors import QuadretargetError
 
 
 @dataclass(frozen=True)
@@ -62,3 +68,53 @@ class SimParams:
 def sim_params(robot_name: str) -> SimParams:
     """The packaged ``robot_<robot_name>.yaml`` preset."""
     return load_preset(SimParams, f"robot_{robot_name}")
+
+
+# the largest payload accepted, as a multiple of the robot's own mass
+MAX_PAYLOAD_RATIO = 2.0
+# the largest ground friction coefficient accepted
+MAX_FRICTION = 3.0
+
+
+def check_payload(payload: float | None, robot_mass: float, name: str = "payload") -> float:
+    """A trunk payload, kg: None -> 0; else finite, >= 0 and at most
+    :data:`MAX_PAYLOAD_RATIO` times ``robot_mass``. ``name`` is how the error message calls
+    it (``--payload`` on the command line). Raises :class:`QuadretargetError`."""
+    if payload is None:
+        return 0.0
+    limit = MAX_PAYLOAD_RATIO * float(robot_mass)
+    try:
+        v = float(payload)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and 0.0 <= v <= limit):
+        raise QuadretargetError(
+            f"{name} must be a mass in kg from 0 to {limit:.2f} ({MAX_PAYLOAD_RATIO:g} x the"
+            f" robot's {float(robot_mass):.2f} kg), got {payload}"
+        )
+    return v
+
+
+def check_friction(friction: float | None, name: str = "friction") -> float | None:
+    """A ground-foot friction coefficient: None (the robot preset's ``foot_friction``) or
+    finite with 0 < mu <= :data:`MAX_FRICTION`. Raises :class:`QuadretargetError`."""
+    if friction is None:
+        return None
+    try:
+        v = float(friction)
+    except (TypeError, ValueError):
+        v = math.nan
+    if not (math.isfinite(v) and 0.0 < v <= MAX_FRICTION):
+        raise QuadretargetError(
+            f"{name} must be a friction coefficient in (0, {MAX_FRICTION:g}], got {friction}"
+        )
+    return v
+
+
+def with_friction(params: SimParams, friction: float | None) -> SimParams:
+    """``params`` with ``foot_friction`` = ``friction`` (checked); None returns ``params``
+    itself, unchanged."""
+    mu = check_friction(friction)
+    if mu is None:
+        return params
+    return dataclasses.replace(params, foot_friction=mu)

@@ -1,5 +1,6 @@
 """What both target back ends share without importing either physics engine: the foot
-contact zone and the URDF inertia fix-up (:mod:`.mjcf` for MuJoCo, :mod:`.pybullet_sim`)."""
+contact zone, the URDF inertia fix-up (:mod:`.mjcf` for MuJoCo, :mod:`.pybullet_sim`) and
+the trunk payload's inertia."""
 
 from __future__ import annotations
 
@@ -7,10 +8,21 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 
-__all__ = ["FOOT_ZONE", "physical_inertia", "valid_inertia"]
+__all__ = ["FOOT_ZONE", "PAYLOAD_RADIUS", "payload_inertia", "physical_inertia", "valid_inertia"]
 
 # a calf contact within this many foot radii of the foot centre is the foot's contact
 FOOT_ZONE = 2.0
+
+# the trunk payload is a uniform solid sphere of this radius centred on the base's CoM
+PAYLOAD_RADIUS = 0.05  # m
+
+
+def payload_inertia(mass: float) -> float:
+    """Principal moment (kg m^2) of the payload about its centre, the same about every
+    axis: a uniform solid sphere of ``mass`` kg and radius :data:`PAYLOAD_RADIUS`
+    (2/5 m r^2). Isotropic, so it adds to a body's inertia diagonal in any frame centred
+    on the body's CoM, and leaves the principal axes and the triangle inequality intact."""
+    return 0.4 * float(mass) * PAYLOAD_RADIUS**2
 
 
 def valid_inertia(full: np.ndarray) -> bool:

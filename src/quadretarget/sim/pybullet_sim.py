@@ -14,8 +14,12 @@
   96 vertices (:mod:`quadretarget.sim.collision`): PyBullet used convex shapes over every
   raw mesh vertex, which made it several times slower; link-floor contacts are unchanged
   up to the reduced hull's few-millimetre inner approximation. The feet are spheres.
-- Friction: the robot's links get the preset ``foot_friction``, the plane 1 (PyBullet
-  multiplies the two). The URDF's own contact stiffness/damping on the toes is kept.
+- Friction: the robot's links get the preset ``foot_friction`` (or the ``friction``
+  given), the plane 1 (PyBullet multiplies the two). The URDF's own contact
+  stiffness/damping on the toes is kept.
+- A trunk ``payload`` (kg) is added to the base's mass (``changeDynamics``), with the
+  isotropic inertia of a solid sphere (:func:`quadretarget.sim.physics.payload_inertia`)
+  added to its principal moments; the base's inertial frame (its CoM) is unchanged.
 
 PyBullet reports the base's centre-of-mass frame; the state is converted to the base-link
 origin (the project body frame) using the URDF's base inertial offset.
@@ -41,19 +45,26 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator
 from quadretarget.sim.collision import hull_urdf
-from quadretarget.sim.params import SimParams, sim_params
-from quadretarget.sim.physics import FOOT_ZONE, physical_inertia
+from quadretarget.sim.params import SimParams, sim_params, with_friction
+from quadretarget.sim.physics import FOOT_ZONE, payload_inertia, physical_inertia
 from quadretarget.spatial import quat_from_rot, rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
+# lateral friction of the plane; PyBullet's contact coefficient is the product of the two
+# bodies', so the robot's links carry the coefficient wanted
+_PLANE_FRICTION = 1.0
+
+
 class PybulletSimulator(Simulator):
     """See :class:`quadretarget.sim.base.Simulator`. ``params`` defaults to the robot's
     ``robot_<name>.yaml`` preset. ``hull_collision`` (default) loads the URDF with its
     collision meshes replaced by light convex hulls (:mod:`quadretarget.sim.collision`);
-    False loads the raw meshes (slower, same floor contacts up to a few millimetres)."""
+    False loads the raw meshes (slower, same floor contacts up to a few millimetres).
+    ``friction`` (not None) replaces the preset's ``foot_friction``; ``payload`` kg is
+    added to the base at its CoM."""
 
     kind = "pybullet"
 
@@ -64,11 +75,15 @@ class PybulletSimulator(Simulator):
         physics_dt: float | None = None,
         params: SimParams | None = None,
         hull_collision: bool = True,
+        payload: float = 0.0,
+        friction: float | None = None,
     ) -> None:
         self.hull_collision = bool(hull_collision)
-        self.params = params if params is not None else sim_params(robot.name)
+        params = params if params is not None else sim_params(robot.name)
+        self.params = with_friction(params, friction)
         dt = self.params.pybullet_dt if physics_dt is None else float(physics_dt)
-        super().__init__(robot, control_dt, dt)
+        super().__init__(robot, control_dt, dt, payload=payload)
+        self.friction = self.params.foot_friction * _PLANE_FRICTION
         with _quiet_c_output():  # PyBullet prints connection and importer chatter
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         c = self._client
@@ -80,10 +95,12 @@ class PybulletSimulator(Simulator):
         )
         c.setGravity(0, 0, -GRAVITY)
         self._plane = c.loadURDF(os.path.join(pybullet_data.getDataPath(), "plane.urdf"))
-        c.changeDynamics(self._plane, -1, lateralFriction=1.0)
+        c.changeDynamics(self._plane, -1, lateralFriction=_PLANE_FRICTION)
         self._robot_id = self._load_robot()
         self._map_joints()
         self._configure_dynamics()
+        if self.payload > 0:
+            self._add_payload(self.payload)
         # base inertial frame (COM) relative to the base-link origin
         info = c.getDynamicsInfo(self._robot_id, -1)
         self._com_pos = np.array(info[3], dtype=float)
@@ -170,6 +187,18 @@ class PybulletSimulator(Simulator):
         for j, d in zip(self._joints, np.asarray(self.robot.joint_damping, dtype=float)):
             c.changeDynamics(rid, j, linearDamping=0.0, angularDamping=0.0, jointDamping=float(d))
         c.changeDynamics(rid, -1, linearDamping=0.0, angularDamping=0.0)
+
+    def _add_payload(self, payload: float) -> None:
+        """``payload`` kg on the base at its CoM: mass and principal moments grow."""
+        c, rid = self._client, self._robot_id
+        info = c.getDynamicsInfo(rid, -1)
+        mass, diag = float(info[0]), np.array(info[2], dtype=float)
+        c.changeDynamics(rid, -1, mass=mass + payload,
+                         localInertiaDiagonal=(diag + payload_inertia(payload)).tolist())
+
+    def total_mass(self) -> float:
+        c, rid = self._client, self._robot_id
+        return float(sum(c.getDynamicsInfo(rid, i)[0] for i in [-1, *self._links]))
 
     def _link_index_by_name(self) -> dict[str, int]:
         return {name: i for i, name in self._link_names.items()}
