@@ -179,8 +179,18 @@ def test_load_reference_dispatch(tmp_path, trot, shared_dir):
     from quadretarget.reference import load_reference
 
     assert load_reference(trot.save_npz(tmp_path / "r.npz")).robot == "mini_cheetah"
+    raw = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", "mini_cheetah",
+                         lead_in_out=False)
+    assert raw.schedule.n_phases == 148
+    # by default from a stand to a stand: the lead-in and the lead-out added
+    from quadretarget.reference.from_rollout import reference_options
+    from quadretarget.reference.leadout import ends_in_stand, starts_in_stand
+
+    o = reference_options()
     csv = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", "mini_cheetah")
-    assert csv.schedule.n_phases == 148
+    assert not starts_in_stand(raw, o.stand_time) and starts_in_stand(csv, o.stand_time)
+    assert not ends_in_stand(raw, o.end_stand_time) and ends_in_stand(csv, o.end_stand_time)
+    assert csv.duration > raw.duration + o.stand_time
     with pytest.raises(QuadretargetError, match="neither"):
         load_reference(tmp_path)
     with pytest.raises(QuadretargetError, match="not for target 'a1'"):

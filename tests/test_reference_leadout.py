@@ -8,7 +8,12 @@ import pytest
 from quadretarget.control.settings import load_control_settings
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.gait import make_gait
-from quadretarget.reference.leadout import add_lead_out, ends_in_stand
+from quadretarget.reference.leadout import (
+    add_lead_in,
+    add_lead_out,
+    ends_in_stand,
+    starts_in_stand,
+)
 from quadretarget.robots import get_robot
 from quadretarget.runtime.experiment import run
 
@@ -41,6 +46,38 @@ def test_lead_out_ends_at_rest_on_four_feet(robot, gait, speed):
     np.testing.assert_allclose(out.joint[-1], robot.nominal_q, atol=1e-12)
     # and already at rest: nothing more to add
     assert add_lead_out(out, robot, 0.75, 1.0) is out
+
+
+def _moving_start(robot):
+    """A trot that starts at full speed (its own stand cut off)."""
+    from quadretarget.core.reference import Reference
+    from quadretarget.core.schedule import ContactSchedule
+
+    ref = make_gait(robot, "trot", speed=1.0, duration=3.0)
+    k = int(np.flatnonzero(~ref.contact.all(axis=1))[0]) + 30
+    fields = {f: getattr(ref, f)[k:] for f in FIELDS}
+    time = ref.time[: len(ref.time) - k]
+    return Reference(robot=ref.robot, time=time, **fields,
+                     schedule=ContactSchedule.from_samples(time, fields["contact"]),
+                     source="cut")
+
+
+def test_lead_in_starts_at_rest_then_blends_the_motion_in(robot):
+    ref = _moving_start(robot)
+    assert not starts_in_stand(ref, 0.5)
+    out = add_lead_in(ref, robot, stand_time=0.5, blend_time=0.75)
+    n_s = round(0.5 / ref.dt)
+    assert starts_in_stand(out, 0.5) and len(out.time) == len(ref.time) + n_s
+    np.testing.assert_array_equal(out.contact[n_s:], ref.contact)
+    assert np.abs(out.vel[:n_s]).max() == 0 and np.abs(out.eul[:n_s, 1:]).max() == 0
+    # after the blend the velocities are the reference's own
+    after = out.time >= out.time[n_s] + 0.75
+    np.testing.assert_allclose(out.vel[after], ref.vel[np.flatnonzero(after) - n_s], atol=1e-12)
+    feet = out.pos[:, None, :] + out.foot_rel
+    for leg in range(4):
+        both = out.contact[1:, leg] & out.contact[:-1, leg]
+        assert np.abs(np.diff(feet[:, leg], axis=0))[both].max() < 1e-9
+    assert add_lead_in(out, robot, 0.5, 0.75) is out
 
 
 def test_lead_out_refuses_bad_times(robot):

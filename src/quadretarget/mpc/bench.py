@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     if args.reference:
         from quadretarget.reference import load_reference
 
-        reference = load_reference(args.reference, args.robot)
+        reference = load_reference(args.reference, args.robot, lead_in_out=False)
     if args.replans < 1:
         raise QuadretargetError("--replans must be at least 1")
     nodes = _node_list(args.nodes)

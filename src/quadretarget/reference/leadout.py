@@ -1,4 +1,6 @@
-"""The lead-out of a reference: its motion blended out to a four-leg stand that it holds.
+"""The lead-in and lead-out of a reference: it starts from a four-leg stand at rest and its
+motion blends in (:func:`add_lead_in`); it ends blended out to a four-leg stand that it
+holds (:func:`add_lead_out`).
 
 The MPC plans one horizon (0.46 s) past the time it is at; past the end of a reference it
 sees the last sample held and the last phase of the schedule held forever: a robot at
@@ -25,6 +27,8 @@ at rest) is returned unchanged.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
@@ -83,6 +87,129 @@ def _runs(x: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
 
 
+class _Blended(NamedTuple):
+    """Body and joints [m, ...] of nodes blended between a reference and the stand."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+    eul: np.ndarray
+    omega: np.ndarray
+    joint: np.ndarray
+
+
+def _blend(ref: Reference, robot: Robot, src: np.ndarray, prev: int, w: np.ndarray,
+           dw: np.ndarray) -> _Blended:
+    """Nodes i = 0..m-1 taking the reference's node ``src[i]`` at weight ``w[i]`` (dw/dt
+    ``dw[i]``, 1/s) toward the stand: horizontal motion and yaw the integrals of the weighted
+    increments from node ``prev`` (the one before, or ``src[0]`` itself: no increment),
+    roll, pitch, CoM height and joints blended with the stand's (level, z_stand, nominal)."""
+    feet_c = centred_footprint(robot)
+    z_stand = float(-feet_c[:, 2].min() + robot.foot_radius)
+    w_mid = np.concatenate([[w[0] if prev == src[0] else 1.0], 0.5 * (w[1:] + w[:-1])])
+    chain = np.r_[prev, src]
+    d_pos = np.diff(ref.pos[chain], axis=0)
+    d_yaw = np.diff(ref.eul[chain, 0])
+    m = len(src)
+    pos, vel, eul = np.empty((m, 3)), np.empty((m, 3)), np.empty((m, 3))
+    pos[:, :2] = ref.pos[prev, :2] + np.cumsum(w_mid[:, None] * d_pos[:, :2], axis=0)
+    z = ref.pos[src, 2]
+    pos[:, 2] = w * z + (1 - w) * z_stand
+    vel[:, :2] = w[:, None] * ref.vel[src, :2]
+    vel[:, 2] = w * ref.vel[src, 2] + dw * (z - z_stand)
+    eul[:, 0] = ref.eul[prev, 0] + np.cumsum(w_mid * d_yaw)
+    eul[:, 1:] = w[:, None] * ref.eul[src, 1:]
+    omega = w[:, None] * ref.omega[src]
+    omega[:, 0] += dw * ref.eul[src, 2]  # d(w roll)/dt about body x (small angles)
+    omega[:, 1] += dw * ref.eul[src, 1]
+    joint = np.clip((1 - w)[:, None] * robot.nominal_q + w[:, None] * ref.joint[src],
+                    robot.joint_lower, robot.joint_upper)
+    return _Blended(pos, vel, eul, omega, joint)
+
+
+def _swing_feet(robot: Robot, joint: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """[m,4,3] foot minus CoM, world axes, by FK of the joints [m,12] (body rotations rot)."""
+    feet = np.empty((len(joint), 4, 3))
+    for leg in range(4):
+        fk = np.array([foot_position(robot, leg, q) for q in joint[:, 3 * leg : 3 * leg + 3]])
+        feet[:, leg] = np.einsum("tij,tj->ti", rot, fk - robot.com_offset)
+    return feet
+
+
+def _foothold(ref: Reference, robot: Robot, pos: np.ndarray, eul: np.ndarray, j: int,
+              wk: float, leg: int) -> np.ndarray:
+    """(3,) foothold of a stance whose middle is a node at ``pos``, ``eul`` (3,) taking the
+    reference's node ``j`` at weight ``wk``: the nominal foot under the body plus ``wk`` of
+    the reference's offset from its own nominal foot (in the heading frame), on the ground."""
+    feet_c = centred_footprint(robot)
+    foothold = pos + rot_zyx(eul) @ feet_c[leg]
+    if ref.contact[j, leg] and wk > 0:
+        old = ref.pos[j] + ref.foot_rel[j, leg] - (ref.pos[j] + rot_zyx(ref.eul[j]) @ feet_c[leg])
+        foothold[:2] += wk * (_rot2(eul[0] - ref.eul[j, 0]) @ old[:2])
+    foothold[2] = robot.foot_radius
+    return foothold
+
+
+def _rot2(yaw: float) -> np.ndarray:
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
+def _check(ref: Reference, robot: Robot, what: str, **times: float) -> None:
+    if robot.name != ref.robot:
+        raise QuadretargetError(f"{what} for {robot.name!r} of a reference for {ref.robot!r}")
+    for name, v in times.items():
+        if not (np.isfinite(v) and v >= 0):
+            raise QuadretargetError(f"{what} {name.replace('_', ' ')} must be >= 0, got {v}")
+
+
+def starts_in_stand(ref: Reference, stand_time: float) -> bool:
+    """Whether ``ref``'s first ``stand_time`` s are a four-leg stand at rest."""
+    n = max(1, int(round(stand_time / ref.dt)))
+    if len(ref.time) < n:
+        return False
+    head = slice(0, n)
+    still = (np.abs(ref.vel[head]).max() < REST_SPEED and np.abs(ref.omega[head]).max() < REST_SPEED)
+    return bool(ref.contact[head].all() and ref.schedule.contacts[0].all() and still)
+
+
+def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: float) -> Reference:
+    """``ref`` opening with a four-leg stand at rest for ``stand_time`` s at its first CoM
+    position and heading, then its own motion blended in over ``blend_time`` s (the
+    mirror of :func:`add_lead_out`; the lead-in of :mod:`.from_rollout` for any reference).
+    A reference that already starts with such a stand is returned unchanged."""
+    _check(ref, robot, "lead-in", stand_time=stand_time, blend_time=blend_time)
+    if stand_time == 0 or starts_in_stand(ref, stand_time):
+        return ref
+    dt, n0 = ref.dt, len(ref.time)
+    n_s = int(round(stand_time / dt))
+    n = n_s + n0
+    time = ref.time[0] + np.arange(n) * dt
+    src = np.maximum(np.arange(n) - n_s, 0)
+    t_from_start = time - time[n_s]
+    if blend_time > 0:
+        w, dw = _smoothstep(blend_time - t_from_start, blend_time)
+        w, dw = 1.0 - w, -dw
+    else:
+        w, dw = (t_from_start >= 0).astype(float), np.zeros(n)
+    w[:n_s] = 0.0
+    dw[:n_s] = 0.0
+    b = _blend(ref, robot, src, 0, w, dw)
+    contact = np.concatenate([np.ones((n_s, 4), dtype=bool), ref.contact])
+    rot = rot_zyx(b.eul)
+    feet = _swing_feet(robot, b.joint, rot)
+    for leg in range(4):
+        for k0, k1 in _runs(contact[:, leg]):
+            km = 0 if k0 < n_s else (k0 + k1 - 1) // 2
+            foothold = _foothold(ref, robot, b.pos[km], b.eul[km], int(src[km]), float(w[km]), leg)
+            feet[k0:k1, leg] = foothold[None, :] - b.pos[k0:k1]
+    return Reference(
+        robot=ref.robot, time=time, eul=b.eul, pos=b.pos, omega=b.omega, vel=b.vel,
+        joint=b.joint.reshape(n, 12), foot_rel=feet, contact=contact,
+        schedule=ContactSchedule.from_samples(time, contact),
+        source=ref.source + f" lead_in={stand_time:g}s+{blend_time:g}s",
+    )
+
+
 def add_lead_out(
     ref: Reference, robot: Robot, blend_time: float, hold_time: float
 ) -> Reference:
@@ -91,11 +218,7 @@ def add_lead_out(
     ``robot``: the reference's target (``ref.robot``); ``blend_time`` s of blend-out
     (0: the body stops at once at the stop node), ``hold_time`` s of the final stand.
     """
-    if robot.name != ref.robot:
-        raise QuadretargetError(f"lead-out for {robot.name!r} of a reference for {ref.robot!r}")
-    for name, v in (("blend time", blend_time), ("hold time", hold_time)):
-        if not (np.isfinite(v) and v >= 0):
-            raise QuadretargetError(f"lead-out {name} must be >= 0, got {v}")
+    _check(ref, robot, "lead-out", blend_time=blend_time, hold_time=hold_time)
     if hold_time == 0 or ends_in_stand(ref, hold_time):
         return ref
     dt = ref.dt
@@ -109,42 +232,16 @@ def add_lead_out(
     contact = np.ones((n, 4), dtype=bool)
     contact[:k_all] = landed[:k_all]
     src = np.minimum(np.arange(kb, n), n0 - 1)  # the reference's node (held past its end)
-
     # the weight over nodes kb..n-1: 1 -> 0 at the stop node, 0 after
     if n_blend > 0:
         w, dw = _smoothstep(float(ref.time[k_stop]) - time[kb:], n_blend * dt)
     else:
         w, dw = np.zeros(n - kb), np.zeros(n - kb)
-    feet_c = centred_footprint(robot)
-    z_stand = float(-feet_c[:, 2].min() + robot.foot_radius)
-    w_mid = np.concatenate([[1.0], 0.5 * (w[1:] + w[:-1])])
-    d_pos = np.diff(ref.pos[np.r_[max(kb - 1, 0), src]], axis=0)
-    d_yaw = np.diff(ref.eul[np.r_[max(kb - 1, 0), src], 0])
-    pos, vel, eul, omega = (np.concatenate([a[:kb], np.empty((n - kb, 3))])
-                            for a in (ref.pos, ref.vel, ref.eul, ref.omega))
-    p0, y0 = ref.pos[max(kb - 1, 0)], ref.eul[max(kb - 1, 0), 0]
-    pos[kb:, :2] = p0[:2] + np.cumsum(w_mid[:, None] * d_pos[:, :2], axis=0)
-    z = ref.pos[src, 2]
-    pos[kb:, 2] = w * z + (1 - w) * z_stand
-    vel[kb:, :2] = w[:, None] * ref.vel[src, :2]
-    vel[kb:, 2] = w * ref.vel[src, 2] + dw * (z - z_stand)
-    eul[kb:, 0] = y0 + np.cumsum(w_mid * d_yaw)
-    eul[kb:, 1:] = w[:, None] * ref.eul[src, 1:]
-    omega[kb:] = w[:, None] * ref.omega[src]
-    omega[kb:, 0] += dw * ref.eul[src, 2]  # d(w roll)/dt about body x (small angles)
-    omega[kb:, 1] += dw * ref.eul[src, 1]
-    joint = np.concatenate([ref.joint[:kb], np.clip(
-        (1 - w)[:, None] * robot.nominal_q + w[:, None] * ref.joint[src],
-        robot.joint_lower, robot.joint_upper)])
-
-    # swing feet: FK of the joints; stance feet: the footholds, offsets scaled by w
+    b = _blend(ref, robot, src, max(kb - 1, 0), w, dw)
+    pos, vel, eul, omega, joint = (np.concatenate([a[:kb], x]) for a, x in zip(
+        (ref.pos, ref.vel, ref.eul, ref.omega, ref.joint), b, strict=True))
     rot = rot_zyx(eul)
-    rot_old = rot_zyx(ref.eul)
-    feet = np.concatenate([ref.foot_rel[:kb], np.empty((n - kb, 4, 3))])
-    for leg in range(4):
-        q3 = joint[kb:, 3 * leg : 3 * leg + 3]
-        fk = np.array([foot_position(robot, leg, q) for q in q3]) - robot.com_offset
-        feet[kb:, leg] = np.einsum("tij,tj->ti", rot[kb:], fk)
+    feet = np.concatenate([ref.foot_rel[:kb], _swing_feet(robot, joint[kb:], rot[kb:])])
     for leg in range(4):
         for k0, k1 in _runs(contact[:, leg]):
             if k1 <= kb:
@@ -153,18 +250,12 @@ def add_lead_out(
                 foothold = ref.pos[k0] + ref.foot_rel[k0, leg]
             else:
                 km = (k0 + min(k1, k_stop + 1) - 1) // 2 if k0 <= k_stop else k0
-                wk = w[km - kb]
-                foothold = pos[km] + rot[km] @ feet_c[leg]
-                j = min(km, n0 - 1)
-                if ref.contact[j, leg] and wk > 0:
-                    old_foot = ref.pos[j] + ref.foot_rel[j, leg]
-                    old_anchor = ref.pos[j] + rot_old[j] @ feet_c[leg]
-                    foothold[:2] += wk * (old_foot[:2] - old_anchor[:2])
-                foothold[2] = robot.foot_radius
+                foothold = _foothold(ref, robot, pos[km], eul[km], min(km, n0 - 1),
+                                     float(w[km - kb]), leg)
             feet[max(k0, kb):k1, leg] = foothold[None, :] - pos[max(k0, kb):k1]
-    schedule = ContactSchedule.from_samples(time, contact)
     return Reference(
         robot=ref.robot, time=time, eul=eul, pos=pos, omega=omega, vel=vel,
-        joint=joint.reshape(n, 12), foot_rel=feet, contact=contact, schedule=schedule,
+        joint=joint.reshape(n, 12), foot_rel=feet, contact=contact,
+        schedule=ContactSchedule.from_samples(time, contact),
         source=ref.source + f" lead_out={blend_time:g}s+{hold_time:g}s",
     )

@@ -4,6 +4,11 @@
 original controller's CSV format (``contact_post.csv`` + ``state_post.csv``), or a policy
 roll-out directory (``rollout.npz``, from ``quadretarget rollout``), which is turned into a
 reference for ``robot`` with the default adjustments.
+
+Every reference comes out trackable from a stand to a stand: one that does not open with a
+four-leg stand at rest gets the lead-in, one that does not end in one gets the lead-out
+(:mod:`.leadout`, times from the preset ``reference_default``, as roll-out references
+have them by construction); ``lead_in_out=False`` reads the file as it is.
 """
 
 from __future__ import annotations
@@ -18,8 +23,21 @@ from quadretarget.robots import Robot, get_robot
 ROLLOUT_FILE = "rollout.npz"
 
 
-def load_reference(path: str | Path, robot: str | Robot = "mini_cheetah") -> Reference:
-    """Read a reference for target ``robot`` from a .npz, a CSV directory or a roll-out dir."""
+def with_lead_in_and_out(ref: Reference, robot: Robot) -> Reference:
+    """``ref`` with the preset's lead-in and lead-out where it lacks them."""
+    from quadretarget.reference.from_rollout import reference_options
+    from quadretarget.reference.leadout import add_lead_in, add_lead_out
+
+    o = reference_options()
+    ref = add_lead_in(ref, robot, o.stand_time, o.blend_time)
+    return add_lead_out(ref, robot, o.blend_out_time, o.end_stand_time)
+
+
+def load_reference(
+    path: str | Path, robot: str | Robot = "mini_cheetah", lead_in_out: bool = True
+) -> Reference:
+    """Read a reference for target ``robot`` from a .npz, a CSV directory or a roll-out dir
+    (see the module docstring for the lead-in and lead-out)."""
     target = get_robot(robot) if isinstance(robot, str) else robot
     p = Path(path)
     if not p.exists():
@@ -45,4 +63,4 @@ def load_reference(path: str | Path, robot: str | Robot = "mini_cheetah") -> Ref
             f"{p} is a reference for {ref.robot!r}, not for target {target.name!r}"
             " (make one with `quadretarget reference --target`)"
         )
-    return ref
+    return with_lead_in_and_out(ref, target) if lead_in_out else ref
