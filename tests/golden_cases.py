@@ -6,6 +6,7 @@ redesign) and ``test_golden.py`` (which asserts that the current code reproduces
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +50,8 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 
     ref = _reference(name, shared)
     robot = get_robot("mini_cheetah")
-    settings = load_control_settings()
+    # as when the logs were recorded: no latency compensation (it came later)
+    settings = dataclasses.replace(load_control_settings(), latency_compensation=False)
     mpc = HKDMPC(robot, ref, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
     try:

@@ -91,6 +91,10 @@ class ControlSettings:
     # (robot.joint_damping) while walking: tau += f_c tanh(qd / friction_velocity) + b qd
     joint_friction_compensation: bool
     friction_velocity: float  # rad/s, smoothing of sign(qd)
+    # plan from the state predicted for when the plan will be applied (the request time
+    # plus the expected lag: the fixed latency, or the last solve's time), along the plan
+    # in use (runtime.loop); false: from the state measured at the request
+    latency_compensation: bool
     stand: StandSettings
     swing: SwingSettings
     stance: StanceSettings

@@ -11,6 +11,10 @@ leg_gravity_compensation: true
 # The joints' dry friction and viscous damping (robot registry) are added while walking.
 joint_friction_compensation: true
 friction_velocity: 0.05   # rad/s, tanh smoothing of sign(qd)
+# Latency compensation: a plan requested at t is solved from the state predicted for
+# t + the expected lag (fixed latency, else the last solve's wall time) along the plan in
+# use, and starts there (runtime.loop): the plan no longer starts in the past.
+latency_compensation: true
 # The swing legs' joint angles in the MPC's measured state are always the plan in use's
 # prediction (the low level swings along its own Bezier curve, not the MPC's joint plan;
 # measured angles fed back a foot that the MPC then tried to bring down for its touchdown

@@ -28,7 +28,12 @@ from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog
 from quadretarget.core.state import NX
-from quadretarget.runtime.measure import com_state, controller_state, start_pose
+from quadretarget.runtime.measure import (
+    com_state,
+    controller_state,
+    predicted_state,
+    start_pose,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.core.controller import Controller
@@ -104,11 +109,26 @@ class Runner:
 
     # ------------------------------------------------------------------ ticks
 
+    def _expected_lag(self) -> float:
+        """s until a plan requested now is applied: the fixed latency, else the last solve's
+        wall time (0 for the first, which runs during the stand-up hold)."""
+        if self.plan is None or not self.settings.latency_compensation:
+            return 0.0
+        if self.latency is not None:
+            return float(self.latency)
+        return float(self.solve_ms[-1]) * 1e-3 if self.solve_ms else 0.0
+
     def _replan(self, t: float, state: SimState) -> str:
-        """Request a plan at ``t``; returns a fall reason if the initial solve failed."""
-        x = controller_state(self.controller, self.low.body, state, t, self.plan)
+        """Request a plan at ``t``; returns a fall reason if the initial solve failed.
+
+        The plan starts at ``t + lag`` (:meth:`_expected_lag`), from the measured state
+        moved along the plan in use over the lag (:func:`predicted_state`)."""
+        ts = t + self._expected_lag()
+        x = controller_state(self.controller, self.low.body, state, ts, self.plan)
+        if ts > t and self.plan is not None:
+            x = predicted_state(x, self.plan, t, ts)
         w0 = _time.perf_counter()
-        new = self.controller.solve(t, x)
+        new = self.controller.solve(ts, x)
         ms = (_time.perf_counter() - w0) * 1e3
         ok = plan_ok(new)
         self.replan_t.append(t)

@@ -63,6 +63,29 @@ def planned_swing_joints(plan: Plan | None, t: float, leg: int) -> np.ndarray | 
     return a + (b - a) * min(max(u - k, 0.0), 1.0)
 
 
+def plan_state_at(plan: Plan, t: float) -> np.ndarray:
+    """(24,) the plan's state at ``t``, linear between its nodes (clamped to its horizon)."""
+    u = min(max((t - float(plan.t0)) / float(plan.dt), 0.0), float(len(plan.states) - 1))
+    k = min(int(np.floor(u)), len(plan.states) - 2)
+    a = np.asarray(plan.states[k], dtype=float)
+    return a + (np.asarray(plan.states[k + 1], dtype=float) - a) * (u - k)
+
+
+def predicted_state(x: np.ndarray, plan: Plan, t: float, ts: float) -> np.ndarray:
+    """The state ``x`` (24,) measured at ``t`` (legs already in the meaning of ``ts``'s
+    contact flags) moved to ``ts`` > t along ``plan``: the body by the plan's own change
+    from ``t`` to ``ts``; a leg the plan has landing by ``ts`` (stance then, swinging at
+    ``t``) at the plan's foothold, as the measurement cannot give a foot still in the air."""
+    out = np.array(x, dtype=float)
+    a, b = plan_state_at(plan, t), plan_state_at(plan, ts)
+    out[S.BODY] += b[S.BODY] - a[S.BODY]
+    ka, kb = plan.at(t), plan.at(ts)
+    for leg in range(S.N_LEGS):
+        if plan.contacts[kb, leg] and not plan.contacts[ka, leg]:
+            out[S.leg(leg)] = plan.footholds[leg]
+    return out
+
+
 def controller_state(
     controller: Controller, body: WholeBody, state: SimState, t: float,
     plan: Plan | None = None,

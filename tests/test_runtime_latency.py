@@ -1,0 +1,69 @@
+"""Latency compensation: a plan requested at t is solved from the state predicted for the
+time it will be applied, along the plan in use, and starts there."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadretarget.control.settings import load_control_settings
+from quadretarget.core import state as S
+from quadretarget.core.plan import Plan
+from quadretarget.core.schedule import ContactSchedule
+from quadretarget.reference.gait import make_gait
+from quadretarget.robots import get_robot
+from quadretarget.runtime.experiment import run
+from quadretarget.runtime.measure import plan_state_at, predicted_state
+
+
+def _plan(n=10, dt=0.011):
+    states = np.zeros((n + 1, S.NX))
+    states[:, S.POS.start] = 0.5 * dt * np.arange(n + 1)  # x moves at 0.5 m/s
+    states[:, S.EUL.start] = 0.1 * dt * np.arange(n + 1)  # yaw at 0.1 rad/s
+    contacts = np.ones((n, 4), bool)
+    contacts[:5, 1] = False  # leg 1 lands at node 5
+    footholds = np.arange(12, dtype=float).reshape(4, 3)
+    sched = ContactSchedule(np.ones((1, 4), bool), np.zeros(1), np.ones(1))
+    return Plan(t0=1.0, dt=dt, states=states, forces=np.zeros((n, 4, 3)), contacts=contacts,
+                footholds=footholds, status="converged", solve_ms=1.0, schedule=sched)
+
+
+def test_predicted_state_moves_the_body_along_the_plan_and_lands_feet():
+    plan = _plan()
+    assert plan_state_at(plan, 1.0 + 0.5 * 0.011)[S.POS.start] == pytest.approx(0.5 * 0.0055)
+    x = np.full(S.NX, 7.0)
+    t, ts = 1.0 + 0.011, 1.0 + 0.011 * 6.5
+    y = predicted_state(x, plan, t, ts)
+    assert y[S.POS.start] == pytest.approx(7.0 + 0.5 * (ts - t))
+    assert y[S.EUL.start] == pytest.approx(7.0 + 0.1 * (ts - t))
+    np.testing.assert_array_equal(y[S.leg(1)], plan.footholds[1])  # landed within the lag
+    np.testing.assert_array_equal(y[S.leg(0)], x[S.leg(0)])  # stance throughout: as measured
+    np.testing.assert_array_equal(predicted_state(x, plan, t, t), x)
+
+
+@pytest.mark.slow
+def test_compensated_plans_start_when_they_are_applied():
+    robot = get_robot("mini_cheetah")
+    ref = make_gait(robot, "trot", speed=0.5, duration=2.0)
+    settings = load_control_settings()
+    assert settings.latency_compensation
+    seen: list[tuple[float, float]] = []
+
+    class Record:
+        def on_start(self, *a): ...
+        def on_tick(self, *a): ...
+        def on_end(self, *a): ...
+
+        def on_plan(self, t, plan, accepted):
+            seen.append((t, plan.t0))
+
+    log = run(robot, ref, settings, duration=1.0, latency=0.02, observers=[Record()])
+    assert not log.fell
+    assert seen[0][1] == seen[0][0]  # the initial solve, during the stand-up: no lag
+    assert all(t0 == pytest.approx(t + 0.02) for t, t0 in seen[1:])
+    off = dataclasses.replace(settings, latency_compensation=False)
+    seen.clear()
+    run(robot, ref, off, duration=0.5, latency=0.02, observers=[Record()])
+    assert all(t0 == t for t, t0 in seen)
