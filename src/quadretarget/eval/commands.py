@@ -85,12 +85,14 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
 
 def load_reference(path: str | Path, robot: Robot, settings: ControlSettings) -> Reference:
     """Read a reference for ``robot`` (``quadretarget.reference.load_reference``: a .npz,
-    a roll-out directory or an original CSV directory) and check it can be tracked."""
+    a roll-out directory or an original CSV directory), check that the motion as given
+    can be tracked, and give it the lead-in and lead-out it lacks."""
     from quadretarget.reference import load_reference as read_reference
+    from quadretarget.reference.loading import with_lead_in_and_out
 
-    ref = read_reference(path, robot)
-    validate_reference(ref, robot, settings, str(path))
-    return ref
+    ref = read_reference(path, robot, lead_in_out=False)
+    validate_reference(ref, robot, settings, str(path))  # the motion as given
+    return with_lead_in_and_out(ref, robot)
 
 
 def validate_reference(
