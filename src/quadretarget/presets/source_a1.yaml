@@ -14,3 +14,5 @@ kd: [1.0, 2.0, 2.0]
 action_bound: 0.75
 toe_links: [FR_toe, FL_toe, RR_toe, RL_toe]
 foot_links: [FR_toe, FL_toe, RR_toe, RL_toe]   # may touch the ground without a fall
+motor_legs: [FR, FL, RR, RL]                # motor order = URDF leg order
+settle_steps: 0                             # no settling at reset

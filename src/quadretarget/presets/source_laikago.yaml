@@ -14,3 +14,5 @@ kd: [0.3, 2.0, 2.0]
 action_bound: 6.2831854820251465
 toe_links: [toeFR, toeFL, toeRR, toeRL]
 foot_links: [FR_lower_leg, toeFR, FL_lower_leg, toeFL, RR_lower_leg, toeRR, RL_lower_leg, toeRL]
+motor_legs: [FR, FL, RR, RL]                # motor order = URDF leg order
+settle_steps: 0                             # no settling at reset

@@ -152,7 +152,7 @@ def run_baseline(
             rows_t.append(env.time)
             rows_p.append(pos)
             rows_r.append([roll, pitch, yaw])
-            rows_q.append(tgt.to_project(env.to_urdf(st.motor_q)))
+            rows_q.append(tgt.to_project(env.to_legs(env.to_urdf(st.motor_q))))
             if fell_at < 0:
                 if abs(roll) > MAX_TILT or abs(pitch) > MAX_TILT:
                     fell_at, reason = env.time, "roll or pitch above 40 deg"

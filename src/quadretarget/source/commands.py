@@ -17,7 +17,10 @@ from quadretarget.errors import QuadretargetError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True, help="stable-baselines PPO .zip")
     parser.add_argument("--motion", required=True, help="motion-imitation JSON clip (.txt)")
-    parser.add_argument("--robot", required=True, choices=["a1", "laikago"])
+    from quadretarget.source.env import ROBOTS
+
+    parser.add_argument("--robot", required=True, choices=list(ROBOTS),
+                        help="the policy's own robot (its environment: presets/source_<robot>.yaml)")
     parser.add_argument("--steps", type=int, default=600, help="policy steps (33 ms each)")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -2,7 +2,13 @@
 
 Everything here follows ``shared/facts/motion-imitation.md``. Notation: ``n`` policy steps
 of ``dt = action_repeat * time_step`` (33 x 1 ms); motor angles ``m = (q_urdf - offset) *
-direction`` (12,), legs FR, FL, RR, RL; quaternions xyzw.
+direction`` (12,), in the robot's motor order (``motor_legs``: FR, FL, RR, RL on the A1 and
+Laikago, FL, RL, FR, RR on the Mini Cheetah); quaternions xyzw. Toe contacts and the
+motion clip's joints are in the URDF's leg order FR, FL, RR, RL whatever the motor order.
+
+Reset: the robot placed at its start pose, then (``settle_steps`` > 0, the Mini Cheetah) that
+many sub-steps of the PD below holding the start pose, not counted in time; the latency
+history of the settle carries over into the episode.
 
 Per policy step: joint target ``m* = pose_offset + action``; a 2nd-order Butterworth
 low-pass (4 Hz at 1/dt) whose history starts at the motor angles; linear interpolation
@@ -34,7 +40,17 @@ from quadretarget.source.motion import JOINTS, POS, ROT, MotionClip
 
 OBS_DIM = 160
 ACT_DIM = 12
-ROBOTS = ("a1", "laikago")
+LEGS = ("FR", "FL", "RR", "RL")  # the motion-imitation leg names, in URDF (clip, toe) order
+
+
+def source_robots() -> tuple[str, ...]:
+    """The robots with a packaged environment (``presets/source_<robot>.yaml``)."""
+    from quadretarget.config import PRESET_DIR
+
+    return tuple(sorted(f.stem[len("source_"):] for f in PRESET_DIR.glob("source_*.yaml")))
+
+
+ROBOTS = source_robots()
 
 
 @dataclass(frozen=True)
@@ -57,6 +73,8 @@ class SourceEnvConfig:
     action_bound: float  # |action| clip, rad
     toe_links: tuple[str, ...]  # (4,) FR, FL, RR, RL
     foot_links: tuple[str, ...]  # links allowed to touch the ground
+    motor_legs: tuple[str, ...] = LEGS  # (4,) the legs of the motor blocks, in motor order
+    settle_steps: int = 0  # sub-steps of PD on the start pose at reset, before t = 0
     time_step: float = 0.001
     action_repeat: int = 33
     num_solver_iterations: int = 9
@@ -86,6 +104,10 @@ class SourceEnvConfig:
         for name, n in sizes.items():
             if len(getattr(self, name)) != n:
                 raise ValueError(f"{name} needs {n} values, got {len(getattr(self, name))}")
+        if sorted(self.motor_legs) != sorted(LEGS):
+            raise ValueError(f"motor_legs must order the legs {', '.join(LEGS)}, got {self.motor_legs}")
+        if self.settle_steps < 0:
+            raise ValueError(f"settle_steps must be >= 0, got {self.settle_steps}")
         ratio = self.control_latency / self.time_step
         if abs(ratio - round(ratio)) > 1e-9 or not 0 <= round(ratio) < self.action_repeat:
             raise ValueError("control_latency must be a whole number of sub-steps below dt")
@@ -101,9 +123,15 @@ class SourceEnvConfig:
     def per_joint(self, triple: tuple[float, ...]) -> np.ndarray:
         return np.tile(np.asarray(triple, dtype=float), 4)
 
+    @property
+    def motor_index(self) -> np.ndarray:
+        """(12,) int: motor ``i`` is joint ``motor_index[i]`` of the URDF leg order (FR, FL,
+        RR, RL = the registry's FR, FL, HR, HL), so ``legs[motor_index] = motor``."""
+        return np.array([3 * LEGS.index(leg) + j for leg in self.motor_legs for j in range(3)])
+
 
 def env_config(robot: str) -> SourceEnvConfig:
-    """The packaged environment settings of ``robot`` (``a1`` or ``laikago``)."""
+    """The packaged environment settings of ``robot`` (one of :data:`ROBOTS`)."""
     if robot not in ROBOTS:
         raise QuadretargetError(
             f"no motion-imitation environment for robot {robot!r} (known: {', '.join(ROBOTS)})"
@@ -230,9 +258,9 @@ class SourceEnv:
     def __init__(
         self, cfg: SourceEnvConfig, clip: MotionClip, torque_limits: np.ndarray | None = None
     ) -> None:
-        """``torque_limits`` (12,) N m, URDF joints in project order: optional symmetric
-        clip of the joint torques (the original has none; the baseline on the Mini Cheetah
-        uses its actuator limits)."""
+        """``torque_limits`` (12,) N m, in motor order (the baseline's is the project's):
+        optional symmetric clip of the joint torques (the original has none; the baseline
+        on the Mini Cheetah uses its actuator limits)."""
         import pybullet as p
         import pybullet_data
 
@@ -255,7 +283,8 @@ class SourceEnv:
         self.init_quat_inv = quat.conjugate(self.init_quat)
         b, a = butter_lowpass(cfg.filter_order, cfg.filter_cutoff_hz, 1.0 / cfg.dt)
         self.filter = ActionFilter(b, a, ACT_DIM)
-        self.reference = ImitationReference(clip, cfg, self.to_urdf(self.init_motor))
+        self.motor_index = cfg.motor_index
+        self.reference = ImitationReference(clip, cfg, self.to_legs(self.to_urdf(self.init_motor)))
         self.robot = -1
         self.ground = -1
         self.fallen = False
@@ -268,6 +297,16 @@ class SourceEnv:
 
     def to_urdf(self, motor: np.ndarray) -> np.ndarray:
         return motor * self.direction + self.motor_offset
+
+    def to_legs(self, x: np.ndarray) -> np.ndarray:
+        """Per-motor values (12,) in motor order -> URDF leg order FR, FL, RR, RL."""
+        out = np.empty_like(np.asarray(x, dtype=float))
+        out[self.motor_index] = x
+        return out
+
+    def from_legs(self, x: np.ndarray) -> np.ndarray:
+        """Per-joint values (12,) in URDF leg order -> motor order."""
+        return np.asarray(x, dtype=float)[self.motor_index]
 
     def close(self) -> None:
         if self.cid >= 0:
@@ -313,9 +352,9 @@ class SourceEnv:
             )
         from quadretarget.robots import get_robot
 
-        joint_names = get_robot(cfg.robot).joint_names
+        joint_names = get_robot(cfg.robot).joint_names  # legs FR, FL, HR, HL
         try:
-            self.motor_ids = [names[n] for n in joint_names]
+            self.motor_ids = [names[joint_names[i]] for i in self.motor_index]
             self.toe_ids = [names[n] for n in cfg.toe_links]
             foot_ids = {names[n] for n in cfg.foot_links}
         except KeyError as exc:
@@ -373,18 +412,50 @@ class SourceEnv:
         self.q, self.qd = self._read_joints()
         self.q_hist: deque[np.ndarray] = deque([self.q], maxlen=cfg.latency_steps + 1)
         pos, orn, v, w = self._read_base()
-        imu, head = self._imu(orn, w)
+        seen_orn, seen_w = orn, w  # the IMU's (delayed) view
+        self.contacts_now = np.zeros(4, dtype=bool)
+        if cfg.settle_steps > 0:
+            seen_orn, seen_w = self._settle(orn, w)
+            pos, orn, v, w = self._read_base()
+        imu, head = self._imu(seen_orn, seen_w)
         self.delayed_imu, self.delayed_heading = imu, head
         h = cfg.history_length
         self.imu_hist = deque([imu] * h, maxlen=h)
         self.act_hist = deque([np.zeros(ACT_DIM)] * h, maxlen=h)
-        self.mot_hist = deque([wrap_pi(self.q)] * h, maxlen=h)
+        self.mot_hist = deque([wrap_pi(self.q_hist[0])] * h, maxlen=h)
         self.prev_filtered: np.ndarray | None = None
         self.reference.reset(-cfg.warmup_time, pos, orn)
         self.sub_contacts[:] = False
-        self.contacts_now = np.zeros(4, dtype=bool)
         self.obs_time = 0.0
         return self._observation(0.0)
+
+    def _settle(self, orn: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``settle_steps`` sub-steps of the PD holding the start pose (the target clipped
+        to the delayed motor angle +- max_motor_angle_change, as in a step), filling the
+        latency history and ``contacts_now`` (the toes after the last sub-step); returns the
+        delayed base orientation and angular velocity."""
+        p, c, cfg = self.p, self.cid, self.cfg
+        dmax = cfg.max_motor_angle_change
+        base_hist = deque([(orn, w)], maxlen=cfg.latency_steps + 1)
+        for _ in range(cfg.settle_steps):
+            qd_ = wrap_pi(self.q_hist[0])
+            cmd = np.clip(self.init_motor, qd_ - dmax, qd_ + dmax)
+            tau = (-(self.kp * (self.q - cmd)) - self.kd * self.qd) * self.direction
+            if self.torque_limits is not None:
+                tau = np.clip(tau, -self.torque_limits, self.torque_limits)
+            p.setJointMotorControlArray(
+                self.robot, self.motor_ids, p.TORQUE_CONTROL, forces=tau.tolist(), physicsClientId=c
+            )
+            p.stepSimulation(physicsClientId=c)
+            self.q, self.qd = self._read_joints()
+            self.q_hist.append(self.q)
+            _, o, _, wv = self._read_base()
+            base_hist.append((o, wv))
+        for cp in p.getContactPoints(bodyA=self.robot, bodyB=self.ground, physicsClientId=c):
+            leg = self.toe_leg.get(cp[3])
+            if leg is not None:
+                self.contacts_now[leg] = True
+        return base_hist[0]
 
     def _observation(self, t: float) -> np.ndarray:
         """Observation with target frames for env time ``t`` (s)."""

@@ -8,9 +8,16 @@ after every 1 kHz sub-step.
 Frames. *Base* is PyBullet's base frame of the simulated URDF, i.e. the base link's
 inertial frame (the original's "base position"). *Body* is the project's body frame: the
 base link frame of the registry's URDF for that robot (:mod:`quadretarget.robots`); for the
-A1 it is the URDF trunk frame (origin 13 mm behind the base CoM), for the Laikago it is the
-frame of ``laikago_toes_zup.urdf``, which is the y-up ``laikago_toes_limits.urdf`` chassis
-inertial frame turned z-up. *CoM* is the whole-body centre of mass (all PyBullet links).
+A1 it is the URDF trunk frame (origin 13 mm behind the base CoM), for the Mini Cheetah the
+URDF body frame (where the environment and the registry load the same URDF, the base link
+frame of it), for the Laikago it is the frame of ``laikago_toes_zup.urdf``, which is the
+y-up ``laikago_toes_limits.urdf`` chassis inertial frame turned z-up. *CoM* is the
+whole-body centre of mass (all PyBullet links).
+
+Orders. ``joint``, ``joint_vel``, ``toe_pos`` and ``contact`` are in the project's leg order
+FR, FL, HR, HL (the URDF's); ``motor_q``, ``motor_qd`` and ``action`` stay in the robot's
+motor order and convention, as the original logs them (the Mini Cheetah's is FL, RL, FR,
+RR).
 """
 
 from __future__ import annotations
@@ -64,8 +71,9 @@ class _Recorder:
         self.link_ids = list(range(self.n_links))
         m = env.link_masses
         self.mass = m / m.sum()  # [base, links...]
+        same_urdf = Path(self.robot.urdf_path).resolve() == Path(env.urdf_path).resolve()
         self.body_offset = (
-            -env.base_inertial_pos if env.cfg.robot == "a1" else np.zeros(3)
+            -env.base_inertial_pos if same_urdf else np.zeros(3)
         )  # body-frame origin in PyBullet's base frame (see module docstring)
         self.rows: dict[str, list] = {
             k: []
@@ -111,8 +119,8 @@ class _Recorder:
             eul[0] = self.prev_yaw + (eul[0] - self.prev_yaw + np.pi) % (2 * np.pi) - np.pi
         self.prev_yaw = eul[0]
         omega = quat.to_matrix(body_q).T @ st.ang_vel
-        q_urdf = env.to_urdf(st.motor_q)
-        qd_urdf = st.motor_qd * env.direction
+        q_urdf = env.to_legs(env.to_urdf(st.motor_q))  # URDF angles, legs FR, FL, HR, HL
+        qd_urdf = env.to_legs(st.motor_qd * env.direction)
         r["time"].append(env.time)
         r["base_pos"].append(st.base_pos)
         r["base_vel"].append(st.lin_vel)
@@ -144,7 +152,8 @@ def run_rollout(
     progress: bool = True,
     cfg: SourceEnvConfig | None = None,
 ) -> Rollout:
-    """Roll ``policy`` out on ``robot`` (``a1`` or ``laikago``) imitating ``motion`` for
+    """Roll ``policy`` out on ``robot`` (``a1``, ``laikago``, ``mini_cheetah``: the packaged
+    environments, :data:`quadretarget.source.env.ROBOTS`) imitating ``motion`` for
     ``steps`` policy steps; the run goes on after a fall (recorded in ``fell_step``)."""
     cfg = cfg or env_config(robot)
     if steps < 2:
