@@ -1,5 +1,10 @@
 """The ``reproduce`` case catalogue (``presets/reproduce_cases.yaml``), its data folder and
-the policies and motions it names, loaded and checked before anything runs."""
+the policies and motions it names, loaded and checked before anything runs.
+
+A case's ``velocity_scale`` and ``max_height`` are a positive number or ``"auto"`` (the
+automatic size adaptation of :mod:`quadretarget.reference.scaling`); ``paper`` holds the
+paper's hand-set values for comparison. Two named threshold sets (issue 6's and issue
+10's stricter one) and the ``--margins`` perturbations are catalogue entries too."""
 
 from __future__ import annotations
 
@@ -12,6 +17,17 @@ from quadretarget.config import from_dict, preset_path, read_yaml
 from quadretarget.errors import QuadretargetError
 
 CATALOGUE_PRESET = "reproduce_cases"
+AUTO = "auto"  # velocity_scale / max_height: the automatic size adaptation (reference.scaling)
+
+
+@dataclasses.dataclass(frozen=True)
+class PaperScales:
+    """The paper's hand-set adjustment of a case: velocity_scale; height_scale (None: the
+    robots' nominal CoM height ratio); max_height m (None: no cap)."""
+
+    velocity_scale: float
+    height_scale: float | None = None
+    max_height: float | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -19,8 +35,9 @@ class Case:
     """One policy retargeted onto the target robot.
 
     source: the source robot (registry name); policy, motion: paths relative to the data
-    folder; velocity_scale; height_scale (None: target / source nominal CoM height);
-    max_height: CoM height cap, m (None: none).
+    folder; velocity_scale (a number or ``"auto"``); height_scale (None: target / source
+    nominal CoM height); max_height: CoM height cap, m (a number, ``"auto"`` or None:
+    none); paper: the paper's values (None: not a case of the paper).
     """
 
     name: str
@@ -28,9 +45,10 @@ class Case:
     policy: str
     motion: str
     title: str
-    velocity_scale: float
+    velocity_scale: float | str
     height_scale: float | None
-    max_height: float | None
+    max_height: float | str | None
+    paper: PaperScales | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -50,16 +68,63 @@ class BaselineCase:
 
 @dataclasses.dataclass(frozen=True)
 class Thresholds:
-    """Largest RMS tracking errors of a retargeted case: vx, vy m/s; z m; roll, pitch rad."""
+    """Largest RMS tracking errors of a retargeted case: vx, vy m/s; z m; roll, pitch rad;
+    yaw rad (None: not bounded). ``label``: the set's name in the report."""
 
     vx: float
     vy: float
     z: float
     roll: float
     pitch: float
+    yaw: float | None = None
+    label: str = ""
 
     def items(self) -> list[tuple[str, float]]:
-        return [(f.name, float(getattr(self, f.name))) for f in dataclasses.fields(self)]
+        """(RMS key, limit) of every bounded key, in the RMS keys' order."""
+        return [(f.name, float(getattr(self, f.name))) for f in dataclasses.fields(self)
+                if f.name != "label" and getattr(self, f.name) is not None]
+
+
+@dataclasses.dataclass(frozen=True)
+class Margin:
+    """One ``--margins`` closed loop: the case's reference with one perturbation alone,
+    ``latency`` (fixed policy lag, s), ``payload_fraction`` (a trunk payload of this times
+    the target's total mass) or ``friction`` (ground-foot coefficient)."""
+
+    name: str
+    latency: float | None = None
+    payload_fraction: float | None = None
+    friction: float | None = None
+
+    @property
+    def column(self) -> str:
+        """The report's column heading, e.g. ``holds 40 ms``."""
+        if self.latency is not None:
+            return f"holds {self.latency * 1000:g} ms"
+        if self.payload_fraction is not None:
+            return f"holds +{self.payload_fraction * 100:g} %"
+        return f"holds mu {self.friction:g}"
+
+    @property
+    def short(self) -> str:
+        """The perturbation in a few words, e.g. ``fixed latency 0.04 s``."""
+        if self.latency is not None:
+            return f"fixed latency {self.latency:g} s"
+        if self.payload_fraction is not None:
+            return f"trunk payload +{self.payload_fraction * 100:g} % of the target's mass"
+        return f"ground friction {self.friction:g}"
+
+    def describe(self, target_mass: float) -> str:
+        """What the run changes, in words (``target_mass`` kg: the target's total mass)."""
+        if self.latency is not None:
+            return f"fixed policy lag {self.latency:g} s"
+        if self.payload_fraction is not None:
+            return (f"trunk payload +{self.payload_fraction * 100:g} % of the target's"
+                    f" {target_mass:.2f} kg = {self.payload_kg(target_mass):.2f} kg")
+        return f"ground friction {self.friction:g}"
+
+    def payload_kg(self, target_mass: float) -> float | None:
+        return None if self.payload_fraction is None else float(self.payload_fraction * target_mass)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,8 +137,15 @@ class Catalogue:
     snapshots: int
     video_fps: float
     thresholds: Thresholds
+    strict_thresholds: Thresholds
+    margins: tuple[Margin, ...]
     cases: tuple[Case, ...]
     baseline: BaselineCase
+
+    @property
+    def threshold_sets(self) -> tuple[Thresholds, ...]:
+        """Every named threshold set, the report's order: issue 6's, then issue 10's."""
+        return (self.thresholds, self.strict_thresholds)
 
     @property
     def names(self) -> tuple[str, ...]:
@@ -100,10 +172,85 @@ class Catalogue:
         return [n for n in self.names if n in names]
 
 
+def _is_positive(v: Any) -> bool:
+    return (isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+            and v > 0)
+
+
 def _positive(where: str, **values: Any) -> None:
     for key, v in values.items():
-        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+        if v is not None and not _is_positive(v):
             raise QuadretargetError(f"{where}: {key} must be a positive number, got {v!r}")
+
+
+def _scale(where: str, key: str, v: Any, none_ok: bool) -> float | str | None:
+    """A case's ``velocity_scale`` / ``max_height``: a positive number (as float), "auto"
+    or, where ``none_ok``, None."""
+    if v == AUTO and isinstance(v, str):
+        return AUTO
+    if v is None and none_ok:
+        return None
+    if _is_positive(v):
+        return float(v)
+    raise QuadretargetError(
+        f"{where}: {key} must be a positive number or {AUTO!r}"
+        + (" or null" if none_ok else "") + f", got {v!r}"
+    )
+
+
+def _thresholds(where: str, raw: Any) -> Thresholds:
+    if not isinstance(raw, dict):
+        raise QuadretargetError(f"{where} must be a mapping (RMS key -> limit)")
+    t = from_dict(Thresholds, raw, where)
+    _positive(where, **dict(t.items()))
+    return t
+
+
+def _margins(where: str, raw: Any) -> tuple[Margin, ...]:
+    if not isinstance(raw, dict) or not raw:
+        raise QuadretargetError(f"{where} must be a mapping (name -> one perturbation)")
+    out = []
+    for name, m in raw.items():
+        if not isinstance(m, dict):
+            raise QuadretargetError(f"{where} {name}: must be a mapping")
+        margin = from_dict(Margin, {"name": str(name), **m}, f"{where} {name}")
+        given = {k: v for k, v in (("latency", margin.latency),
+                                   ("payload_fraction", margin.payload_fraction),
+                                   ("friction", margin.friction)) if v is not None}
+        if len(given) != 1:
+            raise QuadretargetError(f"{where} {name}: give exactly one of latency,"
+                                    f" payload_fraction, friction (got {', '.join(given) or 'none'})")
+        _positive(f"{where} {name}", **given)
+        out.append(margin)
+    return tuple(out)
+
+
+def _case(where: str, cname: Any, raw: Any) -> Case:
+    if not isinstance(raw, dict):
+        raise QuadretargetError(f"{where}: case {cname!r} must be a mapping")
+    raw = dict(raw)
+    paper_raw = raw.pop("paper", None)
+    w = f"{where} case {cname}"
+    case = from_dict(Case, {"name": str(cname), **raw}, w)
+    paper = None
+    if paper_raw is not None:
+        if not isinstance(paper_raw, dict):
+            raise QuadretargetError(f"{w}: paper must be a mapping or null")
+        paper = from_dict(PaperScales, paper_raw, f"{w} paper")
+        _positive(f"{w} paper", velocity_scale=paper.velocity_scale,
+                  height_scale=paper.height_scale, max_height=paper.max_height)
+        if paper.velocity_scale is None:
+            raise QuadretargetError(f"{w} paper: velocity_scale must be a positive number")
+    _positive(w, height_scale=case.height_scale)
+    velocity_scale = _scale(w, "velocity_scale", case.velocity_scale, none_ok=False)
+    assert velocity_scale is not None
+    return dataclasses.replace(
+        case,
+        velocity_scale=velocity_scale,
+        max_height=_scale(w, "max_height", case.max_height, none_ok=True),
+        height_scale=None if case.height_scale is None else float(case.height_scale),
+        paper=paper,
+    )
 
 
 def load_catalogue(name: str | Path = CATALOGUE_PRESET) -> Catalogue:
@@ -115,22 +262,19 @@ def load_catalogue(name: str | Path = CATALOGUE_PRESET) -> Catalogue:
     baseline_raw = data.pop("baseline", None)
     if not isinstance(cases_raw, dict) or not cases_raw or not isinstance(baseline_raw, dict):
         raise QuadretargetError(f"{where} needs a mapping 'cases' (name -> case) and 'baseline'")
-    cases = []
-    for cname, raw in cases_raw.items():
-        if not isinstance(raw, dict):
-            raise QuadretargetError(f"{where}: case {cname!r} must be a mapping")
-        case = from_dict(Case, {"name": str(cname), **raw}, f"{where} case {cname}")
-        _positive(f"{where} case {cname}", velocity_scale=case.velocity_scale,
-                  height_scale=case.height_scale, max_height=case.max_height)
-        cases.append(case)
+    cases = [_case(where, cname, raw) for cname, raw in cases_raw.items()]
     baseline = from_dict(BaselineCase, baseline_raw, f"{where} baseline")
     _positive(f"{where} baseline", max_duration=baseline.max_duration,
               fall_before=baseline.fall_before)
     if baseline.source != "a1":
         raise QuadretargetError(f"{where} baseline: only the A1 policies run on another body")
+    for key in ("thresholds", "strict_thresholds"):
+        if key in data:
+            data[key] = _thresholds(f"{where} {key}", data[key])
+    if "margins" in data:
+        data["margins"] = _margins(f"{where} margins", data["margins"])
     cat = from_dict(Catalogue, {**data, "cases": tuple(cases), "baseline": baseline}, where)
     _positive(where, duration=cat.duration, snapshots=cat.snapshots, video_fps=cat.video_fps)
-    _positive(f"{where} thresholds", **dict(cat.thresholds.items()))
     if len(set(cat.names)) != len(cat.names):
         raise QuadretargetError(f"{where}: case names must be unique, got {', '.join(cat.names)}")
     return cat

@@ -5,36 +5,55 @@ the current directory, else the ``shared/data`` next to this repository):
 
 1. ``a1_trot``: the A1 trot policy rolled out on the A1 in PyBullet, its roll-out turned
    into a reference for the Mini Cheetah (:func:`quadretarget.reference.from_rollout`),
-   tracked by HKD-MPC on the Mini Cheetah in MuJoCo (:func:`run_closed_loop`);
-2. ``laikago_pace``: the Laikago pace policy, the same, with the paper's adjustment
-   (velocities x 0.5, CoM height capped at 0.28 m);
+   tracked by HKD-MPC on the Mini Cheetah in MuJoCo (:func:`track_reference`);
+2. ``laikago_pace``: the Laikago pace policy, the same;
 3. ``a1_left_turn``: the A1 left-turn policy, the same;
-4. ``baseline``: the paper's Fig. 4, the A1 trot policy executed directly on the Mini
+4. ``a1_pace``: the A1 pace_03 policy, the same (issue 10's stretch case: a hop on one
+   diagonal);
+5. ``baseline``: the paper's Fig. 4, the A1 trot policy executed directly on the Mini
    Cheetah in PyBullet (:func:`quadretarget.source.baseline.run_baseline`).
 
-The cases, their policies, scales and the thresholds are the catalogue
+The cases, their policies, scales, the two threshold sets and the margins are the catalogue
 ``presets/reproduce_cases.yaml`` (:mod:`quadretarget.eval.catalogue`); the report is
-:mod:`quadretarget.eval.report`, the README section :mod:`quadretarget.eval.readme`. Each
-retargeted case is one :func:`quadretarget.runtime.experiment.run` with observers for
-progress, snapshots and video; ``--latency S`` fixes the policy lag of every closed loop
-(reproducible runs), else each solve's measured time is used.
+:mod:`quadretarget.eval.report`, the README section :mod:`quadretarget.eval.readme`. Every
+retargeted case's ``velocity_scale`` and ``max_height`` are ``auto`` by default (the
+automatic size adaptation of :mod:`quadretarget.reference.scaling`); the report prints the
+numbers chosen next to the paper's hand-set ones. Each retargeted case is one
+:func:`quadretarget.runtime.experiment.run` with observers for progress, snapshots and
+video; ``--latency S`` fixes the policy lag of every closed loop (reproducible runs), else
+each solve's measured time is used.
+
+Timeline of a retargeted case: the policy is rolled out for its warm-up (the reference
+options' ``start_time``) plus ``--duration`` s (default 20) of source motion; the
+reference made from it opens with the lead-in (a stand, then the source motion blended in),
+carries the source motion and ends with the lead-out (the motion blended out to a held
+four-leg stand, :mod:`quadretarget.reference.leadout`). The closed loop tracks the WHOLE
+reference, lead-in and lead-out included (about ``--duration`` + 2 s); "survived" and
+the RMS are over all of it. Reference time 0 is the start of the lead-in; the source motion
+starts at the roll-out's time ``source_start`` (>= ``start_time``), shown at reference time
+``lead_time``.
+
+``--margins``: per retargeted case, three more closed loops on the same reference, each
+with one perturbation alone (the catalogue's ``margins``): a fixed policy lag of 0.04 s,
+a trunk payload of +30 % of the target's total mass, ground friction 0.5 (the other two
+keep ``--latency``'s lag). They record metrics only (no pictures):
+``<case>/margins/<name>/{metrics.json, log.npz}``; ``summary.json`` gets per case
+``margins`` {name: {``fell``, ``survived_s``}} and the report's table a "holds" column each.
 
 Output (``--out DIR``, default ``./quadretarget-reproduce``): ``report.md`` (one table of
 every case, then per case its details and figures), ``summary.json`` (case name ->
-``fell``, ``survived_s``, ``rms`` {vx, vy, z, roll, pitch, yaw}, ``solve_ms`` {median, p90},
-``realtime_factor`` and a few more), per case a folder with ``tracking.png`` (solid
-retargeted, dashed roll-out reference), ``snapshots.png`` (source in PyBullet above target
-in MuJoCo, at the same reference times), ``metrics.json``, ``log.npz``,
+``fell``, ``survived_s``, ``duration_s`` (the reference's length), ``rms`` {vx, vy, z,
+roll, pitch, yaw}, ``solve_ms`` {median, p90}, ``realtime_factor`` and a few more), per
+case a folder with ``tracking.png`` (solid retargeted, dashed roll-out reference),
+``snapshots.png`` (source in PyBullet above target in MuJoCo, at the same reference times;
+the source is held at its last pose during the lead-out), ``metrics.json``, ``log.npz``,
 ``reference.npz`` and, with ``--video``, ``video.mp4`` (source and target side by side);
 ``baseline/fall.png``, ``baseline/snapshots.png`` (and ``baseline/video.mp4``).
 
-Times: reference time 0 is the roll-out's time ``start_time`` (the end of the policy's
-warm-up, :class:`RolloutReferenceOptions`); a case runs ``--duration`` s (default 20), the
-roll-out is made long enough for that plus one MPC horizon. Real-time factors exclude the
-time spent rendering pictures. Nothing is cached between runs (the HKD model's compiled C
-library aside). Everything is validated (data folder, every policy and motion file) before
-anything runs; output is written into a temporary folder and moved into ``DIR`` at the end,
-so a failure leaves nothing behind.
+Real-time factors exclude the time spent rendering pictures. Nothing is cached between
+runs (the HKD model's compiled C library aside). Everything is validated (data folder,
+every policy and motion file) before anything runs; output is written into a temporary
+folder and moved into ``DIR`` at the end, so a failure leaves nothing behind.
 """
 
 from __future__ import annotations
@@ -59,6 +78,7 @@ from quadretarget.eval.catalogue import (
     Case,
     Catalogue,
     Inputs,
+    Margin,
     default_data_dir,
     load_catalogue,
     load_inputs,
@@ -67,7 +87,13 @@ from quadretarget.eval.catalogue import (
 from quadretarget.eval.checks import check_duration, check_out_dir
 from quadretarget.eval.commands import write_metrics, write_run_files
 from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, update_readme
-from quadretarget.eval.report import fmt, summary_entry, write_report
+from quadretarget.eval.report import (
+    CaseNotes,
+    fmt,
+    margins_entry,
+    summary_entry,
+    write_report,
+)
 from quadretarget.runtime.observers import Observer
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -93,13 +119,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="data folder with policies/ and motions/ (default: ../shared/data,"
                         " else the shared/data next to the repository)")
     parser.add_argument("--duration", type=float, default=cat.duration, metavar="S",
-                        help="seconds each case tracks (default: %(default)s)")
+                        help="seconds of source motion each case rolls out after the policy's"
+                        " warm-up (default: %(default)s); the closed loop tracks the whole"
+                        " reference made from it, lead-in and lead-out included")
     parser.add_argument("--latency", type=float, default=None, metavar="S",
                         help="fixed policy lag of every closed loop, s (default: each"
                         " solve's measured time); makes runs reproducible")
     parser.add_argument("--video", action="store_true", help="also write an mp4 per case")
     parser.add_argument("--cases", default=",".join(cat.names), metavar="LIST",
                         help="comma-separated subset of: " + ", ".join(cat.names))
+    parser.add_argument("--margins", action="store_true",
+                        help="per retargeted case also run the catalogue's margins, each"
+                        " perturbation alone on the same reference: "
+                        + "; ".join(m.short for m in cat.margins).replace("%", "%%"))
     parser.add_argument("--quiet", action="store_true", help="no progress output")
     parser.add_argument("--readme", default=None, metavar="FILE",
                         help="also put the report (table and figures, linked into --out) into"
@@ -136,18 +168,20 @@ class Progress:
 # --------------------------------------------------------------------------- cases
 
 
-def _rollout_steps(duration: float, start_time: float, dt: float, horizon: float) -> int:
-    return int(math.ceil((start_time + duration + horizon) / dt)) + 2
+def _rollout_steps(duration: float, start_time: float, dt: float) -> int:
+    """Policy steps whose samples (at ``k dt``, k = 0..steps-1) reach ``start_time +
+    duration``: the warm-up, then ``duration`` s of source motion."""
+    return int(math.ceil((start_time + duration) / dt - 1e-9)) + 1
 
 
 def run_case(
     case: Case, inputs: Inputs, out: Path, duration: float, video: bool, prog: Progress,
-    index: int, latency: float | None = None,
-) -> Metrics:
-    """Roll-out -> reference -> closed loop on the target; writes ``out/<case>/``."""
-    from quadretarget.control.settings import load_control_settings
+    index: int, latency: float | None = None, margins: bool = False,
+) -> tuple[Metrics, CaseNotes]:
+    """Roll-out (warm-up + ``duration`` s) -> reference -> closed loop on the target over
+    the whole reference (and, with ``margins``, the catalogue's margins); writes
+    ``out/<case>/``. Returns the metrics and the report's notes on the case."""
     from quadretarget.eval.snapshots import PoseReplay
-    from quadretarget.mpc import load_mpc_settings
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
     from quadretarget.source.env import env_config
@@ -155,12 +189,10 @@ def run_case(
 
     folder = out / case.name
     folder.mkdir(parents=True, exist_ok=True)
-    mpc_settings = load_mpc_settings(load_control_settings().mpc_preset)
-    horizon = mpc_settings.nodes * mpc_settings.dt
     opts = reference_options(velocity_scale=case.velocity_scale,
                              height_scale=case.height_scale, max_height=case.max_height)
     cfg = env_config(case.source)
-    steps = _rollout_steps(duration, opts.start_time, cfg.dt, horizon)
+    steps = _rollout_steps(duration, opts.start_time, cfg.dt)
 
     prog.say(index, case.name, f"roll-out of the {case.source} policy ({steps} steps, PyBullet)")
     w0 = _time.perf_counter()
@@ -170,15 +202,33 @@ def run_case(
     if ro.fell:
         prog.say(index, case.name, f"note: the source policy fell at step {ro.fell_step}"
                  f" ({ro.fell_reason})")
-    reference, info = from_rollout_info(ro, get_robot(CATALOGUE.target), opts)
+    target = get_robot(CATALOGUE.target)
+    try:
+        reference, info = from_rollout_info(ro, target, opts)
+    except QuadretargetError as exc:
+        raise QuadretargetError(f"{case.name}: no reference from the roll-out: {exc}") from None
     reference.save_npz(folder / "reference.npz")
+    if info.size_adaptation:
+        prog.say(index, case.name, f"size adaptation: {info.size_adaptation}")
     # roll-out time = reference time + offset once the lead-in is over (the replay clamps
-    # earlier times to the first recorded pose)
+    # earlier times to the first recorded pose, later ones to the last)
     src_offset = float(info.rollout_time_offset)
+    n_src = int(ro.fell_step) if ro.fell else int(ro.steps)
+    source_end = float(ro.time[max(n_src - 1, 0)])
+    notes = CaseNotes(
+        reference_s=float(reference.duration),
+        lead_time_s=float(info.lead_time),
+        blend_in_s=float(opts.blend_time),
+        source_start_s=float(info.source_start),
+        source_end_s=source_end,
+        blend_out_s=float(opts.blend_out_time),
+        end_stand_s=float(opts.end_stand_time),
+        size_adaptation=str(info.size_adaptation),
+    )
     replay = PoseReplay.from_rollout(get_robot(case.source), ro)
     try:
         metrics = track_reference(
-            reference, folder, case.name, case.title, duration, video, prog, index,
+            reference, folder, case.name, case.title, None, video, prog, index,
             source=(replay, src_offset, f"source: {case.source} (PyBullet)"), latency=latency,
         )
     finally:
@@ -186,12 +236,58 @@ def run_case(
     metrics = dataclasses.replace(metrics, case=CaseInfo(
         case=case.name, source=case.source,
         policy=str(inputs.policy_path), motion=str(inputs.motion_path),
-        velocity_scale=case.velocity_scale, height_scale=case.height_scale,
-        max_height=case.max_height, lead_time_s=float(info.lead_time),
+        velocity_scale=float(info.velocity_scale), height_scale=float(info.height_scale),
+        max_height=None if info.max_height is None else float(info.max_height),
+        lead_time_s=float(info.lead_time),
         rollout_steps=int(ro.steps), rollout_fell=bool(ro.fell), rollout_wall_s=rollout_wall,
         source_offset_s=src_offset,
     ))
     write_metrics(folder / "metrics.json", metrics)
+    if margins:
+        for margin in CATALOGUE.margins:
+            notes.margins[margin.name] = run_margin(reference, folder, case.name, margin, prog,
+                                                    index, latency)
+    return metrics, notes
+
+
+def run_margin(
+    reference: Reference, folder: Path, name: str, margin: Margin, prog: Progress,
+    index: int, latency: float | None = None,
+) -> Metrics:
+    """One ``--margins`` closed loop over the whole ``reference``: the margin's
+    perturbation alone (the policy lag otherwise ``latency``); metrics only, written to
+    ``folder/margins/<margin>/{metrics.json, log.npz}``."""
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.robots import get_robot
+    from quadretarget.runtime.experiment import run
+    from quadretarget.runtime.observers import ProgressBar
+
+    cat = CATALOGUE
+    target = get_robot(cat.target)
+    sub = folder / "margins" / margin.name
+    sub.mkdir(parents=True, exist_ok=True)
+    lag = margin.latency if margin.latency is not None else latency
+    payload = margin.payload_kg(target.total_mass)
+    prog.say(index, name, f"margin {margin.name}: {margin.describe(target.total_mass)},"
+             f" {float(reference.duration):.2f} s")
+    bar = ProgressBar(f"{name} {margin.name}", every=100, leave=False, disable=prog.quiet)
+    try:
+        log = run(target, reference, load_control_settings(), sim_kind=cat.sim, duration=None,
+                  latency=lag, observers=[bar], payload=payload, friction=margin.friction)
+    except QuadretargetError as exc:
+        raise QuadretargetError(f"{name}: margin {margin.name}: closed loop failed: {exc}"
+                                ) from None
+    finally:
+        bar.close()
+    metrics = dataclasses.replace(
+        Metrics.from_log(log),
+        run=RunLabels(target=cat.target, sim=cat.sim, reference=str(reference.source),
+                      latency_s=lag, payload_kg=payload, friction=margin.friction),
+    )
+    log.save_npz(str(sub / "log.npz"))
+    write_metrics(sub / "metrics.json", metrics)
+    prog.say(index, name, f"margin {margin.name}: fell={metrics.fell}"
+             f" survived={metrics.survived_s:.2f} of {metrics.duration_s:.2f} s")
     return metrics
 
 
@@ -243,15 +339,15 @@ def track_reference(
     folder: Path,
     name: str,
     title: str,
-    duration: float,
+    duration: float | None,
     video: bool,
     prog: Progress,
     index: int = 1,
     source: tuple[PoseReplay, float, str] | None = None,
     latency: float | None = None,
 ) -> Metrics:
-    """HKD-MPC on the target in MuJoCo along ``reference`` for ``duration`` s (at most the
-    reference's length less one MPC horizon); writes ``folder/{metrics.json, log.npz,
+    """HKD-MPC on the target in MuJoCo along ``reference`` for ``duration`` s (None: the
+    whole reference; at most its length); writes ``folder/{metrics.json, log.npz,
     tracking.png, snapshots.png}`` (and ``video.mp4``). ``source``: (a
     :class:`~quadretarget.eval.snapshots.PoseReplay` of the source, the source time of
     reference time 0, its row label) for the snapshot sheet's first row and the video's
@@ -259,7 +355,6 @@ def track_reference(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.snapshots import FRAME_SIZE, compose_snapshots, snapshot_times
     from quadretarget.eval.video import VideoRecorder, frame_stride
-    from quadretarget.mpc import load_mpc_settings
     from quadretarget.robots import get_robot
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
@@ -268,11 +363,10 @@ def track_reference(
     folder.mkdir(parents=True, exist_ok=True)
     target = get_robot(cat.target)
     settings = load_control_settings()
-    mpc_settings = load_mpc_settings(settings.mpc_preset)
-    horizon = mpc_settings.nodes * mpc_settings.dt
-    run_s = min(float(duration), float(reference.duration) - horizon)
+    whole = float(reference.duration)
+    run_s = whole if duration is None else min(float(duration), whole)
     if run_s <= 0:
-        raise QuadretargetError(f"{name}: the reference is shorter than one MPC horizon")
+        raise QuadretargetError(f"{name}: the reference is empty")
     prog.say(index, name, f"HKD-MPC on the {cat.target} in {cat.sim}, {run_s:.2f} s")
     dt = settings.control_dt
     snap_t = snapshot_times(run_s, cat.snapshots)
@@ -286,8 +380,9 @@ def track_reference(
         frames = _CaseFrames(dt, snap_t, recorder, stride, source)
         bar = ProgressBar(f"{name} closed loop", every=100, leave=False, disable=prog.quiet)
         try:
-            log = run(target, reference, settings, sim_kind=cat.sim, duration=run_s,
-                      latency=latency, observers=[frames, bar])
+            log = run(target, reference, settings, sim_kind=cat.sim,
+                      duration=None if duration is None else run_s, latency=latency,
+                      observers=[frames, bar])
         except QuadretargetError as exc:  # e.g. the simulation became invalid
             raise QuadretargetError(f"{name}: closed loop failed: {exc}") from None
         finally:
@@ -414,9 +509,11 @@ def reproduce(
     cases: list[str] | None = None,
     quiet: bool = False,
     latency: float | None = None,
+    margins: bool = False,
 ) -> dict[str, dict[str, Any]]:
     """Run the chosen cases and write the report; returns the ``summary.json`` dict.
-    ``duration``: s per case (None: the catalogue's); ``latency``: fixed policy lag, s."""
+    ``duration``: s of source motion per case (None: the catalogue's); ``latency``: fixed
+    policy lag, s; ``margins``: also the catalogue's margins per retargeted case."""
     import json
 
     cat = CATALOGUE
@@ -433,20 +530,24 @@ def reproduce(
     tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-reproduce-", dir=out.resolve().parent))
     try:
         metrics: dict[str, Metrics | BaselineMetrics] = {}
+        notes: dict[str, CaseNotes] = {}
+        entries: dict[str, dict[str, Any]] = {}
         for i, name in enumerate(names, start=1):
             if name == cat.baseline.name:
                 metrics[name] = run_baseline_case(cat.baseline, inputs[name], tmp, duration,
                                                   prog, i, video)
             else:
-                metrics[name] = run_case(cat.case(name), inputs[name], tmp, duration, video,
-                                         prog, i, latency)
-            e = summary_entry(metrics[name])
+                metrics[name], notes[name] = run_case(cat.case(name), inputs[name], tmp,
+                                                      duration, video, prog, i, latency,
+                                                      margins)
+            e = entries[name] = summary_entry(metrics[name])
+            if margins and name in notes:
+                e["margins"] = margins_entry(notes[name].margins)
             prog.say(i, name, f"fell={e['fell']} survived={e['survived_s']:.2f} s rms="
                      + " ".join(f"{k}:{fmt(v)}" for k, v in e["rms"].items() if v is not None))
-        entries = {n: summary_entry(metrics[n]) for n in names}
         (tmp / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")
         write_report(cat, tmp, entries, metrics, duration, data_dir, video,
-                     _time.perf_counter() - t0, latency)
+                     _time.perf_counter() - t0, latency, notes=notes, margins=margins)
         out.mkdir(parents=True, exist_ok=True)
         for f in sorted(tmp.iterdir()):
             dest = out / f.name
@@ -465,7 +566,8 @@ def run(args: argparse.Namespace) -> int:
     readme = check_readme(args.readme)
     check_latency(args.latency)
     entries = reproduce(args.out, data=args.data, duration=args.duration, video=args.video,
-                        cases=names, quiet=args.quiet, latency=args.latency)
+                        cases=names, quiet=args.quiet, latency=args.latency,
+                        margins=args.margins)
     for name, e in entries.items():
         state = f"FELL at {e['survived_s']:.2f} s" if e["fell"] else f"ran {e['survived_s']:.2f} s"
         rms = " ".join(f"{k}={v:.3f}" for k, v in e["rms"].items() if v is not None)
@@ -473,8 +575,11 @@ def run(args: argparse.Namespace) -> int:
         solve = (f"; solve median {sm['median']:.2f} ms p90 {sm['p90']:.2f} ms"
                  if sm.get("median") is not None else "")
         rtf = e.get("realtime_factor")
+        held = "".join(
+            f"; {m} " + (f"FELL at {r['survived_s']:.2f} s" if r["fell"] else "held")
+            for m, r in e.get("margins", {}).items())
         print(f"{name}: {state}" + (f"; rms {rms}" if rms else "") + solve
-              + (f"; realtime x{rtf:.2f}" if rtf else ""))
+              + (f"; realtime x{rtf:.2f}" if rtf else "") + held)
     print(f"wrote {Path(args.out) / 'report.md'} and {Path(args.out) / 'summary.json'}")
     if readme is not None:
         update_readme(readme, Path(args.out))

@@ -3,40 +3,75 @@
 # (unknown keys are errors).
 target: mini_cheetah   # every case retargets onto this robot ...
 sim: mujoco            # ... in this simulator
-duration: 20.0         # s each case tracks unless --duration says otherwise
+duration: 20.0         # s of source motion each case rolls out (after the policy's warm-up)
+                       # unless --duration says otherwise; the closed loop tracks the whole
+                       # reference: lead-in stand and blend-in, that motion, lead-out stand
 snapshots: 5           # snapshot columns per case
 video_fps: 20.0        # frames per simulated second of --video
 thresholds:            # issue 6's "done when", RMS against the (adjusted) roll-out reference
+  label: issue 6
   vx: 0.15             # m/s, heading frame
   vy: 0.15             # m/s
   z: 0.03              # m, CoM height
   roll: 0.08           # rad
   pitch: 0.08          # rad
-cases:                 # retargeted: roll-out on the source robot -> reference -> HKD-MPC
+strict_thresholds:     # issue 10's "done when" on the paper cases, the same RMS, stricter
+  label: issue 10
+  vx: 0.10             # m/s
+  vy: 0.10             # m/s
+  z: 0.02              # m
+  roll: 0.06           # rad
+  pitch: 0.06          # rad
+  yaw: 0.05            # rad
+margins:               # --margins: per retargeted case, closed loops on the same reference,
+                       # each with one perturbation alone (issue 10)
+  latency_40ms:
+    latency: 0.04      # s, fixed policy lag
+  payload_30pct:
+    payload_fraction: 0.3   # x the target's total mass, a point mass on the trunk
+  friction_0_5:
+    friction: 0.5      # ground-foot friction coefficient
+# Retargeted cases: roll-out on the source robot -> reference -> HKD-MPC. velocity_scale and
+# max_height: a number, or auto (reference.scaling's automatic size adaptation); max_height
+# null: no cap; height_scale: a number, or null (target / source nominal CoM height).
+# paper: the paper's hand-set values, printed next to the chosen ones (null: not a paper case).
+cases:
   a1_trot:
     source: a1
     policy: policies/A1/trot02.zip
     motion: motions/A1/trot.txt
     title: "A1 trot -> Mini Cheetah"
-    velocity_scale: 1.0
-    height_scale: null   # null: target / source nominal CoM height
-    max_height: null     # m, null: no cap
-  laikago_pace:          # the paper's adjustment of the Laikago: v x 0.5, CoM height <= 0.28 m
+    velocity_scale: auto
+    height_scale: null
+    max_height: auto
+    paper: {velocity_scale: 1.0, height_scale: null, max_height: null}
+  laikago_pace:
     source: laikago
     policy: policies/Laikago/dog_pace.zip
     motion: motions/Laikago/dog_pace.txt
-    title: "Laikago pace -> Mini Cheetah (v x0.5, z <= 0.28 m)"
-    velocity_scale: 0.5
-    height_scale: 1.0
-    max_height: 0.28
+    title: "Laikago pace -> Mini Cheetah"
+    velocity_scale: auto
+    height_scale: null
+    max_height: auto
+    paper: {velocity_scale: 0.5, height_scale: 1.0, max_height: 0.28}  # v x 0.5, z <= 0.28 m
   a1_left_turn:
     source: a1
     policy: policies/A1/left_turn_01.zip
     motion: motions/A1/left_turn0.txt
     title: "A1 left turn -> Mini Cheetah"
-    velocity_scale: 1.0
+    velocity_scale: auto
     height_scale: null
-    max_height: null
+    max_height: auto
+    paper: {velocity_scale: 1.0, height_scale: null, max_height: null}
+  a1_pace:               # issue 10's stretch case: 1.03 m/s, a hop on one diagonal
+    source: a1
+    policy: policies/A1/pace_03.zip
+    motion: motions/A1/pace.txt
+    title: "A1 pace (pace_03) -> Mini Cheetah"
+    velocity_scale: auto
+    height_scale: null
+    max_height: auto
+    paper: null          # not in the paper
 baseline:              # paper Fig. 4: the source policy directly on the target (PyBullet)
   name: baseline
   source: a1
