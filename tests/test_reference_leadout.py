@@ -80,6 +80,25 @@ def test_lead_in_starts_at_rest_then_blends_the_motion_in(robot):
     assert add_lead_in(out, robot, 0.5, 0.75) is out
 
 
+def test_a_leg_that_never_lands_is_brought_down(robot):
+    """A hop on three legs (a foot that never lands again, as the A1 pace_03's right hind):
+    the lead-out still ends on four feet, the stuck leg landing after the stop node."""
+    from quadretarget.core.reference import Reference
+    from quadretarget.core.schedule import ContactSchedule
+
+    ref = make_gait(robot, "trot", speed=0.5, duration=3.0)
+    contact = ref.contact.copy()
+    lift = int(np.flatnonzero(~contact[:, 2])[0])
+    contact[lift:, 2] = False  # HR never lands again
+    hop = Reference(robot=ref.robot, time=ref.time, eul=ref.eul, pos=ref.pos, omega=ref.omega,
+                    vel=ref.vel, joint=ref.joint, foot_rel=ref.foot_rel, contact=contact,
+                    schedule=ContactSchedule.from_samples(ref.time, contact), source="hop")
+    out = add_lead_out(hop, robot, 0.75, 1.0)
+    assert ends_in_stand(out, 1.0)
+    k = int(np.flatnonzero(out.contact[lift:, 2])[0]) + lift  # its landing
+    assert k > len(hop.time) - round((0.75 + 0.5) / hop.dt) and out.contact[k:, 2].all()
+
+
 def test_lead_out_refuses_bad_times(robot):
     ref = make_gait(robot, "trot", duration=2.0)
     with pytest.raises(QuadretargetError, match="hold time"):

@@ -266,9 +266,6 @@ def test_reproduce_short_run(tmp_path: Path, shared_dir: Path, capsys) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="reference.leadout: the A1 pace_03 roll-out's right hind foot never"
-                   " lands (debounced stance share 0), so add_lead_out finds no node from which"
-                   " every leg can land and the reference is refused", strict=False)
 def test_reproduce_stretch_case_short(tmp_path: Path, shared_dir: Path, capsys) -> None:
     """The stretch case builds a reference with lead-in and lead-out and is tracked over
     all of it (it may fall); its row says it is not a case of the paper."""

@@ -10,7 +10,9 @@ gives any reference an end the target can hold:
 
 1. **Stop node** ``k_stop``: the last node, at least ``blend_time`` after the start, at
    which every leg that swings then lands again before the reference's end (the swings
-   under way finish as the reference has them).
+   under way finish as the reference has them). Where no node allows that (a leg that
+   never lands, as the right hind foot of the A1 pace_03 policy), the last node with the
+   fewest such legs, which land ``FORCED_LANDING`` s after it at the nominal foot.
 2. **Blend-out** over ``[t_stop - blend_time, t_stop]`` by a smoothstep weight ``w``
    (1 -> 0), as the lead-in of :mod:`.from_rollout` blends in: horizontal CoM velocity and
    yaw rate are ``w`` times the reference's, positions and yaw the integrals of the
@@ -60,23 +62,35 @@ def _smoothstep(left: np.ndarray, span: float) -> tuple[np.ndarray, np.ndarray]:
     return x * x * (3.0 - 2.0 * x), np.where(inside, -6.0 * x * (1.0 - x) / span, 0.0)
 
 
-def _stop_node(contact: np.ndarray, first: int) -> int:
-    """The last node >= ``first`` at which every swinging leg has a stance node later."""
+FORCED_LANDING = 0.1  # s after the stop node at which a leg that would never land does
+
+
+def _stop_node(contact: np.ndarray, first: int) -> tuple[int, np.ndarray]:
+    """The last node >= ``first`` at which every swinging leg has a stance node later, and
+    the legs (4,) bool that swing there and never stand again (none, unless no node lets
+    every leg land: then the last node with the fewest such legs)."""
     n = len(contact)
     # last stance node per leg (-1: never stands)
     last_stance = np.array([np.flatnonzero(contact[:, leg])[-1] if contact[:, leg].any() else -1
                             for leg in range(4)])
+    best, best_stuck = first, np.ones(4, dtype=bool)
     for k in range(n - 1, first - 1, -1):
-        swinging = ~contact[k]
-        if np.all(last_stance[swinging] > k):
-            return k
-    raise QuadretargetError("reference has no node from which every leg can land before its end")
+        stuck = ~contact[k] & (last_stance <= k)
+        if not stuck.any():
+            return k, stuck
+        if stuck.sum() < best_stuck.sum():
+            best, best_stuck = k, stuck
+    return best, best_stuck
 
 
-def _landing(contact: np.ndarray, k_stop: int) -> tuple[np.ndarray, int]:
-    """Flags [n,4] with every leg kept in stance from its first stance node >= k_stop, and
-    the node from which all four stand."""
-    c = contact.copy()
+def _landing(contact: np.ndarray, k_stop: int, forced: np.ndarray, n_force: int
+             ) -> tuple[np.ndarray, int]:
+    """Flags with every leg kept in stance from its first stance node >= k_stop (the
+    ``forced`` legs (4,) from node k_stop + n_force), and the node from which all four
+    stand."""
+    c = np.concatenate([contact, np.ones((n_force + 1, 4), dtype=bool)])
+    c[len(contact):] = contact[-1] | ~forced  # past the end: the others as they were
+    c[k_stop + n_force:, forced] = True
     c[k_stop:] = np.maximum.accumulate(c[k_stop:], axis=0)
     rows = np.flatnonzero(c[k_stop:].all(axis=1))
     return c, k_stop + int(rows[0])
@@ -224,8 +238,8 @@ def add_lead_out(
     dt = ref.dt
     n0 = len(ref.time)
     n_blend = int(round(blend_time / dt))
-    k_stop = _stop_node(ref.contact, min(n_blend, n0 - 1))
-    landed, k_all = _landing(ref.contact, k_stop)
+    k_stop, forced = _stop_node(ref.contact, min(n_blend, n0 - 1))
+    landed, k_all = _landing(ref.contact, k_stop, forced, max(1, int(round(FORCED_LANDING / dt))))
     n = k_all + int(round(hold_time / dt))
     kb = k_stop - n_blend  # first node the blend-out changes (earlier ones stay as they are)
     time = ref.time[0] + np.arange(n) * dt
