@@ -50,8 +50,10 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 
     ref = _reference(name, shared)
     robot = get_robot("mini_cheetah")
-    # as when the logs were recorded: no latency compensation (it came later)
-    settings = dataclasses.replace(load_control_settings(), latency_compensation=False)
+    # as when the logs were recorded: no latency compensation, no load estimation (later)
+    base = load_control_settings()
+    settings = dataclasses.replace(base, latency_compensation=False,
+                                   load=dataclasses.replace(base.load, enabled=False))
     mpc = HKDMPC(robot, ref, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
     try:

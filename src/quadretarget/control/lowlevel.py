@@ -185,6 +185,7 @@ class LowLevelModel:
         still = -v_body - np.cross(w, pos)
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
+        data.applied_fz = 0.0
         force = np.empty((4, 3))
         damping = np.empty(4)
         ff_legs = []
@@ -194,7 +195,9 @@ class LowLevelModel:
 
         for leg in range(4):
             if not data.update_swing(leg, t, bool(stance[leg]), foot_world, plan.schedule):
-                force[leg] = -Rt @ forces[leg] + self.stance_kd * (still[leg] - rdot[leg])
+                force[leg] = (-data.force_scale * (Rt @ forces[leg])
+                              + self.stance_kd * (still[leg] - rdot[leg]))
+                data.applied_fz += data.force_scale * float(forces[leg][2])
                 damping[leg] = self.stance_damping
                 continue
             p_des, v_des, a_des = self._swing_point(data, leg, t, plan)
@@ -258,6 +261,8 @@ class LowLevelData:
         self.t0 = np.zeros(4)
         self.t1 = np.full(4, -np.inf)
         self.last_swing_target = np.full((4, 3), np.nan)
+        self.force_scale = 1.0  # on the MPC's stance forces (runtime.load), 1: as planned
+        self.applied_fz = 0.0  # N, world-vertical stance force commanded at the last tick
 
     def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
         if schedule is not self.schedule:

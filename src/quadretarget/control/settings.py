@@ -70,6 +70,22 @@ class StanceSettings:
 
 
 @dataclass(frozen=True)
+class LoadSettings:
+    """Load estimation (:mod:`quadretarget.runtime.load`): the mass the stance legs carry,
+    from the vertical momentum balance over windows, scales the MPC's stance forces."""
+
+    enabled: bool
+    window: float  # s, one estimate per window
+    gain: float  # share of a new estimate taken into the scale (0, 1]
+    min_scale: float  # bounds of the force scale (estimated / model mass)
+    max_scale: float
+
+    def __post_init__(self) -> None:
+        if self.window <= 0 or not 0 < self.gain <= 1 or not 0 < self.min_scale <= 1 <= self.max_scale:
+            raise ValueError("load: window > 0, gain in (0, 1], min_scale <= 1 <= max_scale")
+
+
+@dataclass(frozen=True)
 class FallSettings:
     """Fall detector thresholds."""
 
@@ -95,6 +111,7 @@ class ControlSettings:
     # plus the expected lag: the fixed latency, or the last solve's time), along the plan
     # in use (runtime.loop); false: from the state measured at the request
     latency_compensation: bool
+    load: LoadSettings
     stand: StandSettings
     swing: SwingSettings
     stance: StanceSettings

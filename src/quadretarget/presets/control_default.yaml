@@ -15,6 +15,17 @@ friction_velocity: 0.05   # rad/s, tanh smoothing of sign(qd)
 # t + the expected lag (fixed latency, else the last solve's wall time) along the plan in
 # use, and starts there (runtime.loop): the plan no longer starts in the past.
 latency_compensation: true
+# Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
+# Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
+# the mass the stance legs carry is estimated from the vertical momentum balance
+# (sum of commanded vertical stance forces over the window = M (g T + dv_z)), and the MPC's
+# stance forces are scaled by estimate / model mass (runtime.load); the MPC keeps its model.
+load:
+  enabled: true
+  window: 0.25       # s
+  gain: 0.5          # share of each new estimate taken
+  min_scale: 0.8
+  max_scale: 1.6
 # The swing legs' joint angles in the MPC's measured state are always the plan in use's
 # prediction (the low level swings along its own Bezier curve, not the MPC's joint plan;
 # measured angles fed back a foot that the MPC then tried to bring down for its touchdown

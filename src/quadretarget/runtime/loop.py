@@ -28,6 +28,7 @@ from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog
 from quadretarget.core.state import NX
+from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
     controller_state,
@@ -100,6 +101,7 @@ class Runner:
         self.low = LowLevelController(robot, settings)
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
+        self.load: LoadEstimator | None = None
         self.plan: Plan | None = None
         self.plan_t = 0.0
         self.pending: tuple[float, float, Plan] | None = None  # (apply_from, requested_at, plan)
@@ -160,6 +162,8 @@ class Runner:
         stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
         tau = self.low.track_torque(t, state, plan, stance)
         com, vel = com_state(self.low.body, state)
+        if self.load is not None:
+            self.low.data.force_scale = self.load.update(self.low.data.applied_fz, vel[2])
         rec.add(
             time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
             base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,
@@ -180,6 +184,9 @@ class Runner:
         base_pos, eul = start_pose(self.robot, self.reference, q_start)
         sim.reset(base_pos, eul, q_start)
         self.plan, self.plan_t, self.pending = None, 0.0, None
+        self.low.data.force_scale = 1.0
+        self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
+                     if settings.load.enabled else None)
         self.replan_t, self.solve_ms, self.solve_ok = [], [], []
         rec = _Recorder(n_track)
         for obs in self.observers:
