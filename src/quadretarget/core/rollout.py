@@ -9,7 +9,8 @@ inertial frame (the original's "base position"). *Body* is the project's body fr
 base link frame of the registry's URDF for that robot (:mod:`quadretarget.robots`); for the
 A1 it is the URDF trunk frame (origin 13 mm behind the base CoM), for the Laikago it is the
 frame of ``laikago_toes_zup.urdf``, which is the y-up ``laikago_toes_limits.urdf`` chassis
-inertial frame turned z-up. *CoM* is the whole-body centre of mass (all PyBullet links).
+inertial frame turned z-up, for the Mini Cheetah (same URDF in the environment and the
+registry) it is the base frame itself. *CoM* is the whole-body centre of mass (all PyBullet links).
 """
 
 from __future__ import annotations

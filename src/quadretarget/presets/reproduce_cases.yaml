@@ -72,6 +72,15 @@ cases:
     height_scale: null
     max_height: auto
     paper: null          # not in the paper
+  mc_trot:               # the Mini Cheetah's own trot policy (trot_02) retargeted onto itself
+    source: mini_cheetah
+    policy: policies/MC/trot_02.zip
+    motion: motions/MC/trot.txt
+    title: "Mini Cheetah trot (trot_02) -> Mini Cheetah (self-retarget)"
+    velocity_scale: auto
+    height_scale: null
+    max_height: auto
+    paper: null          # not in the paper
 baseline:              # paper Fig. 4: the source policy directly on the target (PyBullet)
   name: baseline
   source: a1
