@@ -67,3 +67,39 @@ def test_compensated_plans_start_when_they_are_applied():
     seen.clear()
     run(robot, ref, off, duration=0.5, latency=0.02, observers=[Record()])
     assert all(t0 == t for t, t0 in seen)
+
+
+def test_plan_feedback_is_the_gains_on_the_body_error():
+    from quadretarget.runtime.measure import plan_feedback
+    from quadretarget.sim import SimState
+
+    plan = _plan()
+    gains = np.zeros((10, 12, 12))
+    gains[:, 2, S.POS.start + 2] = -100.0  # FR vertical force against a height error
+    gains[:, 5, S.EUL.start] = 3.0  # FL vertical force on a yaw error
+    plan = dataclasses.replace(plan, gains=gains)
+    t = 1.0 + 0.011 * 2
+    x = plan_state_at(plan, t)
+    state = SimState(time=t, base_pos=np.zeros(3), base_quat=np.array([1.0, 0, 0, 0]),
+                     R=np.eye(3), eul=x[S.EUL] + np.array([2 * np.pi + 0.01, 0, 0]),
+                     base_vel=np.zeros(3), omega=x[S.OMEGA], q=np.zeros(12), qd=np.zeros(12),
+                     foot_pos=np.zeros((4, 3)), foot_contact=np.ones(4, bool), body_contact=False,
+                     tau=np.zeros(12))
+    com = x[S.POS] + np.array([0.0, 0.0, 0.02])
+    f = plan_feedback(plan, t, state, com, x[S.VEL])
+    assert f.shape == (4, 3)
+    assert f[0, 2] == pytest.approx(-2.0)  # 2 cm high: push less
+    assert f[1, 2] == pytest.approx(0.03)  # yaw error 0.01 (the 2 pi wrapped away)
+    assert np.count_nonzero(f) == 2
+    assert plan_feedback(dataclasses.replace(plan, gains=None), t, state, com, x[S.VEL]) is None
+
+
+@pytest.mark.slow
+def test_plan_feedback_holds_a_trot_under_40_ms_of_lag():
+    """The built-in trot at 1 m/s with a fixed 40 ms policy lag: with the plan's feedback
+    between replans it holds; its roll error stays small."""
+    robot = get_robot("mini_cheetah")
+    ref = make_gait(robot, "trot", speed=1.0, duration=4.0)
+    log = run(robot, ref, load_control_settings(), duration=3.0, latency=0.04)
+    assert not log.fell, log.fall_reason
+    assert np.sqrt(np.mean((log.eul[:, 2] - log.ref_state[:, 2]) ** 2)) < 0.08

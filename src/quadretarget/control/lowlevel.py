@@ -185,6 +185,9 @@ class LowLevelModel:
         still = -v_body - np.cross(w, pos)
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
+        if data.force_correction is not None:
+            forces = forces + data.force_correction
+            forces[:, 2] = np.maximum(forces[:, 2], 0.0)  # the ground only pushes
         data.applied_fz = 0.0
         force = np.empty((4, 3))
         damping = np.empty(4)
@@ -263,6 +266,9 @@ class LowLevelData:
         self.last_swing_target = np.full((4, 3), np.nan)
         self.force_scale = 1.0  # on the MPC's stance forces (runtime.load), 1: as planned
         self.applied_fz = 0.0  # N, world-vertical stance force commanded at the last tick
+        # (4, 3) N world, added to the MPC's stance forces (runtime: the plan's feedback
+        # gains on the body state error), None: none
+        self.force_correction: np.ndarray | None = None
 
     def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
         if schedule is not self.schedule:

@@ -111,6 +111,9 @@ class ControlSettings:
     # plus the expected lag: the fixed latency, or the last solve's time), along the plan
     # in use (runtime.loop); false: from the state measured at the request
     latency_compensation: bool
+    # stance forces corrected at every tick by the plan's feedback gains on the body state
+    # error (the MPC's local policy between replans, runtime.loop)
+    plan_feedback: bool
     load: LoadSettings
     stand: StandSettings
     swing: SwingSettings

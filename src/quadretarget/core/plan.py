@@ -35,6 +35,9 @@ class Plan:
         schedule at each node's middle); the low level and the closed loop take their
         contact timing (swing windows, scheduled stance) from it, so contact timing has
         one source: the plan in use.
+      gains: (N, 12, 12) or None: the solver's feedback of the stance forces (N, world, per
+        leg FR FL HR HL) on the body state (:data:`~quadretarget.core.state.BODY`: eul,
+        pos, omega, vel) at each node: ``f = forces[k] + gains[k] (x - states[k])``.
     """
 
     t0: float
@@ -46,6 +49,7 @@ class Plan:
     status: SolveStatus
     solve_ms: float
     schedule: ContactSchedule
+    gains: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "status", SolveStatus(self.status))

@@ -19,6 +19,7 @@ from quadretarget.constants import GRAVITY
 from quadretarget.core.state import (
     EUL,
     FORCES,
+    BODY,
     LEGS,
     NU,
     NX,
@@ -426,6 +427,7 @@ class HKDMPC:
             t0=float(t), dt=self.dt, states=res.xs_plus.copy(), forces=forces,
             contacts=cN.copy(), footholds=footholds, status=res.status, solve_ms=ms,
             schedule=self._reference.schedule,
+            gains=np.ascontiguousarray(res.K[:, FORCES, BODY] * cN.repeat(3, axis=1)[:, :, None]),
         )
 
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:

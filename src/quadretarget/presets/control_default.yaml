@@ -15,6 +15,10 @@ friction_velocity: 0.05   # rad/s, tanh smoothing of sign(qd)
 # t + the expected lag (fixed latency, else the last solve's wall time) along the plan in
 # use, and starts there (runtime.loop): the plan no longer starts in the past.
 latency_compensation: true
+# Plan feedback: between replans the low level applies the MPC's local policy, the stance
+# forces corrected at every 2 ms tick by the solver's feedback gains on the body state's
+# error from the plan (f = f_k + K_k (x - x_k)), not only the plan's open-loop forces.
+plan_feedback: true
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance

@@ -31,6 +31,7 @@ from quadretarget.core.state import NX
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
+    plan_feedback,
     controller_state,
     predicted_state,
     start_pose,
@@ -160,8 +161,10 @@ class Runner:
         plan = self.plan
         assert plan is not None  # the initial solve at i = 0 set it or stopped the run
         stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
-        tau = self.low.track_torque(t, state, plan, stance)
         com, vel = com_state(self.low.body, state)
+        if self.settings.plan_feedback:
+            self.low.data.force_correction = plan_feedback(plan, t, state, com, vel)
+        tau = self.low.track_torque(t, state, plan, stance)
         if self.load is not None:
             self.low.data.force_scale = self.load.update(self.low.data.applied_fz, vel[2])
         rec.add(

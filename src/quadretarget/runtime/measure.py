@@ -12,6 +12,7 @@ import numpy as np
 
 from quadretarget.core import state as S
 from quadretarget.core.measure import measured_state
+from quadretarget.spatial import wrap_to_pi
 from quadretarget.robots.kinematics import foot_positions
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -69,6 +70,21 @@ def plan_state_at(plan: Plan, t: float) -> np.ndarray:
     k = min(int(np.floor(u)), len(plan.states) - 2)
     a = np.asarray(plan.states[k], dtype=float)
     return a + (np.asarray(plan.states[k + 1], dtype=float) - a) * (u - k)
+
+
+def plan_feedback(
+    plan: Plan, t: float, state: SimState, com: np.ndarray, vel: np.ndarray
+) -> np.ndarray | None:
+    """(4, 3) N world: the plan's feedback on the stance forces at ``t``, ``gains[k]`` times
+    the body state's error from the plan's state at ``t`` (yaw difference wrapped); None
+    where the plan has no gains."""
+    if plan.gains is None:
+        return None
+    k = plan.at(t)
+    x = S.pack_body(state.eul, com, state.omega, vel)
+    err = x - plan_state_at(plan, t)[S.BODY]
+    err[S.EUL_0 + S.YAW] = wrap_to_pi(err[S.EUL_0 + S.YAW])
+    return (plan.gains[k] @ err).reshape(S.N_LEGS, 3)
 
 
 def predicted_state(x: np.ndarray, plan: Plan, t: float, ts: float) -> np.ndarray:
