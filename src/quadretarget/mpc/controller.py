@@ -17,9 +17,9 @@ import numpy as np
 
 from quadretarget.constants import GRAVITY
 from quadretarget.core.state import (
+    BODY,
     EUL,
     FORCES,
-    BODY,
     LEGS,
     NU,
     NX,

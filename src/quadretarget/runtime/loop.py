@@ -31,8 +31,8 @@ from quadretarget.core.state import NX
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
-    plan_feedback,
     controller_state,
+    plan_feedback,
     predicted_state,
     start_pose,
 )

@@ -12,8 +12,8 @@ import numpy as np
 
 from quadretarget.core import state as S
 from quadretarget.core.measure import measured_state
-from quadretarget.spatial import wrap_to_pi
 from quadretarget.robots.kinematics import foot_positions
+from quadretarget.spatial import wrap_to_pi
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.wholebody import WholeBody
