@@ -186,8 +186,11 @@ class LowLevelModel:
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
         if data.force_correction is not None:
-            forces = forces + data.force_correction
-            forces[:, 2] = np.maximum(forces[:, 2], 0.0)  # the ground only pushes
+            # only feet on the ground take the correction (a foot still in the air would be
+            # whipped by it), and the ground only pushes
+            on = np.asarray(state.foot_contact, dtype=bool)[:, None]
+            forces = forces + data.force_correction * on
+            forces[:, 2] = np.maximum(forces[:, 2], 0.0)
         data.applied_fz = 0.0
         force = np.empty((4, 3))
         damping = np.empty(4)
