@@ -22,7 +22,7 @@ def trot(shared_dir):
 
 
 RAW = dict(stand_time=0.0, blend_time=0.0, min_phase=0.0, substep_timing=False, min_support=0,
-           velocity_scale=1.0, max_height=None,
+           velocity_scale=1.0, max_height=None, time_scale=1.0,
            max_single_stance=0.0, max_leg_extension=1.0, level_body=False, blend_out_time=0.0,
            end_stand_time=0.0)
 
@@ -129,7 +129,7 @@ def test_lead_in_stand_then_blend(trot):
 
     mc = get_robot("mini_cheetah")
     opts = reference_options(level_body=False, blend_out_time=0.0, end_stand_time=0.0,
-                             velocity_scale=1.0, max_height=None)
+                             velocity_scale=1.0, max_height=None, time_scale=1.0)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -380,3 +380,28 @@ def test_auto_size_adaptation_is_the_default(trot):
     assert fixed.velocity_scale == 0.5 and fixed.max_height == 0.28 and fixed.size_adaptation == ""
     with pytest.raises(QuadretargetError, match="velocity scale"):
         reference_options(velocity_scale="fast")
+
+
+def test_time_scale_is_froude_time(trot):
+    """time_scale s: the source motion runs s times as long on the target (phases s times
+    as long, angular rates / s, displacement per source step s times the velocity's), and
+    'auto' is the square root of the leg-length ratio."""
+    from quadretarget.reference.from_rollout import from_rollout_info
+    from quadretarget.reference.scaling import leg_length
+
+    mc = get_robot("mini_cheetah")
+    base = from_rollout(trot, mc, **RAW)
+    slow = from_rollout(trot, mc, **{**RAW, "time_scale": 1.25})
+    assert slow.duration == pytest.approx(1.25 * base.duration, abs=2 * base.dt)
+    b, s = base.schedule, slow.schedule
+    inner = slice(1, min(b.n_phases, s.n_phases) - 1)
+    np.testing.assert_allclose((s.end - s.start)[inner].sum(), 1.25 * (b.end - b.start)[inner].sum(),
+                               rtol=0.05)
+    t = np.linspace(0.2, base.duration - 0.2, 50)  # the same source instants
+    np.testing.assert_allclose(slow.interp(1.25 * t)["vel"][:, :2], base.interp(t)["vel"][:, :2],
+                               atol=2e-2)
+    w_slow, w_base = slow.interp(1.25 * t)["omega"], base.interp(t)["omega"] / 1.25
+    # sampled on other grids: the same signal to a few % (rms)
+    assert np.sqrt(np.mean((w_slow - w_base) ** 2)) < 0.05 * np.sqrt(np.mean(w_base**2))
+    _, info = from_rollout_info(trot, mc, time_scale="auto")
+    assert info.time_scale == pytest.approx(np.sqrt(leg_length(mc) / leg_length(get_robot("a1"))))

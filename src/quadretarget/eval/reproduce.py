@@ -66,6 +66,7 @@ import shutil
 import sys
 import tempfile
 import time as _time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -210,9 +211,13 @@ def run_case(
     reference.save_npz(folder / "reference.npz")
     if info.size_adaptation:
         prog.say(index, case.name, f"size adaptation: {info.size_adaptation}")
-    # roll-out time = reference time + offset once the lead-in is over (the replay clamps
+    # roll-out time of reference time t once the lead-in is over (the replay clamps
     # earlier times to the first recorded pose, later ones to the last)
     src_offset = float(info.rollout_time_offset)
+
+    def to_source(t: float) -> float:
+        return float(info.source_start + (t - info.lead_time) / info.time_scale)
+
     n_src = int(ro.fell_step) if ro.fell else int(ro.steps)
     source_end = float(ro.time[max(n_src - 1, 0)])
     notes = CaseNotes(
@@ -229,7 +234,7 @@ def run_case(
     try:
         metrics = track_reference(
             reference, folder, case.name, case.title, None, video, prog, index,
-            source=(replay, src_offset, f"source: {case.source} (PyBullet)"), latency=latency,
+            source=(replay, to_source, f"source: {case.source} (PyBullet)"), latency=latency,
         )
     finally:
         replay.close()
@@ -297,7 +302,7 @@ class _CaseFrames(Observer):
     ``source`` is given). ``render_s``: wall time spent rendering, s."""
 
     def __init__(self, dt: float, snap_t: np.ndarray, recorder: VideoRecorder | None,
-                 stride: int, source: tuple[PoseReplay, float, str] | None) -> None:
+                 stride: int, source: tuple[PoseReplay, Callable[[float], float], str] | None) -> None:
         from quadretarget.eval.snapshots import FRAME_SIZE
 
         self.size = FRAME_SIZE
@@ -328,7 +333,7 @@ class _CaseFrames(Observer):
             self.frames[self.snap_k[i]] = img
         if self.recorder is not None and want_video:
             if self.source is not None:
-                src = self.source[0].render(i * self.dt + self.source[1], *self.size)
+                src = self.source[0].render(self.source[1](i * self.dt), *self.size)
                 img = np.concatenate([src, img], axis=1)
             self.recorder.add(img)
         self.render_s += _time.perf_counter() - r0
@@ -343,7 +348,7 @@ def track_reference(
     video: bool,
     prog: Progress,
     index: int = 1,
-    source: tuple[PoseReplay, float, str] | None = None,
+    source: tuple[PoseReplay, Callable[[float], float], str] | None = None,
     latency: float | None = None,
 ) -> Metrics:
     """HKD-MPC on the target in MuJoCo along ``reference`` for ``duration`` s (None: the
@@ -403,7 +408,7 @@ def track_reference(
         fell_note = f"fell at {log.survived_s:.2f} s"
         rows: list[tuple[str, list[Any]]] = []
         if source is not None:
-            rows.append((source[2], [source[0].render(t + source[1], *FRAME_SIZE)
+            rows.append((source[2], [source[0].render(source[1](float(t)), *FRAME_SIZE)
                                      for t in snap_t]))
         rows.append((f"target: {cat.target} ({cat.sim})",
                      [frames.frames.get(j, fell_note) for j in range(len(snap_t))]))

@@ -5,6 +5,10 @@ start_time: 0.25           # s of the roll-out dropped at the start (the policy'
 velocity_scale: auto       # horizontal CoM velocity and stride scale; auto: Froude similarity of the
                            # two robots' legs, capped by the target's reach (reference.scaling;
                            # paper's Laikago pace: 0.5)
+time_scale: auto           # reference time / roll-out time; auto: Froude time, sqrt of the
+                           # target's over the source's leg length (thigh + calf): a smaller
+                           # target steps faster (Laikago pace -> Mini Cheetah x0.88: RMS vx
+                           # 0.087 -> 0.075, vy 0.124 -> 0.112, roll 0.043 -> 0.037, 12.8 s)
 height_scale: null         # CoM height scale; null: target nominal CoM height / source's
 max_height: auto           # m, cap on the CoM height; auto: what the target holds with its knees
                            # bent (reference.scaling); null: none (paper's Laikago pace: 0.28)

@@ -81,7 +81,7 @@ from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.leadout import add_lead_out
-from quadretarget.reference.scaling import adapt_size, motion_stats
+from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
@@ -120,6 +120,7 @@ class RolloutReferenceOptions:
     dt: float
     start_time: float
     velocity_scale: float | str
+    time_scale: float | str
     height_scale: float | None
     max_height: float | str | None
     debounce_window: int
@@ -138,6 +139,8 @@ class RolloutReferenceOptions:
     def __post_init__(self) -> None:
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise QuadretargetError(f"reference dt must be positive, got {self.dt}")
+        if not _auto_or_positive(self.time_scale):
+            raise QuadretargetError(f"time scale must be 'auto' or positive, got {self.time_scale!r}")
         if not _auto_or_positive(self.velocity_scale):
             raise QuadretargetError(f"velocity scale must be 'auto' or positive, got {self.velocity_scale!r}")
         if self.height_scale is not None and not (np.isfinite(self.height_scale) and self.height_scale > 0):
@@ -184,7 +187,8 @@ class RolloutReferenceInfo:
 
     lead_time: s, reference time at which the source motion starts (the stand's length);
     source_start: s, the roll-out time shown at reference time ``lead_time``;
-    rollout_time_offset: roll-out time = reference time + this (for t >= lead_time);
+    rollout_time_offset: roll-out time = reference time + this (for t >= lead_time) when
+    time_scale is 1; in general roll-out time = source_start + (t - lead_time) / time_scale;
     blend_time: s; schedule_before / schedule_after: :func:`schedule_stats` of the gait part
     (t >= lead_time) from the 30 Hz debounced flags alone / after timing and clean-up;
     footholds: number of stances with a foothold from the source; footholds_clipped: how
@@ -199,6 +203,7 @@ class RolloutReferenceInfo:
     footholds: int = 0
     footholds_clipped: int = 0
     velocity_scale: float = 1.0
+    time_scale: float = 1.0
     height_scale: float = 1.0
     max_height: float | None = None
     size_adaptation: str = ""
@@ -406,6 +411,7 @@ class _Clock:
     tau0: float
     tau: np.ndarray
     tau_c: np.ndarray
+    sigma: float  # the time scale: reference time = sigma x roll-out time
 
 
 class _Frames(NamedTuple):
@@ -457,15 +463,16 @@ def _clock(s: _Source, opts: RolloutReferenceOptions, where: str) -> _Clock:
     tau0 = _choose_start(s.intervals, float(s.t_src[0]), t_end - 1.0 * dt, opts.min_support,
                          max(opts.min_phase, dt))
     n_lead = int(round(opts.stand_time / dt))
-    n_gait = int(np.floor((t_end - tau0) / dt + 1e-9)) + 1
+    sigma = float(opts.time_scale)  # "auto" is resolved before (_resolve_auto)
+    n_gait = int(np.floor((t_end - tau0) * sigma / dt + 1e-9)) + 1
     if n_gait < 2:
         raise QuadretargetError(f"{where}: too short after its first usable phase")
     n = n_lead + n_gait
     time = np.arange(n) * dt
     t_lead = n_lead * dt
-    tau = tau0 + (time - t_lead)  # source time of every node (before tau0 in the stand)
+    tau = tau0 + (time - t_lead) / sigma  # source time of every node (before tau0: the stand)
     tau_c = np.clip(tau, s.t_src[0], t_end)
-    return _Clock(n, n_lead, time, t_lead, tau0, tau, tau_c)
+    return _Clock(n, n_lead, time, t_lead, tau0, tau, tau_c, sigma)
 
 
 def _contacts(s: _Source, k: _Clock, opts: RolloutReferenceOptions,
@@ -475,7 +482,7 @@ def _contacts(s: _Source, k: _Clock, opts: RolloutReferenceOptions,
     dt = opts.dt
     min_nodes = int(np.ceil(opts.min_phase / dt - 1e-9)) if opts.min_phase > 0 else 0
     contact = np.ones((k.n, 4), dtype=bool)
-    contact[k.n_lead:] = _flags_at(s.intervals, k.tau[k.n_lead:] + 0.5 * dt)
+    contact[k.n_lead:] = _flags_at(s.intervals, k.tau[k.n_lead:] + 0.5 * dt / k.sigma)
     hold = np.clip(np.searchsorted(s.t_src, k.tau[k.n_lead:] + 1e-9, side="right") - 1, 0,
                    len(s.t_src) - 1)
     before = schedule_stats(s.contact_src[hold], dt)
@@ -518,9 +525,9 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     pos = np.empty((n, 3))
     vel = np.empty((n, 3))
     d_xy = np.vstack([[0.0, 0.0], np.diff(com_s[:, :2], axis=0)]) @ r0.T
-    pos[:, :2] = c * np.cumsum(w_mid[:, None] * d_xy, axis=0)
+    pos[:, :2] = (c * k.sigma) * np.cumsum(w_mid[:, None] * d_xy, axis=0)
     vel[:, :2] = c * w[:, None] * (v_s[:, :2] @ r0.T)
-    z_src, vz_src = hs * com_s[:, 2], hs * v_s[:, 2]
+    z_src, vz_src = hs * com_s[:, 2], hs * v_s[:, 2] / k.sigma
     if opts.max_height is not None:
         cap = float(opts.max_height)
         capped = z_src > cap
@@ -533,7 +540,7 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     eul = np.empty((n, 3))
     eul[:, 0] = np.cumsum(w_mid * np.concatenate([[0.0], np.diff(e_s[:, 0])]))
     eul[:, 1:] = w[:, None] * e_s[:, 1:]
-    omega = w[:, None] * om_s
+    omega = w[:, None] * om_s / k.sigma
     omega[:, 0] += dw * e_s[:, 2]  # d(w roll)/dt about body x (small angles)
     omega[:, 1] += dw * e_s[:, 1]  # d(w pitch)/dt about body y
     if opts.level_body:
@@ -561,7 +568,7 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
         foothold[:2] = (pos[0] + rot[0] @ feet_c[leg])[:2]
         return foothold, 0, 0
     # a stance of the source
-    lo, hi = tau[k0] - 0.5 * ro.dt, tau[k1 - 1] + dt + 0.5 * ro.dt
+    lo, hi = tau[k0] - 0.5 * ro.dt, tau[k1 - 1] + dt / k.sigma + 0.5 * ro.dt
     sel = (t_src >= lo) & (t_src <= hi) & s.contact_src[:, leg]
     if not sel.any():
         return foothold, 0, 0
@@ -569,7 +576,7 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
     off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
-    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([float(opts.velocity_scale), 1.0])))
+    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([float(opts.velocity_scale) * k.sigma, 1.0])))
     checks = [k0, km, k1 - 1]
 
     def fits(xy):
@@ -621,6 +628,8 @@ def _resolve_auto(s: _Source, src: Robot, tgt: Robot, opts: RolloutReferenceOpti
     motion's statistics; the adaptation's one-line explanation ("" if nothing was auto)."""
     from dataclasses import replace
 
+    if opts.time_scale == AUTO:  # Froude time: sqrt of the leg-length ratio
+        opts = replace(opts, time_scale=float(np.sqrt(leg_length(tgt) / leg_length(src))))
     if opts.velocity_scale != AUTO and opts.max_height != AUTO:
         return opts, ""
     eul = s.ro.eul[s.idx]
@@ -666,6 +675,7 @@ def from_rollout_info(
         f"rollout:{ro.robot} policy={Path(ro.policy).name} motion={Path(ro.motion).name} "
         f"velocity_scale={float(opts.velocity_scale):g} height_scale={hs:.4g}"
         + (f" max_height={float(opts.max_height):g}" if opts.max_height is not None else "")
+        + (f" time_scale={k.sigma:.4g}" if k.sigma != 1.0 else "")
         + f" stand={k.t_lead:.3f}s blend={opts.blend_time:g}s source_start={k.tau0:.3f}s"
     )
     ref = add_lead_out(Reference(
@@ -677,7 +687,8 @@ def from_rollout_info(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,
         schedule_after=schedule_stats(ref.contact[k.n_lead:], dt), footholds=n_hold,
-        footholds_clipped=n_clip, velocity_scale=float(opts.velocity_scale), height_scale=hs,
+        footholds_clipped=n_clip, velocity_scale=float(opts.velocity_scale),
+        time_scale=float(opts.time_scale), height_scale=hs,
         max_height=None if opts.max_height is None else float(opts.max_height),
         size_adaptation=size_note,
     )
