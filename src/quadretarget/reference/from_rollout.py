@@ -576,7 +576,8 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
     off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
-    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([float(opts.velocity_scale) * k.sigma, 1.0])))
+    stride = float(opts.velocity_scale) * k.sigma  # fore-aft offsets scale with the stride
+    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([stride, 1.0])))
     checks = [k0, km, k1 - 1]
 
     def fits(xy):
