@@ -48,23 +48,27 @@ def _check_tracking(log, duration):
 
 
 @pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
+@pytest.mark.slow
 def test_builtin_trot_short(kind):
     ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=4.0)
     _check_tracking(_run(ref, kind, 3.0), 3.0)
 
 
 @pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
+@pytest.mark.slow
 def test_authors_a1_trot_short(shared_dir, kind):
     ref = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", "mini_cheetah")
     _check_tracking(_run(ref, kind, 3.0), 3.0)
 
 
+@pytest.mark.slow
 def test_fixed_latency_runs_are_deterministic():
     ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=1.0)
     a, b = _run(ref, "mujoco", 0.6), _run(ref, "mujoco", 0.6)
     assert np.array_equal(a.tau, b.tau) and np.array_equal(a.com, b.com)
 
 
+@pytest.mark.slow
 def test_retarget_cli_writes_its_files(tmp_path, capsys):
     ref_path = tmp_path / "trot.npz"
     make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=2.0).save_npz(ref_path)

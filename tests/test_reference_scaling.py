@@ -129,6 +129,7 @@ def test_yaw_reach_cap_binds_for_a_fast_turn():
     assert _max_extension(get_robot("mini_cheetah"), a.com_height, 0.0, turn) <= 0.95 + 1e-6
 
 
+@pytest.mark.slow
 def test_yaw_rate_scale_follows_the_froude_time_scale():
     a = adapt_size("laikago", "mini_cheetah", MotionStats(1.0, 0.40, 0.33, 0.3))
     ls, lt = leg_length(get_robot("laikago")), leg_length(get_robot("mini_cheetah"))
@@ -138,6 +139,7 @@ def test_yaw_rate_scale_follows_the_froude_time_scale():
     assert g.velocity_scale == pytest.approx(lt / ls) and g.yaw_rate_scale == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_a_uniformly_scaled_copy_gets_the_similarity_numbers_exactly():
     stats = MotionStats(1.0, 0.95 * nominal_com_height(get_robot("mini_cheetah")), 0.2, 0.4)
     for k in (0.8, 1.25):
@@ -149,6 +151,7 @@ def test_a_uniformly_scaled_copy_gets_the_similarity_numbers_exactly():
 
 
 @pytest.mark.parametrize("speed", [1.06, 3.0], ids=["pace", "fast"])
+@pytest.mark.slow
 def test_monotonic_in_the_target_leg_length(speed):
     stats = MotionStats(speed, 0.40, 0.34, 0.3)
     runs = [adapt_size("laikago", _scaled("mini_cheetah", k), stats) for k in (0.7, 0.85, 1.0, 1.2, 1.4)]
@@ -172,6 +175,7 @@ def test_bad_arguments_are_refused():
         adapt_size("a1", "mini_cheetah", _typical("a1"), reach_margin=1.5)
 
 
+@pytest.mark.slow
 def test_pure_and_deterministic():
     stats = _typical("laikago")
     a, b = adapt_size("laikago", "mini_cheetah", stats), adapt_size("laikago", "mini_cheetah", stats)
@@ -221,6 +225,7 @@ def _oracle_stats(shared_dir, case: str, robot: str) -> MotionStats:
 
 
 @pytest.mark.shared
+@pytest.mark.slow
 def test_laikago_pace_to_mini_cheetah_against_the_paper(shared_dir):
     stats = _oracle_stats(shared_dir, "laikago_dog_pace", "laikago")
     # what the roll-out is (facts: 1.07 m/s, base 0.444 m, pace period 0.63 s)

@@ -187,6 +187,7 @@ def test_floor_contacts_match_the_raw_meshes(name: str) -> None:
     assert n_clear >= 10 and n_body >= 3  # both outcomes were exercised
 
 
+@pytest.mark.slow
 def test_standing_and_falling_agree_with_the_raw_meshes() -> None:
     """The Mini Cheetah standing under PD and dropped on its back: same trajectory within a
     millimetre / a few millidegrees, same contact flags at every step."""

@@ -211,6 +211,7 @@ def test_render_rgb(kind: str, cheetah) -> None:
     assert img.std() > 5.0  # not a blank frame
 
 
+@pytest.mark.slow
 def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
     """MUJOCO_GL is chosen before anything imports mujoco, even when the PyBullet simulator
     (whose module uses mujoco's helpers) is made first; fresh process, MUJOCO_GL unset."""

@@ -196,6 +196,7 @@ def test_cli_rollout_mini_cheetah(shared_dir, tmp_path, capsys):
     assert first["steps"] == 10
 
 
+@pytest.mark.slow
 def test_mini_cheetah_rollout_makes_a_reference(shared_dir):
     """The reference builder takes a Mini Cheetah roll-out (source robot from the
     registry), for the Mini Cheetah itself and for another target."""
