@@ -1,6 +1,12 @@
 """Behaviour kept across refactors: two 4 s closed-loop runs match the logs recorded
 before the architecture redesign (``golden/*.npz``, written by ``golden/record.py``) to
-1e-9 in every field that does not depend on the wall clock."""
+1e-9 in every field that does not depend on the wall clock.
+
+Recorded at a9522aa; the redesign kept them to 1e-9. The A1 trot roll-out's log was
+recorded again when the MPC's horizontal tracking moved to the heading frame (hkd-6: a
+change of the model, its yaw is not zero; the built-in trot, at yaw 0, re-recorded
+bit-identical). Later features that change behaviour are pinned off in
+``golden_cases.py`` rather than re-recorded."""
 
 from __future__ import annotations
 

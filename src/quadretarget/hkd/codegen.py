@@ -27,7 +27,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.hkd import layout as L
 from quadretarget.robots.model import Robot
 
-CODE_VERSION = "hkd-5"
+CODE_VERSION = "hkd-6"  # 6: heading-frame horizontal tracking
 CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 
 

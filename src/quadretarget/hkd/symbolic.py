@@ -15,7 +15,7 @@ import casadi as ca
 import numpy as np
 
 from quadretarget.constants import GRAVITY
-from quadretarget.core.state import BODY, EUL, OMEGA, POS, VEL
+from quadretarget.core.state import BODY, EUL, EUL_0, OMEGA, POS, VEL, YAW
 from quadretarget.hkd import layout as L
 from quadretarget.robots.kinematics import casadi_foot_position
 from quadretarget.robots.model import Robot
@@ -96,14 +96,26 @@ class HKDSymbolic:
         return ca.vertcat(eul_dot, v, w_dot, v_dot, qd_dot)
 
     def tracking(self, x, par):
-        """State tracking + foot regularization, 1/2 sum w r^2 (no dt)."""
+        """State tracking + foot regularization, 1/2 sum w r^2 (no dt).
+
+        Horizontal position and velocity errors, and the stance feet's (relative to the
+        CoM), are weighted in the reference's heading frame (forward, left, up): a turning
+        reference keeps its forward and lateral weights, whatever its heading in the world.
+        """
         c, xr, wx = par[L.P_C], par[L.P_XR], par[L.P_WX]
-        e = x[BODY] - xr[BODY]
+        psi = xr[EUL_0 + YAW]
+        cz, sz = ca.cos(psi), ca.sin(psi)
+
+        def heading(v):  # world (3,) -> reference heading frame (forward, left, up)
+            return ca.vertcat(cz * v[0] + sz * v[1], -sz * v[0] + cz * v[1], v[2])
+
+        d = x[BODY] - xr[BODY]
+        e = ca.vertcat(d[EUL], heading(d[POS]), d[OMEGA], heading(d[VEL]))
         cost = 0.5 * ca.sum1(wx[BODY] * e * e)
         for i in range(L.N_LEGS):
             s = L.leg(i)
             ej = x[s] - xr[s]
-            ef = (x[s] - x[POS]) - (xr[s] - xr[POS])
+            ef = heading((x[s] - x[POS]) - (xr[s] - xr[POS]))
             cost += 0.5 * ca.sum1(wx[s] * ((1 - c[i]) * ej * ej + c[i] * ef * ef))
         return cost
 

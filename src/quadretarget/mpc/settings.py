@@ -20,9 +20,10 @@ Vec3 = tuple[float, float, float]
 class Weights:
     """Running-cost weights (diagonals; the running cost is multiplied by dt).
 
-    eul, pos, omega, vel: body tracking (yaw pitch roll; x y z world; body; world).
+    eul, pos, omega, vel: body tracking (yaw pitch roll; forward left up in the reference's
+    heading frame; body axes; forward left up).
     swing_joint: per joint (abad, hip, knee) of a swinging leg, tracking the reference.
-    foot: per world axis, stance foot minus CoM vs the reference ``foot_rel``.
+    foot: per heading-frame axis, stance foot minus CoM vs the reference ``foot_rel``.
     force, joint_velocity: controls vs reference (m g / n_stance up; zero).
     smooth_force, smooth_joint_velocity: pull toward the previous solution.
     """

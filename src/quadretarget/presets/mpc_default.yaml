@@ -11,11 +11,13 @@ weights:
   # 5 -> 0.070 MuJoCo / 0.087 PyBullet, 8 -> 0.061 / 0.076, 15 -> 0.046 / 0.059, but at
   # 10 and above 84-node replans under state noise fail (test_mpc_trot noisy test)
   eul: [10.0, 20.0, 20.0]  # yaw pitch roll
-  pos: [0.0, 0.0, 20.0]   # CoM x y z (world)
+  pos: [0.0, 0.0, 20.0]   # CoM forward, left, up (the reference's heading frame)
   omega: [0.5, 0.1, 0.5]  # body angular velocity
-  vel: [10.0, 1.0, 10.0]   # CoM velocity (world)
+  vel: [10.0, 1.0, 10.0]   # CoM velocity forward, left, up (heading frame; was world x y z:
+                           # a turning reference lost its forward weight, left turn RMS vy
+                           # 0.135 -> 0.12 at 3 ms)
   swing_joint: [0.5, 0.5, 0.5]   # abad hip knee of a swinging leg
-  foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference (the code: lateral only)
+  foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference, heading frame (lateral only)
   # force / joint-velocity regularization: the paper-era trot used 0.2 / 0.5, pace 0.1 /
   # 0.01, turn 0.01 / 0.01. With 0.2 the forces' pull toward their reference outweighed
   # the attitude weights (a 1 N deviation cost as much as 0.2 rad of roll), and the swing
