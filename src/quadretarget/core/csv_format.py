@@ -95,20 +95,28 @@ def _rows_per_phase(horizon: np.ndarray) -> np.ndarray:
     return rows
 
 
+def _read_pair(directory: Path, phase_fields: int, phase_what: str, state_fields: int,
+               state_what: str) -> tuple[np.ndarray, np.ndarray]:
+    """The phase rows (P, phase_fields) and state rows (n, state_fields) of a CSV pair,
+    checked for their field counts and finite numbers."""
+    phases = _read_rows(directory / CONTACT_FILE, skip_header=True)
+    states = _read_rows(directory / STATE_FILE, skip_header=False)
+    if not phases or any(len(p) != phase_fields for p in phases):
+        raise QuadretargetError(
+            f"{CONTACT_FILE}: each phase row needs {phase_fields} fields ({phase_what})")
+    if any(len(s) != state_fields for s in states):
+        raise QuadretargetError(f"{STATE_FILE}: each row needs {state_fields} fields ({state_what})")
+    ph, st = np.array(phases), np.array(states)
+    if not np.all(np.isfinite(st)) or not np.all(np.isfinite(ph)):
+        raise QuadretargetError("reference CSV contains NaN or inf")
+    return ph, st
+
+
 def _layout_horizon(directory: Path) -> tuple[np.ndarray, np.ndarray, float]:
     """Layout 1 (``horizon`` column, phase-indexed state rows): phases (P, 7), the kept
     state rows (n, 24), dt."""
-    phases = _read_rows(directory / CONTACT_FILE, skip_header=True)
-    states = _read_rows(directory / STATE_FILE, skip_header=False)
-    if not phases or any(len(p) != 7 for p in phases):
-        raise QuadretargetError(
-            f"{CONTACT_FILE}: each phase row needs 7 fields (4 flags, start, end, horizon)")
-    if any(len(s) != 25 for s in states):
-        raise QuadretargetError(f"{STATE_FILE}: each row needs 25 fields (phase index + 24 states)")
-    ph = np.array(phases)
-    st = np.array(states)
-    if not np.all(np.isfinite(st)) or not np.all(np.isfinite(ph)):
-        raise QuadretargetError("reference CSV contains NaN or inf")
+    ph, st = _read_pair(directory, 7, "4 flags, start, end, horizon", 25,
+                        "phase index + 24 states")
     horizon = ph[:, 6].astype(int)
     expected = int(np.sum(horizon + 1))
     if np.any(horizon < 1) or len(st) != expected:
@@ -126,17 +134,8 @@ def _layout_horizon(directory: Path) -> tuple[np.ndarray, np.ndarray, float]:
 def _layout_index(directory: Path) -> tuple[np.ndarray, np.ndarray, float]:
     """Layout 2 (``startIdx, endIdx`` columns, bare state rows): phases (P, 7) with the
     node count in column 6 as layout 1 has it, the kept state rows (n, 24), dt."""
-    phases = _read_rows(directory / CONTACT_FILE, skip_header=True)
-    states = _read_rows(directory / STATE_FILE, skip_header=False)
-    if not phases or any(len(p) != 8 for p in phases):
-        raise QuadretargetError(f"{CONTACT_FILE}: each phase row needs 8 fields (4 flags, start,"
-                                " end, startIdx, endIdx)")
-    if any(len(s) != 24 for s in states):
-        raise QuadretargetError(f"{STATE_FILE}: each row needs 24 state values")
-    ph = np.array(phases)
-    st = np.array(states)
-    if not np.all(np.isfinite(st)) or not np.all(np.isfinite(ph)):
-        raise QuadretargetError("reference CSV contains NaN or inf")
+    ph, st = _read_pair(directory, 8, "4 flags, start, end, startIdx, endIdx", 24,
+                        "the 24 state values")
     first, last = ph[:, 6], ph[:, 7]
     if np.any(first != np.round(first)) or np.any(last != np.round(last)):
         raise QuadretargetError(f"{CONTACT_FILE}: startIdx and endIdx must be whole row numbers")
