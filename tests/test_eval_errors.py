@@ -98,3 +98,12 @@ def test_csv_dir_incomplete(tmp_path, capsys, shared_dir):
 def test_bad_duration_and_preset(tmp_path, capsys, trot_npz):
     _fails(capsys, tmp_path / "out", "--reference", str(trot_npz), "--preset", "no_such")
     _fails(capsys, tmp_path / "out", "--reference", str(trot_npz), "--duration", "-1")
+
+
+@pytest.mark.parametrize("value", ["-1", "nan", "inf"])
+def test_bad_latency_is_refused_before_anything_runs(tmp_path, capsys, trot_npz, value):
+    err = _fails(capsys, tmp_path / "out", "--reference", str(trot_npz), "--latency", value)
+    assert "--latency must be" in err
+    rc = main(["demo", "--latency", value, "--out", str(tmp_path / "demo")])
+    err = capsys.readouterr().err.strip()
+    assert rc == 2 and "--latency must be" in err and not (tmp_path / "demo").exists()

@@ -34,6 +34,16 @@ def check_duration(duration: float | None, max_s: float | None = None) -> float 
     return d
 
 
+def check_latency(latency: float | None) -> float | None:
+    """``--latency``: None (measured solve times) or a finite number of seconds >= 0."""
+    if latency is None:
+        return None
+    v = float(latency)
+    if not (math.isfinite(v) and v >= 0):
+        raise QuadretargetError(f"--latency must be a number of seconds >= 0, got {latency}")
+    return v
+
+
 def json_safe(v: Any) -> Any:
     """Plain JSON values: numpy scalars to Python numbers, NaN/inf to null, recursively."""
     if isinstance(v, dict):

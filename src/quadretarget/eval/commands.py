@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 from quadretarget.core.metrics import BaselineMetrics, Metrics, RunLabels
 from quadretarget.errors import QuadretargetError
-from quadretarget.eval.checks import check_duration, check_out_dir, json_safe
+from quadretarget.eval.checks import check_duration, check_latency, check_out_dir, json_safe
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
@@ -152,6 +152,7 @@ def execute(
     settings = settings or load_control_settings()
     out = check_out_dir(out)
     check_duration(duration)
+    latency = check_latency(latency)
     payload, friction = check_perturbations(robot, payload, friction)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
@@ -192,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.robots import get_robot
 
     robot = get_robot(args.target)
+    check_latency(args.latency)
     payload, friction = check_perturbations(robot, args.payload, args.friction)
     settings = load_control_settings(args.preset)
     reference = load_reference(args.reference, robot, settings)

@@ -28,7 +28,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.control.settings import load_control_settings
-    from quadretarget.eval.checks import check_duration, check_out_dir
+    from quadretarget.eval.checks import check_duration, check_latency, check_out_dir
     from quadretarget.eval.commands import execute, validate_reference
     from quadretarget.reference.gait import make_gait
     from quadretarget.robots import get_robot
@@ -37,6 +37,7 @@ def run(args: argparse.Namespace) -> int:
     settings = load_control_settings(args.preset)
     check_out_dir(args.out)
     check_duration(args.duration)
+    check_latency(args.latency)
     reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION + DEMO_TAIL)
     validate_reference(reference, robot, settings, f"built-in {DEMO_GAIT}")
     duration = DEMO_DURATION if args.duration is None else min(args.duration, DEMO_DURATION)

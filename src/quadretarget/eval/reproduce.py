@@ -85,7 +85,7 @@ from quadretarget.eval.catalogue import (
     load_inputs,
     resolve_data_dir,
 )
-from quadretarget.eval.checks import check_duration, check_out_dir
+from quadretarget.eval.checks import check_duration, check_latency, check_out_dir
 from quadretarget.eval.commands import write_metrics, write_run_files
 from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, update_readme
 from quadretarget.eval.report import (
@@ -137,16 +137,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--readme", default=None, metavar="FILE",
                         help="also put the report (table and figures, linked into --out) into"
                              f" FILE between the lines {README_BEGIN} and {README_END}")
-
-
-def check_latency(latency: float | None) -> float | None:
-    """``--latency``: None (measured solve times) or a finite number of seconds >= 0."""
-    if latency is None:
-        return None
-    v = float(latency)
-    if not (math.isfinite(v) and v >= 0):
-        raise QuadretargetError(f"--latency must be a number of seconds >= 0, got {latency}")
-    return v
 
 
 # --------------------------------------------------------------------------- progress
