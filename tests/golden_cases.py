@@ -53,8 +53,10 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     robot = get_robot("mini_cheetah")
     # as when the logs were recorded: no latency compensation, no load estimation (later)
     base = load_control_settings()
-    settings = dataclasses.replace(base, latency_compensation=False, plan_feedback=False,
-                                   load=dataclasses.replace(base.load, enabled=False))
+    settings = dataclasses.replace(
+        base, latency_compensation=False, plan_feedback=False,
+        load=dataclasses.replace(base.load, enabled=False),
+        velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False))
     mpc = HKDMPC(robot, ref, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
     try:

@@ -166,3 +166,32 @@ def test_force_reference_equals_static_split(mpc, source, request):
         np.testing.assert_array_equal(m.problem.par[:, L.P_UR][:, 2:12:3], want)
     if source == "trot":
         assert seen_many  # the built-in gait stands on four feet first (the KKT path)
+
+
+def test_velocity_bias_shifts_the_tracked_velocity_in_the_heading_frame():
+    """set_velocity_bias((forward, left)): every node's reference velocity moves by the
+    bias turned into the world by that node's reference yaw; nothing else changes."""
+    from quadretarget.core.state import EUL_0, VEL, YAW
+    from quadretarget.errors import QuadretargetError
+
+    robot = get_robot("mini_cheetah")
+    m = HKDMPC(robot, make_gait(robot, "turn", speed=0.5, yaw_rate=1.0, duration=4.0))
+    t = 2.0
+    _, xr0 = m._fill_parameters(t)
+    par0 = m.problem.data.par.copy()
+    m.set_velocity_bias(np.array([0.1, -0.05]))
+    _, xr1 = m._fill_parameters(t)
+    par1 = m.problem.data.par
+    yaw = xr0[:, EUL_0 + YAW]
+    assert np.ptp(yaw) > 0.3  # the heading turns over the horizon
+    want = np.stack([0.1 * np.cos(yaw) + 0.05 * np.sin(yaw),
+                     0.1 * np.sin(yaw) - 0.05 * np.cos(yaw)], axis=1)
+    np.testing.assert_allclose(xr1[:, VEL][:, :2] - xr0[:, VEL][:, :2], want, atol=1e-12)
+    np.testing.assert_allclose(xr1[:, VEL][:, 2], xr0[:, VEL][:, 2], atol=0)
+    v = slice(L.P_XR.start + VEL.start, L.P_XR.start + VEL.stop)
+    np.testing.assert_allclose(par1[:, v][:, :2] - par0[:, v][:, :2], want, atol=1e-12)
+    others = np.ones(par0.shape[1], dtype=bool)
+    others[v] = False
+    np.testing.assert_array_equal(par1[:, others], par0[:, others])
+    with pytest.raises(QuadretargetError):
+        m.set_velocity_bias(np.array([np.nan, 0.0]))

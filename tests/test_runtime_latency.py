@@ -103,3 +103,23 @@ def test_plan_feedback_holds_a_trot_under_40_ms_of_lag():
     log = run(robot, ref, load_control_settings(), duration=3.0, latency=0.04)
     assert not log.fell, log.fall_reason
     assert np.sqrt(np.mean((log.eul[:, 2] - log.ref_state[:, 2]) ** 2)) < 0.08
+
+
+@pytest.mark.slow
+def test_velocity_integral_takes_out_a_steady_speed_deficit():
+    """A trot asked for more speed than the loop gives: with the integral on, the MPC is
+    handed a forward bias and the mean forward-speed error over the last second is smaller
+    than with it off."""
+    robot = get_robot("mini_cheetah")
+    ref = make_gait(robot, "trot", speed=1.5, duration=5.0)
+    on = load_control_settings()
+    assert on.velocity_integral.enabled
+    off = dataclasses.replace(on, velocity_integral=dataclasses.replace(
+        on.velocity_integral, enabled=False))
+    errs = []
+    for settings in (on, off):
+        log = run(robot, ref, settings, duration=4.0, latency=0.003)
+        assert not log.fell
+        last = log.time > 3.0
+        errs.append(abs(float(np.mean(log.ref_state[last, S.VEL.start] - log.com_vel[last, 0]))))
+    assert errs[0] < errs[1]

@@ -86,6 +86,21 @@ class LoadSettings:
 
 
 @dataclass(frozen=True)
+class VelocityIntegralSettings:
+    """Integral action on the CoM velocity error (runtime.loop): the stride-scale error,
+    forward and left in the reference's heading, integrated into a bias on the velocity
+    the MPC tracks."""
+
+    enabled: bool
+    time: float  # s, integral time: bias += error dt / time
+    max: float  # m/s, bound on each component of the bias
+
+    def __post_init__(self) -> None:
+        if self.time <= 0 or self.max < 0:
+            raise ValueError("velocity_integral: time > 0 and max >= 0")
+
+
+@dataclass(frozen=True)
 class FallSettings:
     """Fall detector thresholds."""
 
@@ -115,6 +130,7 @@ class ControlSettings:
     # error (the MPC's local policy between replans, runtime.loop)
     plan_feedback: bool
     load: LoadSettings
+    velocity_integral: VelocityIntegralSettings
     stand: StandSettings
     swing: SwingSettings
     stance: StanceSettings

@@ -33,7 +33,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from quadretarget.core.state import FORCES
+from quadretarget.core.state import FORCES, VEL
 from quadretarget.hkd import layout as L
 from quadretarget.solver.problem import Derivatives, Gains, Trajectory
 
@@ -237,6 +237,10 @@ class HKDData:
     def set_force_reference(self, fz: np.ndarray) -> None:
         """Vertical reference force per node and leg, ``fz`` (N+1, 4) N (world z)."""
         self.par[:, L.P_UR.start + FORCES.start + 2 : L.P_UR.start + FORCES.stop : 3] = fz
+
+    def shift_reference_velocity(self, dv: np.ndarray) -> None:
+        """Add ``dv`` (N+1, 3) m/s world to every node's reference CoM velocity."""
+        self.par[:, L.P_XR.start + VEL.start : L.P_XR.start + VEL.stop] += dv
 
     def set_previous_controls(self, up: np.ndarray) -> None:
         """Smoothness target ``up`` (N+1, 24): the previous solution's controls."""

@@ -19,11 +19,14 @@ from quadretarget.constants import GRAVITY
 from quadretarget.core.state import (
     BODY,
     EUL,
+    EUL_0,
     FORCES,
     LEGS,
     NU,
     NX,
     POS,
+    VEL,
+    YAW,
     leg,
     leg_coordinates,
     pack,
@@ -157,6 +160,9 @@ class MPCData:
         self.K = np.zeros((n, NU, NX))
         self.prev: tuple[float, np.ndarray, SolveResult] | None = None
         self.last_result: SolveResult | None = None
+        # m/s, (forward, left) in each node's reference heading: added to the reference
+        # velocity the horizon tracks (set_velocity_bias)
+        self.velocity_bias = np.zeros(2)
 
 
 class HKDMPC:
@@ -286,7 +292,24 @@ class HKDMPC:
         xr = np.empty((n1, NX))
         fill_horizon(float(t), self.dt, self._ref_args, self.model.weights, self.model.weight,
                      (hkd.par, hkd.rpar, hkd.jump, cflags, xr))
+        b = self.data.velocity_bias
+        if b.any():
+            yaw = xr[:, EUL_0 + YAW]
+            dv = np.zeros((n1, 3))
+            dv[:, 0] = np.cos(yaw) * b[0] - np.sin(yaw) * b[1]
+            dv[:, 1] = np.sin(yaw) * b[0] + np.cos(yaw) * b[1]
+            xr[:, VEL] += dv
+            hkd.shift_reference_velocity(dv)
         return cflags, xr
+
+    def set_velocity_bias(self, bias: np.ndarray) -> None:
+        """Track the reference velocity plus ``bias`` (2,) m/s, (forward, left) in the
+        reference's heading at every node, from the next solve on (the runner's integral
+        action on the velocity error)."""
+        b = np.asarray(bias, dtype=float).reshape(2)
+        if not np.all(np.isfinite(b)):
+            raise QuadretargetError("velocity bias must be finite")
+        self.data.velocity_bias = b
 
     def _reset_penalties(self, nodes: slice) -> None:
         pen = self.model.penalties

@@ -24,6 +24,14 @@ plan_feedback: true
 # the mass the stance legs carry is estimated from the vertical momentum balance
 # (sum of commanded vertical stance forces over the window = M (g T + dv_z)), and the MPC's
 # stance forces are scaled by estimate / model mass (runtime.load); the MPC keeps its model.
+# Integral action on velocity: the forward and lateral CoM velocity errors (reference's
+# heading frame) integrate into a bias on the velocity the MPC tracks; the robot otherwise
+# lags a learned motion's speed (A1 left turn: 7.6 cm/s slower on average, most of its
+# velocity error slower than a stride).
+velocity_integral:
+  enabled: true
+  time: 0.5          # s
+  max: 0.3           # m/s per component
 load:
   enabled: true
   window: 0.25       # s

@@ -27,7 +27,7 @@ from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog
-from quadretarget.core.state import NX
+from quadretarget.core.state import EUL_0, NX, VEL, YAW
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
@@ -103,6 +103,7 @@ class Runner:
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
+        self.vbias = np.zeros(2)  # m/s, the velocity integral (forward, left)
         self.plan: Plan | None = None
         self.plan_t = 0.0
         self.pending: tuple[float, float, Plan] | None = None  # (apply_from, requested_at, plan)
@@ -127,6 +128,8 @@ class Runner:
         The plan starts at ``t + lag`` (:meth:`_expected_lag`), from the measured state
         moved along the plan in use over the lag (:func:`predicted_state`)."""
         ts = t + self._expected_lag()
+        if self.settings.velocity_integral.enabled:
+            self.controller.set_velocity_bias(self.vbias)
         x = controller_state(self.controller, self.low.body, state, ts, self.plan)
         if ts > t and self.plan is not None:
             x = predicted_state(x, self.plan, t, ts)
@@ -148,6 +151,15 @@ class Runner:
             self.pending = (t + lag, t, new)
         return ""
 
+    def _integrate_velocity(self, ref_x: np.ndarray, vel: np.ndarray) -> None:
+        """bias += (v_ref - v) dt / time, forward and left in the reference's heading."""
+        vi = self.settings.velocity_integral
+        yaw = float(ref_x[EUL_0 + YAW])
+        c, s = np.cos(yaw), np.sin(yaw)
+        e = ref_x[VEL][:2] - vel[:2]
+        err = np.array([c * e[0] + s * e[1], -s * e[0] + c * e[1]])
+        self.vbias = np.clip(self.vbias + err * (self.dt / vi.time), -vi.max, vi.max)
+
     def _track(self, i: int, state: SimState, rec: _Recorder) -> tuple[np.ndarray | None, str]:
         """Tracking tick ``i``: (torque, fall reason); torque None if the run must stop."""
         t = i * self.dt
@@ -167,11 +179,14 @@ class Runner:
         tau = self.low.track_torque(t, state, plan, stance)
         if self.load is not None:
             self.low.data.force_scale = self.load.update(self.low.data.applied_fz, vel[2])
+        ref_x = self.reference.state24_at(t)
+        if self.settings.velocity_integral.enabled:
+            self._integrate_velocity(ref_x, vel)
         rec.add(
             time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
             base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,
             foot_contact=state.foot_contact, stance=stance,
-            ref_state=self.reference.state24_at(t), plan_age=t - self.plan_t,
+            ref_state=ref_x, plan_age=t - self.plan_t,
         )
         return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""
 
@@ -187,6 +202,7 @@ class Runner:
         base_pos, eul = start_pose(self.robot, self.reference, q_start)
         sim.reset(base_pos, eul, q_start)
         self.plan, self.plan_t, self.pending = None, 0.0, None
+        self.vbias = np.zeros(2)
         self.low.data.force_scale = 1.0
         self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
                      if settings.load.enabled else None)
