@@ -30,3 +30,15 @@ def shared_dir() -> Path:
     if os.environ.get("QUADRETARGET_REQUIRE_SHARED") == "1":
         pytest.fail(f"QUADRETARGET_REQUIRE_SHARED=1 but missing: {reason}")
     pytest.skip(reason)
+
+
+@pytest.fixture(scope="session")
+def trot_npz(tmp_path_factory) -> Path:
+    """A 2 s built-in Mini Cheetah trot (0.5 m/s) saved as a reference .npz."""
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=2.0)
+    path = tmp_path_factory.mktemp("ref") / "trot.npz"
+    ref.save_npz(path)
+    return path

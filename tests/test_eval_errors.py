@@ -12,14 +12,6 @@ from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
 
 
-@pytest.fixture(scope="module")
-def trot_npz(tmp_path_factory):
-    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=2.0)
-    path = tmp_path_factory.mktemp("ref") / "trot.npz"
-    ref.save_npz(path)
-    return path
-
-
 def _doctored(src, dst, **changes):
     with np.load(src, allow_pickle=False) as d:
         data = {k: d[k] for k in d.files}

@@ -21,7 +21,6 @@ import pytest
 
 from quadretarget.cli import main
 from quadretarget.errors import QuadretargetError
-from quadretarget.reference.gait import make_gait
 from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_jacobian
 from quadretarget.sim import make_simulator
@@ -180,12 +179,6 @@ def test_make_simulator_refuses_bad_values(kind: str, options: dict) -> None:
         make_simulator(kind, get_robot("mini_cheetah"), **options)
 
 
-@pytest.fixture(scope="module")
-def trot_npz(tmp_path_factory):
-    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=2.0)
-    path = tmp_path_factory.mktemp("ref") / "trot.npz"
-    ref.save_npz(path)
-    return path
 
 
 @pytest.mark.parametrize(

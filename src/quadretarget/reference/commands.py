@@ -23,15 +23,6 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 
 
-def _height_scale(text: str) -> float | None:
-    if text == "auto":
-        return None
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or a number, got {text!r}") from None
-
-
 def _auto_or_number(text: str) -> float | str:
     if text == "auto":
         return text
@@ -39,6 +30,12 @@ def _auto_or_number(text: str) -> float | str:
         return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected 'auto' or a number, got {text!r}") from None
+
+
+def _height_scale(text: str) -> float | None:
+    """``auto`` (None: the robots' nominal-height ratio) or a number."""
+    v = _auto_or_number(text)
+    return None if isinstance(v, str) else v
 
 
 def _max_height(text: str) -> float | str | None:
