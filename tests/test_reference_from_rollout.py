@@ -307,13 +307,13 @@ def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
     """At mid-stance a foothold's lateral offset (heading frame) from the CoM is the same at
     half speed (the stance width is kept), while the fore-aft ones differ (shorter
     strides). Footholds pulled in for reach may move in both: 90 % must agree."""
-    from quadretarget.reference.from_rollout import _runs
+    from quadretarget.core.schedule import true_runs
 
     full = from_rollout(trot, "mini_cheetah", **RAW)
     half = from_rollout(trot, "mini_cheetah", **{**RAW, "velocity_scale": 0.5})
     same_width, forward_differs, total = 0, 0, 0
     for leg in range(4):
-        for k0, k1 in _runs(full.contact[:, leg]):
+        for k0, k1 in true_runs(full.contact[:, leg]):
             km = (k0 + k1 - 1) // 2
             c, s = np.cos(full.eul[km, 0]), np.sin(full.eul[km, 0])
             a, b = full.foot_rel[km, leg], half.foot_rel[km, leg]

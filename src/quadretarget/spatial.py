@@ -30,6 +30,12 @@ def rot_zyx(eul: np.ndarray) -> np.ndarray:
     return R
 
 
+def rot2(yaw: float) -> np.ndarray:
+    """Rotation [2, 2] of the horizontal plane by ``yaw`` rad (heading frame -> world)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([[c, -s], [s, c]])
+
+
 def rot_z(yaw: float) -> np.ndarray:
     """Rotation [3, 3] about world z by ``yaw`` rad."""
     return rot_zyx(np.array([yaw, 0.0, 0.0]))

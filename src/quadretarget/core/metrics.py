@@ -205,16 +205,27 @@ class Metrics:
 
     def summary(self) -> dict[str, Any]:
         """The ``summary.json`` entry."""
-        return {
-            "fell": self.fell,
-            "fall_reason": self.fall_reason,
-            "survived_s": self.survived_s,
-            "duration_s": self.duration_s,
-            "rms": self.rms.as_dict(),
-            "solve_ms": {"median": self.solve_ms.median, "p90": self.solve_ms.p90},
-            "realtime_factor": self.realtime_factor,
-            "sim": self.run.sim if self.run is not None else None,
-        }
+        return _summary_entry(self.fell, self.fall_reason, self.survived_s, self.duration_s,
+                              self.rms.as_dict(), self.solve_ms.median, self.solve_ms.p90,
+                              self.realtime_factor, self.run.sim if self.run is not None else None)
+
+
+def _summary_entry(
+    fell: bool, fall_reason: str, survived_s: float, duration_s: float,
+    rms: dict[str, float | None], median: float | None, p90: float | None,
+    realtime_factor: float | None, sim: str | None,
+) -> dict[str, Any]:
+    """One ``summary.json`` entry: the keys every case has, in their order."""
+    return {
+        "fell": fell,
+        "fall_reason": fall_reason,
+        "survived_s": survived_s,
+        "duration_s": duration_s,
+        "rms": rms,
+        "solve_ms": {"median": median, "p90": p90},
+        "realtime_factor": realtime_factor,
+        "sim": sim,
+    }
 
 
 @dataclasses.dataclass(frozen=True)
@@ -257,14 +268,6 @@ class BaselineMetrics:
         }
 
     def summary(self) -> dict[str, Any]:
-        """The ``summary.json`` entry."""
-        return {
-            "fell": self.fell,
-            "fall_reason": self.fall_reason,
-            "survived_s": self.survived_s,
-            "duration_s": self.duration_s,
-            "rms": Rms.none().as_dict(),
-            "solve_ms": {"median": None, "p90": None},
-            "realtime_factor": self.realtime_factor,
-            "sim": self.sim,
-        }
+        """The ``summary.json`` entry (no tracking: RMS and solve times null)."""
+        return _summary_entry(self.fell, self.fall_reason, self.survived_s, self.duration_s,
+                              Rms.none().as_dict(), None, None, self.realtime_factor, self.sim)

@@ -15,6 +15,13 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 
 
+def true_runs(x: np.ndarray) -> list[tuple[int, int]]:
+    """[i0, i1) of every run of True in a 1-D bool array (e.g. one leg's stance flags)."""
+    d = np.diff(np.concatenate([[0], np.asarray(x).astype(int), [0]]))
+    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+    return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
 @dataclass(frozen=True)
 class ContactSchedule:
     """Phases of constant contact, contiguous in time.

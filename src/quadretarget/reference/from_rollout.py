@@ -78,9 +78,9 @@ from quadretarget.config import load_preset
 from quadretarget.core.contacts import debounce
 from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
-from quadretarget.core.schedule import ContactSchedule
+from quadretarget.core.schedule import ContactSchedule, true_runs
 from quadretarget.errors import QuadretargetError
-from quadretarget.reference.leadout import add_lead_out
+from quadretarget.reference.leadout import add_lead_out, smoothstep
 from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
@@ -89,7 +89,7 @@ from quadretarget.robots.kinematics import (
     leg_ik,
     nominal_com_height,
 )
-from quadretarget.spatial import rot_zyx
+from quadretarget.spatial import rot2, rot_zyx
 
 AUTO = "auto"  # velocity_scale / max_height chosen by the automatic size adaptation
 PRESET = "reference_default"
@@ -234,22 +234,10 @@ def schedule_stats(contact: np.ndarray, dt: float) -> dict:
 
 
 
-def _rot2(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s], [s, c]])
-
-
 def _interp(t_new: np.ndarray, t: np.ndarray, a: np.ndarray) -> np.ndarray:
     flat = a.reshape(len(t), -1)
     out = np.stack([np.interp(t_new, t, flat[:, j]) for j in range(flat.shape[1])], axis=1)
     return out.reshape((len(t_new),) + a.shape[1:])
-
-
-def _runs(x: np.ndarray) -> list[tuple[int, int]]:
-    """[i0, i1) of every run of True in a 1-D bool array."""
-    d = np.diff(np.concatenate([[0], x.astype(int), [0]]))
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
-    return list(zip(starts.tolist(), ends.tolist(), strict=True))
 
 
 def stance_intervals(ro, idx: np.ndarray, contact_src: np.ndarray, substep: bool) -> list[list]:
@@ -274,7 +262,7 @@ def stance_intervals(ro, idx: np.ndarray, contact_src: np.ndarray, substep: bool
     out = []
     for leg in range(4):
         legs = []
-        for i0, i1 in _runs(contact_src[:, leg]):
+        for i0, i1 in true_runs(contact_src[:, leg]):
             t0 = float(t[0]) if i0 == 0 else refine(i0, leg, True)
             t1 = float(t[-1] + dt) if i1 >= len(t) else refine(i1, leg, False)
             legs.append([t0, max(t1, t0)])
@@ -302,7 +290,7 @@ def clean_schedule(contact: np.ndarray, min_nodes: int, first: int = 0,
     for leg in range(4):
         for value in (False, True):
             x = c[:, leg]
-            for i0, i1 in _runs(x == value):
+            for i0, i1 in true_runs(x == value):
                 if i1 - i0 < min_nodes and i0 > first and i1 < n:
                     x[i0:i1] = not value
     # combined: snap near-simultaneous transitions of different legs together
@@ -347,12 +335,6 @@ def _reach_ok(tgt: Robot, leg: int, p_base: np.ndarray, max_ext: float) -> bool:
     l1, l2 = tgt.link_lengths["thigh"], tgt.link_lengths["calf"]
     d = np.sqrt(max(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(q[2]), 0.0))
     return bool(d <= max_ext * (l1 + l2) + 1e-12)
-
-
-def _smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """w(x) = 3x^2 - 2x^3 on [0,1] (clamped) and dw/dx."""
-    x = np.clip(x, 0.0, 1.0)
-    return x * x * (3 - 2 * x), 6 * x * (1 - x)
 
 
 def from_rollout(
@@ -496,7 +478,7 @@ def _contacts(s: _Source, k: _Clock, opts: RolloutReferenceOptions,
 def _blend(k: _Clock, blend_time: float) -> tuple[np.ndarray, np.ndarray]:
     """The blend weight w [n] (0 -> 1 after the stand) and dw/dt [n], 1/s."""
     if blend_time > 0:
-        w, dw = _smoothstep((k.time - k.t_lead) / blend_time)
+        w, dw = smoothstep((k.time - k.t_lead) / blend_time)
         dw = dw / blend_time
     else:
         w, dw = (k.time >= k.t_lead).astype(float), np.zeros(k.n)
@@ -520,7 +502,7 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     com_s = _interp(tau_c, t_src, ro.com[idx])
     v_s = _interp(tau_c, t_src, ro.com_vel[idx])
     yaw0 = float(np.interp(k.tau0, t_src, eul_src[:, 0]))
-    r0 = _rot2(-yaw0)
+    r0 = rot2(-yaw0)
     w_mid = np.concatenate([[0.0], 0.5 * (w[1:] + w[:-1])])
     pos = np.empty((n, 3))
     vel = np.empty((n, 3))
@@ -575,9 +557,9 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     i_m = int(np.argmin(np.abs(t_src - tau[km])))
     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
-    off = _rot2(-eul_src[i_m, 0]) @ d  # source heading frame
+    off = rot2(-eul_src[i_m, 0]) @ d  # source heading frame
     stride = float(opts.velocity_scale) * k.sigma  # fore-aft offsets scale with the stride
-    want = anchor[:2] + w[km] * (_rot2(eul[km, 0]) @ (off * np.array([stride, 1.0])))
+    want = anchor[:2] + w[km] * (rot2(eul[km, 0]) @ (off * np.array([stride, 1.0])))
     checks = [k0, km, k1 - 1]
 
     def fits(xy):
@@ -614,7 +596,7 @@ def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceO
         feet[:, leg] = np.einsum("tij,tj->ti", rot, fk)
     n_hold, n_clip = 0, 0
     for leg in range(4):
-        for k0, k1 in _runs(contact[:, leg]):
+        for k0, k1 in true_runs(contact[:, leg]):
             foothold, held, clipped = _foothold(s, k, tgt, opts, fr, w, leg, k0, k1)
             n_hold += held
             n_clip += clipped

@@ -35,31 +35,48 @@ from typing import NamedTuple
 import numpy as np
 
 from quadretarget.core.reference import Reference
-from quadretarget.core.schedule import ContactSchedule
+from quadretarget.core.schedule import ContactSchedule, true_runs
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots import Robot
 from quadretarget.robots.kinematics import centred_footprint, foot_position
-from quadretarget.spatial import rot_zyx
+from quadretarget.spatial import rot2, rot_zyx
 
 REST_SPEED = 1e-6  # m/s and rad/s: "at rest"
 
 
-def ends_in_stand(ref: Reference, hold_time: float) -> bool:
-    """Whether ``ref``'s last ``hold_time`` s are a four-leg stand at rest."""
-    n = max(1, int(round(hold_time / ref.dt)))
+def _at_rest(ref: Reference, seconds: float, end: bool) -> bool:
+    """Whether ``ref``'s first (or, ``end``, last) ``seconds`` are a four-leg stand at rest."""
+    n = max(1, int(round(seconds / ref.dt)))
     if len(ref.time) < n:
         return False
-    tail = slice(len(ref.time) - n, None)
-    still = (np.abs(ref.vel[tail]).max() < REST_SPEED and np.abs(ref.omega[tail]).max() < REST_SPEED)
-    return bool(ref.contact[tail].all() and ref.schedule.contacts[-1].all() and still)
+    part = slice(len(ref.time) - n, None) if end else slice(0, n)
+    still = (np.abs(ref.vel[part]).max() < REST_SPEED and np.abs(ref.omega[part]).max() < REST_SPEED)
+    phase = -1 if end else 0
+    return bool(ref.contact[part].all() and ref.schedule.contacts[phase].all() and still)
 
 
-def _smoothstep(left: np.ndarray, span: float) -> tuple[np.ndarray, np.ndarray]:
-    """w = smoothstep of x = ``left`` / ``span`` (s to go over the blend's length) clipped
-    to [0, 1], and dw/dt = -(dw/dx) / span (time runs against ``left``), 1/s."""
-    x = np.clip(left / span, 0.0, 1.0)
+def ends_in_stand(ref: Reference, hold_time: float) -> bool:
+    """Whether ``ref``'s last ``hold_time`` s are a four-leg stand at rest."""
+    return _at_rest(ref, hold_time, end=True)
+
+
+def starts_in_stand(ref: Reference, stand_time: float) -> bool:
+    """Whether ``ref``'s first ``stand_time`` s are a four-leg stand at rest."""
+    return _at_rest(ref, stand_time, end=False)
+
+
+def smoothstep(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """w(x) = 3x^2 - 2x^3 on [0,1] (clamped) and dw/dx: the blend of the lead-in and out."""
+    x = np.clip(x, 0.0, 1.0)
+    return x * x * (3 - 2 * x), 6 * x * (1 - x)
+
+
+def _blend_down(left: np.ndarray, span: float) -> tuple[np.ndarray, np.ndarray]:
+    """w = :func:`smoothstep` of ``left`` / ``span`` (s to go over the blend's length), and
+    dw/dt = -(dw/dx) / span (time runs against ``left``), 1/s."""
+    w, dwdx = smoothstep(left / span)
     inside = (left > 0) & (left < span)
-    return x * x * (3.0 - 2.0 * x), np.where(inside, -6.0 * x * (1.0 - x) / span, 0.0)
+    return w, np.where(inside, -dwdx / span, 0.0)
 
 
 FORCED_LANDING = 0.1  # s after the stop node at which a leg that would never land does
@@ -94,11 +111,6 @@ def _landing(contact: np.ndarray, k_stop: int, forced: np.ndarray, n_force: int
     c[k_stop:] = np.maximum.accumulate(c[k_stop:], axis=0)
     rows = np.flatnonzero(c[k_stop:].all(axis=1))
     return c, k_stop + int(rows[0])
-
-
-def _runs(x: np.ndarray) -> list[tuple[int, int]]:
-    d = np.diff(np.concatenate([[0], x.astype(int), [0]]))
-    return list(zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True))
 
 
 class _Blended(NamedTuple):
@@ -158,14 +170,9 @@ def _foothold(ref: Reference, robot: Robot, pos: np.ndarray, eul: np.ndarray, j:
     foothold = pos + rot_zyx(eul) @ feet_c[leg]
     if ref.contact[j, leg] and wk > 0:
         old = ref.pos[j] + ref.foot_rel[j, leg] - (ref.pos[j] + rot_zyx(ref.eul[j]) @ feet_c[leg])
-        foothold[:2] += wk * (_rot2(eul[0] - ref.eul[j, 0]) @ old[:2])
+        foothold[:2] += wk * (rot2(eul[0] - ref.eul[j, 0]) @ old[:2])
     foothold[2] = robot.foot_radius
     return foothold
-
-
-def _rot2(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s], [s, c]])
 
 
 def _check(ref: Reference, robot: Robot, what: str, **times: float) -> None:
@@ -174,16 +181,6 @@ def _check(ref: Reference, robot: Robot, what: str, **times: float) -> None:
     for name, v in times.items():
         if not (np.isfinite(v) and v >= 0):
             raise QuadretargetError(f"{what} {name.replace('_', ' ')} must be >= 0, got {v}")
-
-
-def starts_in_stand(ref: Reference, stand_time: float) -> bool:
-    """Whether ``ref``'s first ``stand_time`` s are a four-leg stand at rest."""
-    n = max(1, int(round(stand_time / ref.dt)))
-    if len(ref.time) < n:
-        return False
-    head = slice(0, n)
-    still = (np.abs(ref.vel[head]).max() < REST_SPEED and np.abs(ref.omega[head]).max() < REST_SPEED)
-    return bool(ref.contact[head].all() and ref.schedule.contacts[0].all() and still)
 
 
 def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: float) -> Reference:
@@ -201,7 +198,7 @@ def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: flo
     src = np.maximum(np.arange(n) - n_s, 0)
     t_from_start = time - time[n_s]
     if blend_time > 0:
-        w, dw = _smoothstep(blend_time - t_from_start, blend_time)
+        w, dw = _blend_down(blend_time - t_from_start, blend_time)
         w, dw = 1.0 - w, -dw
     else:
         w, dw = (t_from_start >= 0).astype(float), np.zeros(n)
@@ -212,7 +209,7 @@ def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: flo
     rot = rot_zyx(b.eul)
     feet = _swing_feet(robot, b.joint, rot)
     for leg in range(4):
-        for k0, k1 in _runs(contact[:, leg]):
+        for k0, k1 in true_runs(contact[:, leg]):
             km = 0 if k0 < n_s else (k0 + k1 - 1) // 2
             foothold = _foothold(ref, robot, b.pos[km], b.eul[km], int(src[km]), float(w[km]), leg)
             feet[k0:k1, leg] = foothold[None, :] - b.pos[k0:k1]
@@ -248,7 +245,7 @@ def add_lead_out(
     src = np.minimum(np.arange(kb, n), n0 - 1)  # the reference's node (held past its end)
     # the weight over nodes kb..n-1: 1 -> 0 at the stop node, 0 after
     if n_blend > 0:
-        w, dw = _smoothstep(float(ref.time[k_stop]) - time[kb:], n_blend * dt)
+        w, dw = _blend_down(float(ref.time[k_stop]) - time[kb:], n_blend * dt)
     else:
         w, dw = np.zeros(n - kb), np.zeros(n - kb)
     b = _blend(ref, robot, src, max(kb - 1, 0), w, dw)
@@ -257,7 +254,7 @@ def add_lead_out(
     rot = rot_zyx(eul)
     feet = np.concatenate([ref.foot_rel[:kb], _swing_feet(robot, joint[kb:], rot[kb:])])
     for leg in range(4):
-        for k0, k1 in _runs(contact[:, leg]):
+        for k0, k1 in true_runs(contact[:, leg]):
             if k1 <= kb:
                 continue  # before the blend-out: as it was
             if k0 < kb:  # planted before the blend-out: the foot stays where it stood
