@@ -353,7 +353,7 @@ def test_reference_options_come_from_the_preset(tmp_path):
 
     parser = argparse.ArgumentParser()
     add_arguments(parser)
-    args = parser.parse_args(["--rollout", "x", "--out", "y.npz"])
+    args = parser.parse_args(["--rollout", str(tmp_path), "--out", str(tmp_path / "y.npz")])
     assert (args.dt, args.start_time, args.velocity_scale, args.stand_time, args.min_phase,
             args.debounce_window, args.max_height, args.height_scale) == (
         opts.dt, opts.start_time, opts.velocity_scale, opts.stand_time, opts.min_phase,

@@ -37,7 +37,7 @@ def _png(path: Path) -> np.ndarray:
 
 
 def _leftovers(parent: Path) -> list[Path]:
-    return sorted(parent.glob(".quadretarget-reproduce-*"))
+    return sorted(parent.glob(".quadretarget-*"))
 
 
 # --------------------------------------------------------------------------- bad input
@@ -72,8 +72,8 @@ def test_missing_policy_is_one_line_and_no_output(tmp_path: Path, shared_dir: Pa
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--duration", "-1"], "--duration must be a positive"),
-        (["--duration", "nan"], "--duration must be a positive"),
+        (["--duration", "-1"], "--duration must be a finite number in (0, 600] s"),
+        (["--duration", "nan"], "--duration must be a finite number in (0, 600] s"),
         (["--cases", "a1_trot,moonwalk"], "unknown case(s) moonwalk"),
     ],
 )

@@ -33,7 +33,7 @@ import numpy as np
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.core.state import EUL, LEGS, OMEGA, POS, VEL, YAW, leg_coordinates, pack
 from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import write_text_atomic
+from quadretarget.fileio import read_text_bounded, write_text_atomic
 from quadretarget.spatial import rot_zyx
 
 CONTACT_FILE = "contact_post.csv"
@@ -56,8 +56,7 @@ def _read_rows(path: Path, skip_header: bool) -> list[list[float]]:
     if not path.is_file():
         raise QuadretargetError(f"reference CSV not found: {path}")
     rows = []
-    with open(path, encoding="utf-8") as f:
-        lines = f.read().splitlines()
+    lines = read_text_bounded(path, "reference CSV").splitlines()  # at most MAX_TEXT_BYTES
     for n, line in enumerate(lines[1:] if skip_header else lines, start=2 if skip_header else 1):
         cells = [c.strip() for c in line.split(",") if c.strip()]
         if not cells:
@@ -65,15 +64,19 @@ def _read_rows(path: Path, skip_header: bool) -> list[list[float]]:
         try:
             rows.append([float(c) for c in cells])
         except ValueError:
-            raise QuadretargetError(f"{path.name} line {n}: not a number in {line!r}") from None
+            shown = line if len(line) <= 60 else line[:57] + "..."
+            raise QuadretargetError(f"{path.name} line {n}: not a number in {shown!r}") from None
     return rows
 
 
 def _header(path: Path) -> list[str]:
     if not path.is_file():
         raise QuadretargetError(f"reference CSV not found: {path}")
-    with open(path, encoding="utf-8") as f:
-        first = f.readline()
+    try:
+        with open(path, encoding="utf-8") as f:
+            first = f.readline(4096)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise QuadretargetError(f"cannot read reference CSV {path}: {exc}") from None
     return [c.strip() for c in first.split(",") if c.strip()]
 
 

@@ -22,7 +22,11 @@ from quadretarget.core import csv_format
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.core.state import NX, leg_coordinates, pack
 from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import save_npz_atomic
+from quadretarget.fileio import load_npz_bounded, save_npz_atomic
+
+# the arrays of a reference .npz (Reference.save_npz)
+_NPZ_FIELDS = ("format", "robot", "source", "time", "eul", "pos", "omega", "vel", "joint",
+               "foot_rel", "contact", "phase_contacts", "phase_start", "phase_end")
 
 STATE_DIM = NX
 
@@ -144,20 +148,23 @@ class Reference:
         path = Path(path)
         if not path.is_file():
             raise QuadretargetError(f"reference file not found: {path}")
+        d = load_npz_bounded(path, "reference file")  # sizes checked before reading
+        if "format" not in d or not str(d["format"]).startswith("quadretarget.Reference"):
+            raise QuadretargetError(f"{path} is not a quadretarget reference (.npz)")
+        missing = [k for k in _NPZ_FIELDS if k not in d]
+        if missing:
+            raise QuadretargetError(f"reference file {path} lacks {', '.join(missing)}")
         try:
-            with np.load(path, allow_pickle=False) as d:
-                if "format" not in d or not str(d["format"]).startswith("quadretarget.Reference"):
-                    raise QuadretargetError(f"{path} is not a quadretarget reference (.npz)")
-                schedule = ContactSchedule(d["phase_contacts"], d["phase_start"], d["phase_end"])
-                return cls(
-                    robot=str(d["robot"]), source=str(d["source"]), time=d["time"], eul=d["eul"],
-                    pos=d["pos"], omega=d["omega"], vel=d["vel"], joint=d["joint"],
-                    foot_rel=d["foot_rel"], contact=d["contact"], schedule=schedule,
-                )
-        except QuadretargetError:
-            raise
-        except Exception as exc:  # zip/format errors from numpy
-            raise QuadretargetError(f"cannot read reference {path}: {exc}") from None
+            schedule = ContactSchedule(d["phase_contacts"], d["phase_start"], d["phase_end"])
+            return cls(
+                robot=str(d["robot"]), source=str(d["source"]), time=d["time"], eul=d["eul"],
+                pos=d["pos"], omega=d["omega"], vel=d["vel"], joint=d["joint"],
+                foot_rel=d["foot_rel"], contact=d["contact"], schedule=schedule,
+            )
+        except QuadretargetError as exc:
+            raise QuadretargetError(f"reference file {path}: {exc}") from None
+        except (ValueError, TypeError, IndexError) as exc:  # shapes numpy cannot use
+            raise QuadretargetError(f"reference file {path} is malformed: {exc}") from None
 
     @classmethod
     def from_csv(cls, directory: str | Path, robot: str = "mini_cheetah") -> Reference:

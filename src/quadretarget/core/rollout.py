@@ -23,7 +23,7 @@ import numpy as np
 
 from quadretarget.core.contacts import classify_gait, debounce, stride_period
 from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import save_npz_atomic
+from quadretarget.fileio import load_npz_bounded, save_npz_atomic
 
 __all__ = ["FORMAT", "Rollout"]
 
@@ -95,22 +95,20 @@ class Rollout:
             p = p / "rollout.npz"
         if not p.is_file():
             raise QuadretargetError(f"roll-out file not found: {p}")
+        d = load_npz_bounded(p, "roll-out file")  # sizes checked before reading
+        if "format" not in d or str(d["format"]) != FORMAT:
+            raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
+        kw: dict[str, Any] = {}
+        for f in fields(cls):
+            if f.name not in d:
+                raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
+            v = d[f.name]
+            kw[f.name] = v if v.ndim else v.item()
         try:
-            with np.load(p, allow_pickle=False) as d:
-                if "format" not in d or str(d["format"]) != FORMAT:
-                    raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
-                kw = {}
-                for f in fields(cls):
-                    if f.name not in d:
-                        raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
-                    v = d[f.name]
-                    kw[f.name] = v if v.ndim else v.item()
-        except QuadretargetError:
-            raise
-        except Exception as exc:
-            raise QuadretargetError(f"cannot read roll-out {p}: {exc}") from None
-        ro = cls(**kw)
-        ro.validate(str(p))
+            ro = cls(**kw)
+            ro.validate(str(p))
+        except (TypeError, ValueError, AttributeError) as exc:  # fields of the wrong kind
+            raise QuadretargetError(f"roll-out file {p} is malformed: {exc}") from None
         return ro
 
     def validate(self, where: str = "roll-out") -> None:

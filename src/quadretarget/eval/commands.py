@@ -14,15 +14,22 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import shutil
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from quadretarget.checks import input_path, number, out_dir
 from quadretarget.core.metrics import BaselineMetrics, Metrics, RunLabels
 from quadretarget.errors import QuadretargetError
-from quadretarget.eval.checks import check_duration, check_latency, check_out_dir, json_safe
+from quadretarget.eval.checks import (
+    LATENCY_MAX_S,
+    RUN_MAX_S,
+    check_duration,
+    check_latency,
+    check_out_dir,
+    check_run_length,
+    json_safe,
+)
+from quadretarget.fileio import staged_dir
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
@@ -32,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
-        "--reference", required=True, metavar="FILE_OR_DIR",
+        "--reference", required=True, metavar="FILE_OR_DIR", type=input_path(),
         help="reference .npz, roll-out directory (rollout.npz) or original CSV directory"
         " (contact_post.csv, state_post.csv)",
     )
@@ -41,16 +48,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_run_arguments(parser)
     add_perturbation_arguments(parser)
-    parser.add_argument("--out", required=True, metavar="DIR", help="output directory")
+    parser.add_argument("--allow-long", action="store_true",
+                        help="track a reference longer than the limit of one run"
+                        " (eval.checks.LONG_RUN_S) in full")
+    parser.add_argument("--out", required=True, metavar="DIR", type=out_dir(),
+                        help="output directory")
 
 
 def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
     """--payload, --friction: perturbations of the simulated target (the controller keeps
     its nominal model), checked by :func:`check_perturbations`."""
-    parser.add_argument("--payload", type=float, default=None, metavar="KG",
+    parser.add_argument("--payload", type=number(0, unit="kg"), default=None, metavar="KG",
                         help="mass added to the simulated trunk at its centre of mass, kg"
                         " (0 to 2x the target's mass; default: none)")
-    parser.add_argument("--friction", type=float, default=None, metavar="MU",
+    parser.add_argument("--friction", type=number(0, 3, lo_open=True), default=None,
+                        metavar="MU",
                         help="ground-foot friction coefficient of the simulator (0 < MU <= 3;"
                         " default: the robot preset's)")
 
@@ -71,12 +83,13 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
     """The options ``retarget`` and ``demo`` share: --sim, --duration, --preset, --latency,
     --video."""
     parser.add_argument("--sim", choices=("mujoco", "pybullet"), default="mujoco")
-    parser.add_argument("--duration", type=float, default=None, metavar="S",
+    parser.add_argument("--duration", type=number(0, RUN_MAX_S, lo_open=True, unit="s"),
+                        default=None, metavar="S",
                         help="seconds of the reference to track (default: all of it)")
     parser.add_argument("--preset", default="control_default", metavar="NAME",
                         help="closed-loop preset (control gains, MPC preset name)")
-    parser.add_argument("--latency", type=float, default=None, metavar="S",
-                        help="fixed policy lag instead of the measured solve time")
+    parser.add_argument("--latency", type=number(0, LATENCY_MAX_S, unit="s"), default=None,
+                        metavar="S", help="fixed policy lag instead of the measured solve time")
     parser.add_argument("--video", action="store_true", help="also write DIR/video.mp4")
 
 
@@ -156,36 +169,33 @@ def execute(
     payload, friction = check_perturbations(robot, payload, friction)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
-    tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-", dir=out.resolve().parent))
     recorder = None
     bar = None
     try:
-        if video:
-            recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
-        bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
-                          disable=not progress)
-        observers = [o for o in (recorder, bar) if o is not None]
-        log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
-                  latency=latency, observers=observers, payload=payload, friction=friction)
-        if recorder is not None:
-            recorder.close()
-            recorder = None
-        labels = RunLabels(target=robot.name, sim=sim_kind,
-                           reference=str(getattr(reference, "source", "")), latency_s=latency,
-                           payload_kg=payload, friction=friction)
-        metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
-        write_metrics(tmp / "metrics.json", metrics)
-        write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
-        out.mkdir(parents=True, exist_ok=True)
-        for f in sorted(tmp.iterdir()):
-            os.replace(f, out / f.name)
+        with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
+            if video:
+                recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
+            bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
+                              disable=not progress)
+            observers = [o for o in (recorder, bar) if o is not None]
+            log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
+                      latency=latency, observers=observers, payload=payload,
+                      friction=friction)
+            if recorder is not None:
+                recorder.close()
+                recorder = None
+            labels = RunLabels(target=robot.name, sim=sim_kind,
+                               reference=str(getattr(reference, "source", "")),
+                               latency_s=latency, payload_kg=payload, friction=friction)
+            metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
+            write_metrics(tmp / "metrics.json", metrics)
+            write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
         return metrics
     finally:
         if recorder is not None:
             recorder.close()
         if bar is not None:
             bar.close()
-        shutil.rmtree(tmp, ignore_errors=True)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -197,8 +207,7 @@ def run(args: argparse.Namespace) -> int:
     payload, friction = check_perturbations(robot, args.payload, args.friction)
     settings = load_control_settings(args.preset)
     reference = load_reference(args.reference, robot, settings)
-    check_out_dir(args.out)
-    check_duration(args.duration)
+    check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
                       settings=settings, latency=args.latency, video=args.video,
                       payload=payload, friction=friction)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 
+from quadretarget.checks import out_dir
 from quadretarget.eval.commands import add_run_arguments, print_summary
 
 DEMO_ROBOT = "mini_cheetah"
@@ -21,7 +22,7 @@ DEMO_TAIL = 0.5  # s
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", default="quadretarget-demo", metavar="DIR",
+    parser.add_argument("--out", default="quadretarget-demo", metavar="DIR", type=out_dir(),
                         help="output directory (default: ./%(default)s)")
     add_run_arguments(parser)
 

@@ -61,10 +61,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import os
-import shutil
 import sys
-import tempfile
 import time as _time
 from collections.abc import Callable
 from pathlib import Path
@@ -72,6 +69,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quadretarget.checks import input_file, number, out_dir
 from quadretarget.core.metrics import BaselineMetrics, CaseInfo, Metrics, RunLabels
 from quadretarget.errors import QuadretargetError
 from quadretarget.eval.catalogue import (
@@ -85,7 +83,7 @@ from quadretarget.eval.catalogue import (
     load_inputs,
     resolve_data_dir,
 )
-from quadretarget.eval.checks import check_duration, check_latency, check_out_dir
+from quadretarget.eval.checks import LATENCY_MAX_S, check_duration, check_latency, check_out_dir
 from quadretarget.eval.commands import write_metrics, write_run_files
 from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, update_readme
 from quadretarget.eval.report import (
@@ -95,6 +93,7 @@ from quadretarget.eval.report import (
     summary_entry,
     write_report,
 )
+from quadretarget.fileio import staged_dir
 from quadretarget.runtime.observers import Observer
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -107,6 +106,7 @@ __all__ = ["CATALOGUE", "add_arguments", "default_data_dir", "reproduce", "run",
            "track_reference"]
 
 CATALOGUE: Catalogue = load_catalogue()
+REPRODUCE_MAX_S = 600.0  # s, the longest --duration of source motion per case
 
 
 # --------------------------------------------------------------------------- arguments
@@ -114,16 +114,18 @@ CATALOGUE: Catalogue = load_catalogue()
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     cat = CATALOGUE
-    parser.add_argument("--out", default="quadretarget-reproduce", metavar="DIR",
+    parser.add_argument("--out", default="quadretarget-reproduce", metavar="DIR", type=out_dir(),
                         help="output directory (default: ./%(default)s)")
     parser.add_argument("--data", default=None, metavar="DIR",
                         help="data folder with policies/ and motions/ (default: ../shared/data,"
                         " else the shared/data next to the repository)")
-    parser.add_argument("--duration", type=float, default=cat.duration, metavar="S",
+    parser.add_argument("--duration", type=number(0, REPRODUCE_MAX_S, lo_open=True, unit="s"),
+                        default=cat.duration, metavar="S",
                         help="seconds of source motion each case rolls out after the policy's"
                         " warm-up (default: %(default)s); the closed loop tracks the whole"
                         " reference made from it, lead-in and lead-out included")
-    parser.add_argument("--latency", type=float, default=None, metavar="S",
+    parser.add_argument("--latency", type=number(0, LATENCY_MAX_S, unit="s"), default=None,
+                        metavar="S",
                         help="fixed policy lag of every closed loop, s (default: each"
                         " solve's measured time); makes runs reproducible")
     parser.add_argument("--video", action="store_true", help="also write an mp4 per case")
@@ -134,7 +136,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         " perturbation alone on the same reference: "
                         + "; ".join(m.short for m in cat.margins).replace("%", "%%"))
     parser.add_argument("--quiet", action="store_true", help="no progress output")
-    parser.add_argument("--readme", default=None, metavar="FILE",
+    parser.add_argument("--readme", default=None, metavar="FILE", type=input_file(),
                         help="also put the report (table and figures, linked into --out) into"
                              f" FILE between the lines {README_BEGIN} and {README_END}")
 
@@ -516,14 +518,14 @@ def reproduce(
     names = list(cases) if cases is not None else list(cat.names)
     cat.parse_cases(",".join(names))
     out = check_out_dir(out)
-    duration = check_duration(cat.duration if duration is None else duration, max_s=600.0)
+    duration = check_duration(cat.duration if duration is None else duration,
+                              max_s=REPRODUCE_MAX_S)
     assert duration is not None
     latency = check_latency(latency)
     data_dir = resolve_data_dir(data)
     inputs = load_inputs(cat, data_dir, names)
     prog = Progress(quiet, len(names))
-    tmp = Path(tempfile.mkdtemp(prefix=".quadretarget-reproduce-", dir=out.resolve().parent))
-    try:
+    with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
         metrics: dict[str, Metrics | BaselineMetrics] = {}
         notes: dict[str, CaseNotes] = {}
         entries: dict[str, dict[str, Any]] = {}
@@ -543,14 +545,6 @@ def reproduce(
         (tmp / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")
         write_report(cat, tmp, entries, metrics, duration, data_dir, video,
                      _time.perf_counter() - t0, latency, notes=notes, margins=margins)
-        out.mkdir(parents=True, exist_ok=True)
-        for f in sorted(tmp.iterdir()):
-            dest = out / f.name
-            if dest.is_dir() and f.is_dir():
-                shutil.rmtree(dest)
-            os.replace(f, dest)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
     if not quiet:
         print(f"[{_time.perf_counter() - t0:6.1f} s] done", file=sys.stderr)
     return entries

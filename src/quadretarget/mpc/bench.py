@@ -19,23 +19,27 @@ import sys
 
 import numpy as np
 
+from quadretarget.checks import check_number, input_path, number
 from quadretarget.errors import QuadretargetError
 
 START_TIME = 2.0  # s, inside the built-in gait's steady trot (after stand and ramp)
 REPLAN_NODES = 2
+MAX_REPLANS = 100_000
+MAX_NODES = 1000  # horizon nodes (11 s at 11 ms)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("what", choices=["solver"], help="what to benchmark")
     parser.add_argument("--robot", default="mini_cheetah", help="target robot (registry name)")
-    parser.add_argument("--reference", default=None,
+    parser.add_argument("--reference", default=None, type=input_path(),
                         help="reference .npz or directory (default: built-in trot 0.5 m/s)")
     parser.add_argument("--nodes", nargs="+", default=None, metavar="N",
                         help="horizon nodes, one or several (e.g. 21 42 84 or 21,42,84), "
                              "measured one after the other in this process (preset: 42)")
-    parser.add_argument("--replans", type=int, default=200, help="number of timed replans")
+    parser.add_argument("--replans", type=number(1, MAX_REPLANS, integer=True), default=200,
+                        help=f"number of timed replans (1 to {MAX_REPLANS})")
     parser.add_argument("--preset", default="mpc_default", help="MPC preset name or YAML path")
-    parser.add_argument("--start", type=float, default=None,
+    parser.add_argument("--start", type=number(0, 3600, unit="s"), default=None,
                         help="time of the first solve, s (default 2.0, or 0.5 with --reference)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
@@ -100,10 +104,7 @@ def _node_list(values) -> list[int | None]:
             part = part.strip()
             if not part:
                 continue
-            try:
-                out.append(int(part))
-            except ValueError:
-                raise QuadretargetError(f"--nodes takes integers, got {part!r}") from None
+            out.append(int(check_number(part, "--nodes", 2, MAX_NODES, integer=True)))
     return out or [None]
 
 
@@ -113,8 +114,6 @@ def run(args: argparse.Namespace) -> int:
         from quadretarget.reference import load_reference
 
         reference = load_reference(args.reference, args.robot, lead_in_out=False)
-    if args.replans < 1:
-        raise QuadretargetError("--replans must be at least 1")
     nodes = _node_list(args.nodes)
     runs = [bench_solver(args.robot, reference, n, args.replans, args.preset, args.start)
             for n in nodes]

@@ -20,26 +20,22 @@ import sys
 
 import numpy as np
 
-from quadretarget.errors import QuadretargetError
+from quadretarget.checks import auto_or, input_path, number, out_dir, out_file
+from quadretarget.fileio import staged_dir
 
-
-def _auto_or_number(text: str) -> float | str:
-    if text == "auto":
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected 'auto' or a number, got {text!r}") from None
+_SCALE = number(0, 10, lo_open=True)  # a velocity or height scale
+_SECONDS = number(0, 60, unit="s")  # lead-in, lead-out and phase times
 
 
 def _height_scale(text: str) -> float | None:
     """``auto`` (None: the robots' nominal-height ratio) or a number."""
-    v = _auto_or_number(text)
+    v = auto_or(_SCALE)(text)
     return None if isinstance(v, str) else v
 
 
 def _max_height(text: str) -> float | str | None:
-    return None if text == "none" else _auto_or_number(text)
+    v = auto_or(number(0, 10, lo_open=True, unit="m"), "auto", "none")(text)
+    return None if v == "none" else v
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,11 +43,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from quadretarget.reference.from_rollout import reference_options
 
     d = reference_options()
-    parser.add_argument("--rollout", required=True, help="roll-out directory or rollout.npz")
+    parser.add_argument("--rollout", required=True, type=input_path(),
+                        help="roll-out directory or rollout.npz")
     parser.add_argument("--target", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument(
         "--velocity-scale",
-        type=_auto_or_number,
+        type=auto_or(_SCALE),
         default=d.velocity_scale,
         help="scale on horizontal CoM velocity and stride, or 'auto': from the two robots'"
              " sizes (Froude similarity, capped by the target's reach; reference.scaling)"
@@ -68,29 +65,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.height_scale,
         help="CoM height scale; 'auto' (default) = target/source nominal height",
     )
-    parser.add_argument("--dt", type=float, default=d.dt, help="reference step, s")
+    parser.add_argument("--dt", type=number(0, 1, lo_open=True, unit="s"), default=d.dt,
+                        help="reference step, s")
     parser.add_argument(
         "--start-time",
-        type=float,
+        type=number(0, 3600, unit="s"),
         default=d.start_time,
         help="roll-out time dropped at the start, s (the policy warm-up)",
     )
-    parser.add_argument("--stand-time", type=float, default=d.stand_time,
+    parser.add_argument("--stand-time", type=_SECONDS, default=d.stand_time,
                         help="lead-in standing on four feet, s (default: %(default)s)")
-    parser.add_argument("--blend-time", type=float, default=d.blend_time,
+    parser.add_argument("--blend-time", type=_SECONDS, default=d.blend_time,
                         help="source motion blended in over this, s (default: %(default)s)")
-    parser.add_argument("--blend-out-time", type=float, default=d.blend_out_time,
+    parser.add_argument("--blend-out-time", type=_SECONDS, default=d.blend_out_time,
                         help="lead-out: motion blended out to stepping in place over this, s"
                              " (default: %(default)s)")
-    parser.add_argument("--end-stand-time", type=float, default=d.end_stand_time,
+    parser.add_argument("--end-stand-time", type=_SECONDS, default=d.end_stand_time,
                         help="lead-out: the final four-leg stand held, s (default: %(default)s;"
                              " 0: no lead-out)")
-    parser.add_argument("--min-phase", type=float, default=d.min_phase,
+    parser.add_argument("--min-phase", type=_SECONDS, default=d.min_phase,
                         help="shorter contact phases are merged, s (default: %(default)s)")
-    parser.add_argument("--max-single-stance", type=float, default=d.max_single_stance,
+    parser.add_argument("--max-single-stance", type=_SECONDS, default=d.max_single_stance,
                         help="one-leg phases up to this long join the neighbour with more"
                         " support, s (default: %(default)s; 0: keep them)")
-    parser.add_argument("--max-leg-extension", type=float, default=d.max_leg_extension,
+    parser.add_argument("--max-leg-extension", type=number(0, 1, lo_open=True), default=d.max_leg_extension,
                         help="stance feet within this fraction of thigh + calf (default: %(default)s)")
     parser.add_argument("--policy-rate-timing", action="store_true",
                         help="time contact changes at the 30 Hz policy steps only")
@@ -98,18 +96,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="experimental, off by default: level the body, no roll, pitch,"
                              " lateral sway or bounce (as the authors' post-processing of their"
                              " trot did)")
-    parser.add_argument("--debounce-window", type=int, default=d.debounce_window)
-    parser.add_argument("--debounce-threshold", type=float, default=d.debounce_threshold)
-    parser.add_argument("--out", required=True, help="output .npz")
-    parser.add_argument("--csv", default=None, help="also write the original CSV format here")
+    parser.add_argument("--debounce-window", type=number(1, 1000, integer=True),
+                        default=d.debounce_window, help="policy steps (default: %(default)s)")
+    parser.add_argument("--debounce-threshold", type=number(0, 1), default=d.debounce_threshold,
+                        help="on the window's mean stance (default: %(default)s)")
+    parser.add_argument("--out", required=True, type=out_file(".npz"), help="output .npz")
+    parser.add_argument("--csv", default=None, type=out_dir(),
+                        help="also write the original CSV format into this folder")
 
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
 
-    if not str(args.out).endswith(".npz"):
-        raise QuadretargetError(f"--out must name a .npz file, got {args.out}")
     target = get_robot(args.target)
     preset = reference_options()
     opts = reference_options(
@@ -132,9 +131,12 @@ def run(args: argparse.Namespace) -> int:
         level_body=preset.level_body or args.level_body,
     )
     ref, meta = from_rollout_info(args.rollout, target, opts)
-    ref.save_npz(args.out)
     if args.csv:
-        ref.to_csv(args.csv)
+        with staged_dir(args.csv) as tmp:  # the CSV pair appears whole or not at all
+            ref.to_csv(tmp)
+            ref.save_npz(args.out)
+    else:
+        ref.save_npz(args.out)
     info = {
         "robot": ref.robot,
         "samples": len(ref.time),

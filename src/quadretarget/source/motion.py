@@ -12,7 +12,6 @@ offsets: each completed cycle adds the clip's net heading change (when
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from quadretarget import quat
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import read_json_bounded
 
 FRAME_SIZE = 19
 POS = slice(0, 3)
@@ -122,18 +122,11 @@ class MotionClip:
 
 
 def load_motion(path: str | Path) -> MotionClip:
-    """Read a motion-imitation JSON clip; a file that is not one raises QuadretargetError."""
+    """Read a motion-imitation JSON clip; a file that is not one raises QuadretargetError
+    (as does one over :data:`~quadretarget.fileio.MAX_JSON_BYTES` or nested deeper than
+    :data:`~quadretarget.fileio.MAX_JSON_DEPTH`: a clip is 2 deep)."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise QuadretargetError(f"motion file not found: {p}") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise QuadretargetError(f"cannot read motion file {p}: {exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise QuadretargetError(f"motion file {p} is not valid JSON: {exc}") from None
+    data = read_json_bounded(p, "motion file")  # size and nesting bounded (fileio limits)
     if not isinstance(data, dict) or "Frames" not in data:
         raise QuadretargetError(f"motion file {p} has no 'Frames' entry")
     try:

@@ -14,8 +14,6 @@ action bound (the PPO ``predict`` of the original).
 from __future__ import annotations
 
 import io
-import json
-import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -23,8 +21,14 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import load_npy_entry, open_zip, parse_json_bounded, read_zip_entry
 
 ACTOR_LAYERS = ("model/pi_fc0", "model/pi_fc1", "model/pi")
+# what the loader reads at most (the shared policies: 1.7 MiB of parameters, 312 bytes of
+# names, the largest array 0.1 MiB); more is refused before it is read
+MAX_PARAMETERS_BYTES = 256 << 20  # the 'parameters' archive inside the zip
+MAX_PARAMETER_LIST_BYTES = 1 << 20  # the 'parameter_list' JSON
+MAX_ARRAY_BYTES = 64 << 20  # one actor array (a 4096 x 4096 float32 layer)
 
 
 @runtime_checkable
@@ -83,13 +87,10 @@ class MlpPolicy:
 
 
 def _read_zip(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
-    try:
-        outer = zipfile.ZipFile(path)
-    except FileNotFoundError:
-        raise QuadretargetError(f"policy file not found: {path}") from None
-    except (zipfile.BadZipFile, OSError) as exc:
-        raise QuadretargetError(f"policy file {path} is not a zip archive ({exc})") from None
-    with outer:
+    """The parameter names and the actor's arrays; every entry's size and every array's
+    header checked before it is read (limits in the module's constants)."""
+    where = f"policy file {path}"
+    with open_zip(path, where) as outer:
         names = set(outer.namelist())
         missing = [e for e in ("parameter_list", "parameters") if e not in names]
         if missing:
@@ -97,27 +98,22 @@ def _read_zip(path: Path) -> tuple[list[str], dict[str, np.ndarray]]:
                 f"policy file {path} is not a stable-baselines model: no "
                 f"{' or '.join(repr(m) for m in missing)} entry"
             )
-        try:
-            plist = json.loads(outer.read("parameter_list"))
-            blob = outer.read("parameters")
-        except (zipfile.BadZipFile, OSError, ValueError) as exc:
-            raise QuadretargetError(f"policy file {path} is corrupt ({exc})") from None
+        plist = parse_json_bounded(
+            read_zip_entry(outer, "parameter_list", where, MAX_PARAMETER_LIST_BYTES),
+            f"{where}: 'parameter_list'")
+        blob = read_zip_entry(outer, "parameters", where, MAX_PARAMETERS_BYTES)
     if not isinstance(plist, list) or not all(isinstance(n, str) for n in plist):
         raise QuadretargetError(f"policy file {path}: 'parameter_list' is not a list of names")
     arrays: dict[str, np.ndarray] = {}
-    try:
-        with zipfile.ZipFile(io.BytesIO(blob)) as inner:
-            inner_names = set(inner.namelist())
-            for name in plist:
-                if name.rsplit("/", 1)[0] not in ACTOR_LAYERS:
-                    continue  # value branch and other parameters are not needed
-                entry = name + ".npy"
-                if entry not in inner_names:
-                    raise QuadretargetError(f"policy file {path}: parameter {name!r} listed but not stored")
-                with inner.open(entry) as f:
-                    arrays[name] = np.load(io.BytesIO(f.read()), allow_pickle=False)
-    except (zipfile.BadZipFile, OSError, ValueError) as exc:
-        raise QuadretargetError(f"policy file {path}: 'parameters' is corrupt ({exc})") from None
+    with open_zip(io.BytesIO(blob), f"{where}: 'parameters'") as inner:
+        inner_names = set(inner.namelist())
+        for name in plist:
+            if name.rsplit("/", 1)[0] not in ACTOR_LAYERS:
+                continue  # value branch and other parameters are not needed
+            entry = name + ".npy"
+            if entry not in inner_names:
+                raise QuadretargetError(f"policy file {path}: parameter {name!r} listed but not stored")
+            arrays[name] = load_npy_entry(inner, entry, where, MAX_ARRAY_BYTES)
     return plist, arrays
 
 
