@@ -324,14 +324,33 @@ class LowLevelData:
         return buf.mean(axis=0)
 
 
+def safe_torque(tau: np.ndarray, limits: np.ndarray, qd: np.ndarray,
+                damping: float) -> np.ndarray:
+    """``tau`` (12,) N m made safe to apply: an entry that is NaN or inf (a measured state
+    with NaN, a singular leg) becomes the joint damping ``-damping qd`` (0 where ``qd``
+    is not finite either), then every entry is clipped to ``+-limits`` (12,). Finite
+    torques within the limits come back unchanged, bit for bit."""
+    out = np.asarray(tau, dtype=float)
+    bad = ~np.isfinite(out)
+    if bad.any():
+        out = out.copy()
+        fallback = -damping * np.asarray(qd, dtype=float)[bad]
+        out[bad] = np.where(np.isfinite(fallback), fallback, 0.0)
+    return np.clip(out, -limits, limits)
+
+
 class LowLevelController:
     """Joint torques at 500 Hz from the simulator state and the MPC plan (whose
     ``schedule`` gives the swing windows, so the low level and the MPC share one contact
-    timing): one :class:`LowLevelModel` and the :class:`LowLevelData` of one run."""
+    timing): one :class:`LowLevelModel` and the :class:`LowLevelData` of one run.
+
+    Its torques are always finite and within ``robot.torque_limits``
+    (:func:`safe_torque`), whatever the measured state holds."""
 
     def __init__(self, robot: Robot, settings: ControlSettings):
         self.model = LowLevelModel(robot, settings)
         self.data = self.model.create_data()
+        self._limits = np.asarray(robot.torque_limits, dtype=float).reshape(12)
 
     @property
     def robot(self) -> Robot:
@@ -354,9 +373,11 @@ class LowLevelController:
         return self.model.stand_target(t, q_start)
 
     def stand_torque(self, t: float, state: SimState, q_start: np.ndarray) -> np.ndarray:
-        return self.model.stand_torque(t, state, q_start)
+        return safe_torque(self.model.stand_torque(t, state, q_start), self._limits,
+                           state.qd, self.model.stance_damping)
 
     def track_torque(
         self, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
     ) -> np.ndarray:
-        return self.model.track_torque(self.data, t, state, plan, stance)
+        return safe_torque(self.model.track_torque(self.data, t, state, plan, stance),
+                           self._limits, state.qd, self.model.stance_damping)

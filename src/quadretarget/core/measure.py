@@ -32,12 +32,13 @@ def measured_state(
     world foot-sphere centres (None: computed by FK from q and the pose); contact (4,)
     bool: the stance flags the MPC expects at this time (``HKDMPC.contact_at(t)``) -
     stance legs get their full-FK foot position (z not zeroed), swing legs their joints.
+    NaN and inf pass through (a failed measurement): the MPC flags the state it gets.
     """
     arrs = [np.asarray(a, dtype=float) for a in (com_pos, eul, omega_body, vel_world, q)]
     shapes = [(3,), (3,), (3,), (3,), (12,)]
     for a, s in zip(arrs, shapes, strict=True):
-        if a.shape != s or not np.all(np.isfinite(a)):
-            raise QuadretargetError(f"measured state part has shape {a.shape} (need {s}) or NaN")
+        if a.shape != s:
+            raise QuadretargetError(f"measured state part has shape {a.shape} (need {s})")
     p, e, w, v, qj = arrs
     if feet_world is None:
         from quadretarget.robots.kinematics import foot_positions

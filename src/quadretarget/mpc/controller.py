@@ -368,9 +368,11 @@ class HKDMPC:
         """Plan from the measured HKD state (24,) at time t (see :meth:`measured_state`)."""
         t0 = time.perf_counter()
         x0 = np.array(x_measured, dtype=float).reshape(-1)
-        if x0.shape != (NX,) or not np.all(np.isfinite(x0)):
-            raise QuadretargetError(f"measured state must be 24 finite numbers, got {x0.shape}")
+        if x0.shape != (NX,):
+            raise QuadretargetError(f"measured state must be 24 numbers, got {x0.shape}")
         cflags, xr = self._fill_parameters(t)
+        if not np.all(np.isfinite(x0)):  # a failed measurement: a flagged plan, no solve
+            return self._plan(t, self._rejected(xr), cflags, 1e3 * (time.perf_counter() - t0))
         x0[0] = xr[0, 0] + wrap_to_pi(x0[0] - xr[0, 0])  # yaw onto the reference's branch
         self._set_force_reference(x0, xr)
         prob = self.problem
@@ -395,6 +397,17 @@ class HKDMPC:
         self.data.last_result = res
         ms = 1e3 * (time.perf_counter() - t0)
         return self._plan(t, res, cflags, ms)
+
+    def _rejected(self, xr: np.ndarray) -> SolveResult:
+        """The result for a measured state with NaN or inf: status NONFINITE (the closed
+        loop keeps its previous plan), the reference states and controls in place of a
+        solution (finite, so nothing downstream breaks on them), the warm start kept."""
+        N = self.N
+        ur = self.problem.data.reference_controls()[:N].copy()
+        nx, nu = xr.shape[1], ur.shape[1]
+        return SolveResult(status=SolveStatus.NONFINITE, xs=xr.copy(), xs_plus=xr.copy(), us=ur,
+                           K=np.zeros((N, nu, nx)), kff=np.zeros((N, nu)), cost=float("inf"),
+                           iterations=0, outer=0, dv=0.0)
 
     def _retry_from_reference(self, t, x0, cflags, xr, ur, failed: SolveResult) -> SolveResult:
         """A warm solve that failed (typically: after a large state jump the shifted
