@@ -101,9 +101,10 @@ def auto_or(parse: Callable[[str], float | int], *words: str
             return text
         try:
             return parse(text)
-        except argparse.ArgumentTypeError as exc:
+        except argparse.ArgumentTypeError as exc:  # "must be a finite number ..."
+            words_text = ", ".join(repr(w) for w in allowed)
             raise argparse.ArgumentTypeError(
-                f"{' or '.join(repr(w) for w in allowed)} or a number: {exc}") from None
+                str(exc).replace("must be ", f"must be {words_text} or ", 1)) from None
 
     parse_or_word.__name__ = parse.__name__
     return parse_or_word
