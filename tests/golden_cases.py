@@ -57,7 +57,9 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
         base, latency_compensation=False, plan_feedback=False,
         load=dataclasses.replace(base.load, enabled=False),
         velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False))
-    mpc = HKDMPC(robot, ref, load_mpc_settings(settings.mpc_preset))
+    # the force reference as then: no horizontal part (force_reference came later)
+    mpc = HKDMPC(robot, ref, dataclasses.replace(load_mpc_settings(settings.mpc_preset),
+                                                 force_reference="static"))
     sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
     try:
         log = run_closed_loop(robot, ref, sim, mpc, settings, duration=DURATION,

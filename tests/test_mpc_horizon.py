@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from quadretarget.core.state import VEL
 from quadretarget.hkd import layout as L
 from quadretarget.mpc import HKDMPC
 from quadretarget.reference.gait import make_gait
@@ -195,3 +196,40 @@ def test_velocity_bias_shifts_the_tracked_velocity_in_the_heading_frame():
     np.testing.assert_array_equal(par1[:, others], par0[:, others])
     with pytest.raises(QuadretargetError):
         m.set_velocity_bias(np.array([np.nan, 0.0]))
+
+
+def test_force_reference_accelerating_adds_the_reference_acceleration(request):
+    """With force_reference: accelerating (the preset's) the horizontal force reference
+    of every node with stance sums to m times the acceleration of the nodes' reference
+    velocity; with static it is zero. The vertical part is the same in both."""
+    import dataclasses
+
+    from quadretarget.mpc import load_mpc_settings
+    from quadretarget.reference import Reference
+
+    shared = request.getfixturevalue("shared_dir")
+    csv = Reference.from_csv(shared / "data/references/hkd_csv/trot_a1")
+    vel = csv.vel.copy()  # the authors' trot is at constant speed: give it a sway and a surge
+    vel[:, 0] += 0.2 * np.sin(2 * np.pi * 0.7 * csv.time)
+    vel[:, 1] += 0.1 * np.sin(2 * np.pi * 1.6 * csv.time)
+    ref = dataclasses.replace(csv, vel=vel)
+    base = load_mpc_settings()
+    assert base.force_reference == "accelerating"
+    acc_m = HKDMPC("mini_cheetah", ref, base)
+    static = HKDMPC("mini_cheetah", ref, dataclasses.replace(base, force_reference="static"))
+    mass = acc_m.robot.total_mass
+    for t in (0.5, 3.3, 7.1):
+        out = []
+        for m in (acc_m, static):
+            _c, xr = m._fill_parameters(t)
+            m._set_force_reference(xr[0], xr)
+            out.append((m.problem.par[:, L.P_UR][:, :12].reshape(-1, 4, 3).copy(), xr,
+                        m.problem.par[:, L.P_C] > 0.5))
+        (fa, xr, c), (fs, _, _) = out
+        np.testing.assert_array_equal(fa[:, :, 2], fs[:, :, 2])
+        assert np.all(fs[:, :, :2] == 0.0)
+        acc = np.diff(xr[:, VEL], axis=0)[:, :2] / m.dt
+        rows = c[:-1].any(axis=1)
+        assert np.abs(acc[rows]).max() > 0.5  # m/s^2: the check below has something to check
+        np.testing.assert_allclose(fa[:-1, :, :2].sum(axis=1)[rows], mass * acc[rows], atol=1e-9)
+        assert np.all(fa[:, :, :2][~c] == 0.0)

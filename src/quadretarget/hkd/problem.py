@@ -234,9 +234,14 @@ class HKDData:
         """(N+1, 24) a copy of the nodes' reference controls (forces N, joint rates)."""
         return self.par[:, L.P_UR].copy()
 
-    def set_force_reference(self, fz: np.ndarray) -> None:
-        """Vertical reference force per node and leg, ``fz`` (N+1, 4) N (world z)."""
-        self.par[:, L.P_UR.start + FORCES.start + 2 : L.P_UR.start + FORCES.stop : 3] = fz
+    def set_force_reference(self, fz: np.ndarray, fxy: np.ndarray | None = None) -> None:
+        """Reference force per node and leg: vertical ``fz`` (N+1, 4) N (world z) and, if
+        given, horizontal ``fxy`` (N+1, 4, 2) N (world x y; else left as they are)."""
+        ur = self.par[:, L.P_UR.start + FORCES.start : L.P_UR.start + FORCES.stop]
+        ur[:, 2::3] = fz
+        if fxy is not None:
+            ur[:, 0::3] = fxy[:, :, 0]
+            ur[:, 1::3] = fxy[:, :, 1]
 
     def shift_reference_velocity(self, dv: np.ndarray) -> None:
         """Add ``dv`` (N+1, 3) m/s world to every node's reference CoM velocity."""

@@ -45,7 +45,7 @@ from quadretarget.mpc._horizon import (
     fill_horizon,
     shift_warm_start,
 )
-from quadretarget.mpc.forces import static_vertical_forces
+from quadretarget.mpc.forces import acceleration_forces, static_vertical_forces
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
@@ -428,7 +428,9 @@ class HKDMPC:
         return failed
 
     def _set_force_reference(self, x0: np.ndarray, xr: np.ndarray) -> None:
-        """Vertical force reference: the static split (:mod:`.forces`) over the footholds.
+        """Force reference (:mod:`.forces`): vertically the static split over the
+        footholds; horizontally the reference's acceleration (``force_reference:
+        accelerating``) or zero (``static``).
 
         Feet standing now keep their measured footholds while their stance lasts; later
         stances use the reference's footholds.
@@ -452,7 +454,10 @@ class HKDMPC:
                 holding = np.cumprod(c[:, i]).astype(bool)
                 feet[holding, i] = x0[leg(int(i))]
             fz[many] = static_vertical_forces((feet - xr[:, None, POS])[many], c[many], mass)
-        hkd.set_force_reference(fz)
+        fxy = None
+        if self.settings.force_reference == "accelerating":
+            fxy = acceleration_forces(xr[:, VEL], self.dt, c, mass)
+        hkd.set_force_reference(fz, fxy)
 
     def _plan(self, t: float, res: SolveResult, cflags: np.ndarray, ms: float) -> Plan:
         N = self.N

@@ -1,4 +1,6 @@
-"""The MPC's force reference: a static vertical force distribution over the stance feet.
+"""The MPC's force reference: a static vertical force distribution over the stance feet,
+and (preset ``force_reference: accelerating``) the horizontal force the reference's own
+acceleration needs.
 
 The paper-era controller regularized every stance force toward ``m g / n_stance``. For a
 robot whose CoM is not at the centre of its footprint (the Mini Cheetah's URDF CoM sits
@@ -8,6 +10,12 @@ vertical force split closest to equal that carries the weight and balances the m
 about the CoM, with three or four stance feet. With one or two (a support line that
 cannot balance the moments statically; the gait balances them over its cycle) it is the
 equal split.
+
+Horizontally the paper-era reference is zero, so every change of the reference's CoM
+velocity costs force regularization: a learned motion's speed changes and body sway, which
+the source robot made with its own feet, were tracked at a third of their size (A1 left
+turn: lateral sway at 1.6 Hz with gain 0.33). :func:`acceleration_forces` is the
+feedforward ``m a_xy`` of the reference, split equally over the stance feet.
 """
 
 from __future__ import annotations
@@ -50,3 +58,17 @@ def static_vertical_forces(feet_rel: np.ndarray, contact: np.ndarray, mass: floa
     total = f.sum(axis=1)
     scale = np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)
     return f * scale[:, None]
+
+
+def acceleration_forces(vel: np.ndarray, dt: float, contact: np.ndarray, mass: float) -> np.ndarray:
+    """Horizontal stance forces [K,4,2], N, world x y: ``mass`` times the acceleration of
+    the reference CoM velocity ``vel`` [K,3] (m/s, nodes ``dt`` s apart; forward
+    differences, the last node repeats the one before), split equally over the stance
+    feet of ``contact`` [K,4]; zero on rows without stance."""
+    v = np.asarray(vel, dtype=float)
+    acc = np.empty((len(v), 2))
+    acc[:-1] = np.diff(v[:, :2], axis=0) / dt
+    acc[-1] = acc[-2] if len(v) > 1 else 0.0
+    c = np.asarray(contact, dtype=float)
+    share = c / np.maximum(c.sum(axis=1), 1.0)[:, None]
+    return share[:, :, None] * (mass * acc)[:, None, :]

@@ -76,6 +76,9 @@ class MPCSettings:
     # robot.lumped_inertia)
     body_inertia: str
     q_default: Vec3  # swing joints after lift-off (canonical, rad)
+    # horizontal force reference: "static" zero (paper era) or "accelerating", the
+    # reference's own m a_xy over the stance feet (quadretarget.mpc.forces)
+    force_reference: str
     weights: Weights
     terminal: Terminal
     constraints: Constraints
@@ -87,6 +90,8 @@ class MPCSettings:
             raise ValueError("dt must be > 0 and nodes >= 2")
         if self.body_inertia not in ("articulated", "composite"):
             raise ValueError(f"body_inertia must be articulated or composite, got {self.body_inertia!r}")
+        if self.force_reference not in ("static", "accelerating"):
+            raise ValueError(f"force_reference must be static or accelerating, got {self.force_reference!r}")
         if len(self.terminal.body_scale) != 12:
             raise ValueError("terminal.body_scale needs 12 entries")
 

@@ -4,6 +4,13 @@ dt: 0.011                 # s, forward Euler step (paper)
 nodes: 42                 # horizon 0.462 s (paper)
 body_inertia: articulated # rigid-body inertia: articulated (legs torque-controlled) or composite
 q_default: [0.0, -0.8, 1.8]   # swing joint angles after lift-off, canonical (paper)
+# Horizontal force reference: static (zero, paper era) or accelerating (the reference's
+# m a_xy over the stance feet). Whole references, 3 ms lag, static -> accelerating: A1
+# trot RMS vx 0.080 -> 0.039, vy 0.095 -> 0.067; A1 left turn vx 0.088 -> 0.051, vy
+# 0.105 -> 0.094 (its 1.6 Hz sway tracked with gain 0.33 -> 0.57), pitch 0.045 -> 0.057;
+# Laikago pace vx 0.073 -> 0.038, vy 0.088 -> 0.093; MC trot vx 0.094 -> 0.046. With the
+# vertical acceleration too: left turn vx 0.057, vy 0.099 (worse; not offered).
+force_reference: accelerating
 weights:
   # pitch 8 (paper-era trot 5): a trotting leg cycle (forward high in swing, backward
   # low in stance) turns the base nose-up at about 0.05 rad/s with no net angular
