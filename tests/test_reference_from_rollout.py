@@ -339,7 +339,9 @@ def test_reference_options_come_from_the_preset(tmp_path):
 
     raw = yaml.safe_load((PRESET_DIR / "reference_default.yaml").read_text())
     opts = reference_options()
-    assert dataclasses.asdict(opts) == raw
+    # dt and min_phase are null in the preset: the MPC preset's node grid
+    assert raw["dt"] is None and raw["min_phase"] is None
+    assert dataclasses.asdict(opts) == {**raw, "dt": opts.dt, "min_phase": opts.min_phase}
     assert all(f.default is dataclasses.MISSING for f in dataclasses.fields(RolloutReferenceOptions))
     assert reference_options(velocity_scale=0.5).velocity_scale == 0.5
     with pytest.raises(QuadretargetError, match="unknown reference option"):
@@ -354,10 +356,14 @@ def test_reference_options_come_from_the_preset(tmp_path):
     parser = argparse.ArgumentParser()
     add_arguments(parser)
     args = parser.parse_args(["--rollout", str(tmp_path), "--out", str(tmp_path / "y.npz")])
-    assert (args.dt, args.start_time, args.velocity_scale, args.stand_time, args.min_phase,
+    assert (args.start_time, args.velocity_scale, args.stand_time,
             args.debounce_window, args.max_height, args.height_scale) == (
-        opts.dt, opts.start_time, opts.velocity_scale, opts.stand_time, opts.min_phase,
+        opts.start_time, opts.velocity_scale, opts.stand_time,
         opts.debounce_window, opts.max_height, opts.height_scale)
+    # the node grid: None on the command line, the MPC preset's once resolved
+    assert args.dt is None and args.min_phase is None
+    resolved = reference_options(opts, dt=args.dt, min_phase=args.min_phase)
+    assert (resolved.dt, resolved.min_phase) == (opts.dt, opts.min_phase)
     assert not args.level_body and not opts.level_body  # experimental, off
 
 
@@ -405,3 +411,36 @@ def test_time_scale_is_froude_time(trot):
     assert np.sqrt(np.mean((w_slow - w_base) ** 2)) < 0.05 * np.sqrt(np.mean(w_base**2))
     _, info = from_rollout_info(trot, mc, time_scale="auto")
     assert info.time_scale == pytest.approx(np.sqrt(leg_length(mc) / leg_length(get_robot("a1"))))
+
+
+def test_node_grid_comes_from_the_mpc_preset(tmp_path, trot):
+    """The reference's step and shortest phase are the MPC preset's dt and
+    min_phase_nodes, not copies: another MPC preset gives another grid, and the
+    schedule built on it has no phase shorter than its min_phase_nodes nodes."""
+    import yaml
+
+    from quadretarget.config import preset_path, read_yaml
+    from quadretarget.core.schedule import node_timing
+    from quadretarget.mpc import load_mpc_settings
+    from quadretarget.reference.from_rollout import from_rollout, reference_options
+
+    mpc = load_mpc_settings()
+    opts = reference_options()
+    assert opts.dt == mpc.dt and opts.min_phase == mpc.min_phase_nodes * mpc.dt
+    data = read_yaml(preset_path("mpc_default"))
+    data.update(dt=0.01, min_phase_nodes=4)
+    other = tmp_path / "mpc_other.yaml"
+    other.write_text(yaml.safe_dump(data))
+    assert load_mpc_settings(str(other)).min_phase_nodes == 4  # a valid MPC preset
+    timing = node_timing(str(other))
+    assert (timing.dt, timing.min_phase) == (0.01, 0.04)
+    o2 = reference_options(mpc_preset=str(other), dt=None, min_phase=None)
+    assert (o2.dt, o2.min_phase) == (0.01, 0.04)
+    ref = from_rollout(trot, get_robot("mini_cheetah"), o2)
+    assert np.allclose(np.diff(ref.time), 0.01)
+    d = ref.schedule.end - ref.schedule.start
+    assert d[1:-1].min() >= 0.04 - 1e-9
+    bad = dict(data, min_phase_nodes=0)
+    other.write_text(yaml.safe_dump(bad))
+    with pytest.raises(QuadretargetError, match="min_phase_nodes"):
+        node_timing(str(other))

@@ -12,7 +12,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quadretarget.config import preset_path, read_yaml
 from quadretarget.errors import QuadretargetError
+
+MPC_PRESET = "mpc_default"  # the MPC preset whose node grid references are built on
 
 
 def true_runs(x: np.ndarray) -> list[tuple[int, int]]:
@@ -20,6 +23,38 @@ def true_runs(x: np.ndarray) -> list[tuple[int, int]]:
     d = np.diff(np.concatenate([[0], np.asarray(x).astype(int), [0]]))
     starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
     return list(zip(starts.tolist(), ends.tolist(), strict=True))
+
+
+@dataclass(frozen=True)
+class NodeTiming:
+    """The MPC's node grid, as a reference built for it needs it.
+
+    dt: s, the node step (a reference's sample step); min_phase_nodes: the shortest
+    contact phase, in nodes, that a reference should hand the MPC (its schedule clean-up
+    merges shorter ones). Read from the MPC preset (``dt``, ``min_phase_nodes``), the one
+    place they are written, without importing the MPC.
+    """
+
+    dt: float
+    min_phase_nodes: int
+
+    @property
+    def min_phase(self) -> float:
+        """s, the shortest phase: ``min_phase_nodes`` node steps."""
+        return self.min_phase_nodes * self.dt
+
+
+def node_timing(mpc_preset: str = MPC_PRESET) -> NodeTiming:
+    """:class:`NodeTiming` of the MPC preset ``mpc_preset`` (name or YAML path)."""
+    path = preset_path(mpc_preset)
+    data = read_yaml(path)
+    try:
+        dt, n = float(data["dt"]), data["min_phase_nodes"]
+    except (KeyError, TypeError, ValueError):
+        raise QuadretargetError(f"{path.name}: needs a number dt and an integer min_phase_nodes") from None
+    if not (np.isfinite(dt) and dt > 0) or isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise QuadretargetError(f"{path.name}: dt must be > 0 and min_phase_nodes an integer >= 1")
+    return NodeTiming(dt, n)
 
 
 @dataclass(frozen=True)

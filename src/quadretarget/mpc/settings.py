@@ -71,6 +71,9 @@ class MPCSettings:
 
     dt: float
     nodes: int
+    # shortest contact phase a reference should hold, in nodes (read by references through
+    # quadretarget.core.schedule.node_timing; here it is validated with the rest)
+    min_phase_nodes: int
     # rigid-body inertia of the model: "articulated" (what the base shows with torque-
     # controlled legs, robots.inertia.articulated_inertia) or "composite" (legs welded,
     # robot.lumped_inertia)
@@ -88,6 +91,8 @@ class MPCSettings:
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.nodes >= 2):
             raise ValueError("dt must be > 0 and nodes >= 2")
+        if not 1 <= self.min_phase_nodes < self.nodes:
+            raise ValueError("min_phase_nodes must be 1 .. nodes - 1")
         if self.body_inertia not in ("articulated", "composite"):
             raise ValueError(f"body_inertia must be articulated or composite, got {self.body_inertia!r}")
         if self.force_reference not in ("static", "accelerating"):

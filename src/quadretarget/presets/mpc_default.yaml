@@ -2,6 +2,11 @@
 # (paper-era trot weights, constraint and solver settings) unless noted.
 dt: 0.011                 # s, forward Euler step (paper)
 nodes: 42                 # horizon 0.462 s (paper)
+# The shortest contact phase a reference hands the MPC, in nodes: a one-node phase is one
+# Euler step, in which a swing foot cannot leave the ground and come back, nor a stance
+# leg build up its force; references from roll-outs merge shorter phases (their clean-up,
+# quadretarget.reference.from_rollout), and take dt above as their step.
+min_phase_nodes: 2
 body_inertia: articulated # rigid-body inertia: articulated (legs torque-controlled) or composite
 q_default: [0.0, -0.8, 1.8]   # swing joint angles after lift-off, canonical (paper)
 # Horizontal force reference: static (zero, paper era) or accelerating (the reference's

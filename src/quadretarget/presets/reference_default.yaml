@@ -1,6 +1,7 @@
 # How a policy roll-out becomes a reference for the target (quadretarget.reference.from_rollout,
 # RolloutReferenceOptions; the `quadretarget reference` options default to these values).
-dt: 0.011                  # s, reference step (= the MPC's node step)
+mpc_preset: mpc_default    # the MPC the reference is built for: its node grid (dt, min_phase_nodes)
+dt: null                   # s, reference step; null: the MPC preset's node step
 start_time: 0.25           # s of the roll-out dropped at the start (the policy's warm-up)
 velocity_scale: auto       # horizontal CoM velocity and stride scale; auto: Froude similarity of the
                            # two robots' legs, capped by the target's reach (reference.scaling;
@@ -18,7 +19,8 @@ stand_time: 0.5            # s, lead-in standing still on four feet (0: none)
 blend_time: 0.75           # s, source motion blended in after the stand (0: a step)
 min_support: 2             # stance legs in the first phase taken from the source
 substep_timing: true       # contact changes timed by the 1 kHz raw contacts (false: 30 Hz steps)
-min_phase: 0.022           # s, shorter contact phases are merged (0: no clean-up)
+min_phase: null            # s, shorter contact phases are merged (0: no clean-up); null: the
+                           # MPC preset's min_phase_nodes node steps
 max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in stance
 max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
 blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in place (reference.leadout)

@@ -65,8 +65,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=d.height_scale,
         help="CoM height scale; 'auto' (default) = target/source nominal height",
     )
-    parser.add_argument("--dt", type=number(0, 1, lo_open=True, unit="s"), default=d.dt,
-                        help="reference step, s")
+    parser.add_argument("--dt", type=number(0, 1, lo_open=True, unit="s"), default=None,
+                        help=f"reference step, s (default: the node step of {d.mpc_preset},"
+                             f" {d.dt:g})")
     parser.add_argument(
         "--start-time",
         type=number(0, 3600, unit="s"),
@@ -83,8 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--end-stand-time", type=_SECONDS, default=d.end_stand_time,
                         help="lead-out: the final four-leg stand held, s (default: %(default)s;"
                              " 0: no lead-out)")
-    parser.add_argument("--min-phase", type=_SECONDS, default=d.min_phase,
-                        help="shorter contact phases are merged, s (default: %(default)s)")
+    parser.add_argument("--min-phase", type=_SECONDS, default=None,
+                        help="shorter contact phases are merged, s (default: the shortest"
+                             f" phase of {d.mpc_preset} in node steps, {d.min_phase:g} s)")
     parser.add_argument("--max-single-stance", type=_SECONDS, default=d.max_single_stance,
                         help="one-leg phases up to this long join the neighbour with more"
                         " support, s (default: %(default)s; 0: keep them)")

@@ -25,7 +25,8 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    happened (the 30 Hz flags alone quantize every phase to 33 ms, turning a 7 ms offset
    between the two legs of a trot pair into a 33 ms single-leg phase). The flags are then
    sampled at the reference nodes (node intervals' midpoints).
-2. Schedule clean-up (``min_phase``, default 0.022 s = 2 nodes): per leg, swing gaps and
+2. Schedule clean-up (``min_phase``, default the MPC preset's ``min_phase_nodes`` node
+   steps, 2 x 0.011 s; ``dt`` likewise its node step): per leg, swing gaps and
    stances shorter than ``min_phase`` (double taps and grazes that survive the debounce)
    are removed; then every phase of the combined schedule shorter than ``min_phase``
    (two legs' transitions a node apart) takes the flags of the neighbouring phase with
@@ -78,7 +79,7 @@ from quadretarget.config import load_preset
 from quadretarget.core.contacts import debounce
 from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
-from quadretarget.core.schedule import ContactSchedule, true_runs
+from quadretarget.core.schedule import ContactSchedule, node_timing, true_runs
 from quadretarget.errors import QuadretargetError
 from quadretarget.reference.leadout import add_lead_out, smoothstep
 from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
@@ -102,22 +103,26 @@ class RolloutReferenceOptions:
     No defaults here: the values come from the preset ``presets/reference_default.yaml``
     (:func:`reference_options`), the one place they are written.
 
-    dt: s, reference step. start_time: s of the roll-out dropped at the start (warm-up).
+    mpc_preset: the MPC preset the reference is built for. dt: s, reference step (None:
+    the MPC preset's node step). start_time: s of the roll-out dropped at the start (warm-up).
     velocity_scale: on horizontal CoM velocity and stride. height_scale: on the CoM height
     (None: target nominal CoM height / source's). max_height: m, cap on the CoM height
     (None: none). debounce_window: policy steps; debounce_threshold: on their mean.
     stand_time: s, lead-in on four feet (0: none). blend_time: s, source motion blended in
     after the stand (0: a step). min_support: stance legs in the first source phase.
     substep_timing: transitions timed by the 1 kHz raw contacts. min_phase: s, shorter
-    phases are merged (0: no clean-up). max_leg_extension: hip-to-foot distance / (thigh +
-    calf) in stance. max_single_stance: s, one-leg phases up to this long join the
+    phases are merged (0: no clean-up; None: the MPC preset's ``min_phase_nodes`` node
+    steps). dt and min_phase are resolved on construction: the options hold numbers.
+    max_leg_extension: hip-to-foot distance / (thigh + calf) in stance.
+    max_single_stance: s, one-leg phases up to this long join the
     neighbour with more stance legs. blend_out_time: s, the motion blended out before
     the final stand; end_stand_time: s, the final four-leg stand held (0: no lead-out;
     :mod:`.leadout`). level_body: experimental (off), the authors' post-processing: no
     roll/pitch, sway or bounce.
     """
 
-    dt: float
+    mpc_preset: str
+    dt: float  # None on input: the MPC preset's (resolved in __post_init__)
     start_time: float
     velocity_scale: float | str
     time_scale: float | str
@@ -129,7 +134,7 @@ class RolloutReferenceOptions:
     blend_time: float
     min_support: int
     substep_timing: bool
-    min_phase: float
+    min_phase: float  # None on input: the MPC preset's (resolved in __post_init__)
     max_leg_extension: float
     max_single_stance: float
     blend_out_time: float
@@ -137,6 +142,12 @@ class RolloutReferenceOptions:
     level_body: bool
 
     def __post_init__(self) -> None:
+        if self.dt is None or self.min_phase is None:
+            timing = node_timing(self.mpc_preset)
+            if self.dt is None:
+                object.__setattr__(self, "dt", timing.dt)
+            if self.min_phase is None:
+                object.__setattr__(self, "min_phase", timing.min_phase_nodes * self.dt)
         if not (np.isfinite(self.dt) and self.dt > 0):
             raise QuadretargetError(f"reference dt must be positive, got {self.dt}")
         if not _auto_or_positive(self.time_scale):

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from quadretarget.core.reference import Reference
-from quadretarget.core.schedule import ContactSchedule
+from quadretarget.core.schedule import ContactSchedule, node_timing
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots.kinematics import centred_footprint, nominal_com_height
 from quadretarget.robots.model import Robot
@@ -39,14 +39,17 @@ def make_gait(
     half_period: float = 0.176,
     stand_time: float = 0.5,
     ramp_time: float = 1.0,
-    dt: float = 0.011,
+    dt: float | None = None,
 ) -> Reference:
     """A gait reference for ``robot``.
 
     speed, lateral_speed: m/s in the heading frame; height: CoM height, m (default: the
     robot's nominal stance); yaw_rate rad/s (``gait="turn"`` defaults to 0.5); half_period:
-    duration of each stance pair, s; all times are rounded to multiples of ``dt``.
+    duration of each stance pair, s; all times are rounded to multiples of ``dt`` (default:
+    the MPC preset's node step, :func:`quadretarget.core.schedule.node_timing`).
     """
+    if dt is None:
+        dt = node_timing().dt
     if gait not in PATTERNS:
         raise QuadretargetError(f"unknown gait {gait!r} (known: {', '.join(PATTERNS)})")
     if not (duration > 0 and half_period > 0 and dt > 0 and stand_time >= 0 and ramp_time >= 0):
