@@ -216,8 +216,8 @@ def test_clean_schedule_rules():
     # nodes before `first` are left alone, and the stats count what they see
     c = np.array([[T, T, T, T]] * 3 + [[F, T, T, F]] * 1 + [[F, F, F, F]] * 4)
     np.testing.assert_array_equal(clean_schedule(c, 2, first=3)[:3], c[:3])
-    st = schedule_stats(c, 0.011)
-    assert st["phases"] == 3 and st["phases_below_2_nodes"] == 1
+    st = schedule_stats(c, 0.011, 0.022)
+    assert st["phases"] == 3 and st["phases_below_min"] == 1
     assert st["share_stance_legs"] == [0.5, 0.0, 0.125, 0.0, 0.375]
 
 
@@ -233,10 +233,15 @@ def test_schedule_cleanup_and_reach_on_trot(trot):
     opts = reference_options()
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
-    after = schedule_stats(ref.contact[n_lead:], ref.dt)
+    after = schedule_stats(ref.contact[n_lead:], ref.dt, opts.min_phase)
     assert after == info.schedule_after
     d = ref.schedule.end - ref.schedule.start
     assert d[1:-1].min() >= opts.min_phase - 1e-9  # no phase shorter than 2 nodes
+    from quadretarget.reference.checks import check_reference
+
+    checks = check_reference(ref, mc, opts.min_phase)
+    assert checks.phases_below_min == 0 and checks.out_of_reach == 0
+    assert checks.max_extension <= 1.0
     one = ref.schedule.contacts.sum(axis=1) == 1
     assert np.all(d[1:-1][one[1:-1]] > opts.max_single_stance - 1e-9)
     # the 30 Hz flags alone had many one-leg nodes (HR and HL landing or lifting alone)

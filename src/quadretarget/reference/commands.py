@@ -108,6 +108,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from quadretarget.reference.checks import check_reference
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
 
@@ -154,6 +155,7 @@ def run(args: argparse.Namespace) -> int:
         "schedule_after": meta.schedule_after,
         "footholds": meta.footholds,
         "footholds_clipped": meta.footholds_clipped,
+        "checks": check_reference(ref, target, opts.min_phase).as_dict(),
     }
     print(json.dumps(info))
     print(f"wrote {args.out}", file=sys.stderr)

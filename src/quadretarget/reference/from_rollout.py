@@ -81,13 +81,13 @@ from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule, node_timing, true_runs
 from quadretarget.errors import QuadretargetError
+from quadretarget.reference.checks import leg_extension
 from quadretarget.reference.leadout import add_lead_out, smoothstep
 from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
     foot_position,
-    leg_ik,
     nominal_com_height,
 )
 from quadretarget.spatial import rot2, rot_zyx
@@ -224,13 +224,13 @@ class RolloutReferenceInfo:
 
 
 
-def schedule_stats(contact: np.ndarray, dt: float) -> dict:
+def schedule_stats(contact: np.ndarray, dt: float, min_phase: float) -> dict:
     """Share of nodes with 0..4 stance legs, phase count, the three shortest phases (s) and
-    the number of phases shorter than two nodes, of flags (T,4) at step ``dt``."""
+    the number of phases shorter than ``min_phase`` (s), of flags (T,4) at step ``dt``."""
     c = np.asarray(contact, dtype=bool)
     if len(c) == 0:
         return {"nodes": 0, "share_stance_legs": [0.0] * 5, "phases": 0, "shortest_s": [],
-                "phases_below_2_nodes": 0}
+                "phases_below_min": 0}
     n = c.sum(axis=1)
     change = np.flatnonzero(np.any(c[1:] != c[:-1], axis=1)) + 1
     lengths = np.diff(np.concatenate([[0], change, [len(c)]]))
@@ -239,7 +239,7 @@ def schedule_stats(contact: np.ndarray, dt: float) -> dict:
         "share_stance_legs": [round(float(np.mean(n == k)), 4) for k in range(5)],
         "phases": int(len(lengths)),
         "shortest_s": [round(float(v * dt), 4) for v in np.sort(lengths)[:3]],
-        "phases_below_2_nodes": int(np.sum(lengths < 2)),
+        "phases_below_min": int(np.sum(lengths * dt < min_phase - 1e-9)),
     }
 
 
@@ -336,16 +336,8 @@ def _choose_start(intervals: list[list], t_lo: float, t_hi: float, min_support: 
 
 
 def _reach_ok(tgt: Robot, leg: int, p_base: np.ndarray, max_ext: float) -> bool:
-    try:
-        q = leg_ik(tgt, leg, p_base)
-    except QuadretargetError:
-        return False
-    s = slice(3 * leg, 3 * leg + 3)
-    if np.any(q < tgt.joint_lower[s] - 1e-9) or np.any(q > tgt.joint_upper[s] + 1e-9):
-        return False
-    l1, l2 = tgt.link_lengths["thigh"], tgt.link_lengths["calf"]
-    d = np.sqrt(max(l1 * l1 + l2 * l2 + 2 * l1 * l2 * np.cos(q[2]), 0.0))
-    return bool(d <= max_ext * (l1 + l2) + 1e-12)
+    e = leg_extension(tgt, leg, p_base)
+    return e is not None and e <= max_ext + 1e-12
 
 
 def from_rollout(
@@ -478,7 +470,7 @@ def _contacts(s: _Source, k: _Clock, opts: RolloutReferenceOptions,
     contact[k.n_lead:] = _flags_at(s.intervals, k.tau[k.n_lead:] + 0.5 * dt / k.sigma)
     hold = np.clip(np.searchsorted(s.t_src, k.tau[k.n_lead:] + 1e-9, side="right") - 1, 0,
                    len(s.t_src) - 1)
-    before = schedule_stats(s.contact_src[hold], dt)
+    before = schedule_stats(s.contact_src[hold], dt, opts.min_phase)
     single = int(np.floor(opts.max_single_stance / dt + 1e-9))
     contact = clean_schedule(contact, min_nodes, first=k.n_lead, single_nodes=single)
     if not contact[k.n_lead:].any():
@@ -680,7 +672,7 @@ def from_rollout_info(
     info = RolloutReferenceInfo(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,
-        schedule_after=schedule_stats(ref.contact[k.n_lead:], dt), footholds=n_hold,
+        schedule_after=schedule_stats(ref.contact[k.n_lead:], dt, opts.min_phase), footholds=n_hold,
         footholds_clipped=n_clip, velocity_scale=float(opts.velocity_scale),
         time_scale=float(opts.time_scale), height_scale=hs,
         max_height=None if opts.max_height is None else float(opts.max_height),
