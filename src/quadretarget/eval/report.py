@@ -18,7 +18,8 @@ FULL_RUN_SLACK = 0.05  # s: a run that tracked this much less than its length st
 class CaseNotes:
     """What the report says of a retargeted case besides its metrics: the reference's
     timeline (s; reference time unless "roll-out"), the size adaptation's one-line
-    explanation ("" if no scale was auto) and the ``--margins`` runs (name -> metrics).
+    explanation ("" if no scale was auto), the reference checks' line
+    (:mod:`quadretarget.reference.checks`) and the ``--margins`` runs (name -> metrics).
 
     reference_s: the whole reference; lead_time_s: its stand (the source motion starts
     there), blended in over blend_in_s; source_start_s, source_end_s: the roll-out times
@@ -33,6 +34,7 @@ class CaseNotes:
     blend_out_s: float
     end_stand_s: float
     size_adaptation: str = ""
+    reference_checks: str = ""
     margins: dict[str, Metrics] = dataclasses.field(default_factory=dict)
 
 
@@ -218,6 +220,8 @@ def _case_section(cat: Catalogue, i: int, name: str, e: dict[str, Any], m: Metri
         lines.append(f"- size adaptation: {notes.size_adaptation}")
     if notes is not None:
         lines.append(_timeline_line(notes))
+    if notes is not None and notes.reference_checks:
+        lines.append(f"- reference checks: {notes.reference_checks}")
     else:
         lines.append(f"- the reference opens with a {info.lead_time_s:.2f} s stand and blend-in")
     lines += [

@@ -175,6 +175,7 @@ def run_case(
     the whole reference (and, with ``margins``, the catalogue's margins); writes
     ``out/<case>/``. Returns the metrics and the report's notes on the case."""
     from quadretarget.eval.snapshots import PoseReplay
+    from quadretarget.reference.checks import check_reference
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
     from quadretarget.source.env import env_config
@@ -221,6 +222,7 @@ def run_case(
         blend_out_s=float(opts.blend_out_time),
         end_stand_s=float(opts.end_stand_time),
         size_adaptation=str(info.size_adaptation),
+        reference_checks=check_reference(reference, target, opts.min_phase).line(),
     )
     replay = PoseReplay.from_rollout(get_robot(case.source), ro)
     try:

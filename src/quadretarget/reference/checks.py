@@ -109,6 +109,16 @@ class ReferenceChecks:
         support of every three- and four-foot node."""
         return self.phases_below_min == 0 and self.out_of_reach == 0 and self.outside_support == 0
 
+    def line(self) -> str:
+        """One line for a report."""
+        swing = ", ".join("-" if v is None else f"{v:.3f}" for v in self.shortest_swing_s)
+        return (f"{self.phases_below_min} phases shorter than the MPC's {self.min_phase_s:g} s"
+                f" (shortest {self.shortest_phase_s:.3f} s); shortest swing per leg {swing} s;"
+                f" stance legs extended up to {self.max_extension:.0%} of thigh + calf,"
+                f" {self.out_of_reach} stance nodes out of reach; CoM outside the support of"
+                f" {self.outside_support} of {self.support_nodes} three- and four-foot nodes"
+                f" (by up to {100 * self.max_outside_m:.1f} cm)")
+
     def as_dict(self) -> dict:
         d = asdict(self)
         d["shortest_swing_s"] = list(self.shortest_swing_s)
