@@ -107,7 +107,9 @@ def test_robot_hulls_are_within_a_few_millimetres(name: str) -> None:
         assert 0.0 <= hull_error(verts, hull) < 0.005, mesh.name
 
 
-def test_hull_urdf_copy_keeps_everything_but_collision_meshes() -> None:
+def test_hull_urdf_copy_keeps_everything_but_collision_meshes(tmp_path, monkeypatch) -> None:
+    # a private temporary folder: other processes' copies in the shared one are not ours
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
     robot = get_robot("mini_cheetah")
     before = set(Path(tempfile.gettempdir()).glob("quadretarget-urdf-*"))
     path, tmp = hull_urdf(robot.urdf_path)
