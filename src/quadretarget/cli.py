@@ -46,7 +46,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "demo": ("quadretarget.eval.demo", "built-in trot on the Mini Cheetah in MuJoCo"),
     "reproduce": ("quadretarget.eval.reproduce", "reproduce the paper's simulation results"),
-    "bench": ("quadretarget.mpc.bench", "benchmarks (bench solver)"),
+    "bench": ("quadretarget.eval.bench", "benchmarks (bench solver, bench loop)"),
 }
 
 

@@ -29,7 +29,6 @@ MAX_NODES = 1000  # horizon nodes (11 s at 11 ms)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["solver"], help="what to benchmark")
     parser.add_argument("--robot", default="mini_cheetah", help="target robot (registry name)")
     parser.add_argument("--reference", default=None, type=input_path(),
                         help="reference .npz or directory (default: built-in trot 0.5 m/s)")

@@ -36,6 +36,7 @@ from quadretarget.runtime.measure import (
     predicted_state,
     start_pose,
 )
+from quadretarget.runtime.observers import TickTimer
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.core.controller import Controller
@@ -99,6 +100,9 @@ class Runner:
         self.controller, self.settings = controller, settings
         self.latency = latency
         self.observers = tuple(observers)
+        # the tick timer among the observers (bench loop), None: nothing is timed
+        self.timer: TickTimer | None = next(
+            (o for o in self.observers if isinstance(o, TickTimer)), None)
         self.low = LowLevelController(robot, settings)
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
@@ -163,8 +167,12 @@ class Runner:
     def _track(self, i: int, state: SimState, rec: _Recorder) -> tuple[np.ndarray | None, str]:
         """Tracking tick ``i``: (torque, fall reason); torque None if the run must stop."""
         t = i * self.dt
+        timer = self.timer
         if i % self.settings.replan_ticks == 0 and self.pending is None:
+            c0 = _time.perf_counter() if timer is not None else 0.0
             reason = self._replan(t, state)
+            if timer is not None:
+                timer.add(TickTimer.MPC, _time.perf_counter() - c0)
             if reason:
                 return None, reason
         if self.pending is not None and t + 1e-12 >= self.pending[0]:
@@ -173,7 +181,10 @@ class Runner:
         plan = self.plan
         assert plan is not None  # the initial solve at i = 0 set it or stopped the run
         stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
+        c0 = _time.perf_counter() if timer is not None else 0.0
         com, vel = com_state(self.low.body, state)
+        if timer is not None:
+            timer.add(TickTimer.STATE, _time.perf_counter() - c0)
         if self.settings.plan_feedback:
             self.low.data.force_correction = plan_feedback(plan, t, state, com, vel)
         tau = self.low.track_torque(t, state, plan, stance)
@@ -182,12 +193,15 @@ class Runner:
         ref_x = self.reference.state24_at(t)
         if self.settings.velocity_integral.enabled:
             self._integrate_velocity(ref_x, vel)
+        c0 = _time.perf_counter() if timer is not None else 0.0
         rec.add(
             time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
             base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,
             foot_contact=state.foot_contact, stance=stance,
             ref_state=ref_x, plan_age=t - self.plan_t,
         )
+        if timer is not None:
+            timer.add(TickTimer.LOG, _time.perf_counter() - c0)
         return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""
 
     # ------------------------------------------------------------------ run
@@ -212,9 +226,18 @@ class Runner:
             obs.on_start(sim, self.n_stand, n_all)
         fell, reason = False, ""
         tau_prev = np.zeros(12)
+        timer = self.timer
+        c0 = 0.0
         wall0 = _time.perf_counter()
         for k in range(n_all):
+            if timer is not None:
+                c0 = _time.perf_counter()
+                if k == 0:
+                    timer.first_tick = c0
+                timer.begin()
             state = sim.state()
+            if timer is not None:
+                timer.add(TickTimer.STATE, _time.perf_counter() - c0)
             if k < self.n_stand:
                 tau = self.low.stand_torque(k * dt, state, q_start)
                 reason = detect_fall(state, self.robot.nominal_height, settings.fall,
@@ -233,7 +256,14 @@ class Runner:
             tau_prev = tau
             for obs in self.observers:
                 obs.on_tick(k, n_all, state)
-            sim.step(tau)
+            if timer is None:
+                sim.step(tau)
+            else:
+                c1 = _time.perf_counter()
+                sim.step(tau)
+                c2 = _time.perf_counter()
+                timer.add(TickTimer.SIM, c2 - c1)
+                timer.end(k, c2 - c0)
         wall = _time.perf_counter() - wall0
         log = self._log(rec, fell, reason, total, wall)
         for obs in self.observers:

@@ -14,6 +14,8 @@ from __future__ import annotations
 import sys
 from typing import TYPE_CHECKING, Protocol
 
+import numpy as np
+
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.core.log import ClosedLoopLog
     from quadretarget.mpc.plan import Plan
@@ -63,3 +65,50 @@ class ProgressBar(Observer):
 
     def on_end(self, log: ClosedLoopLog) -> None:
         self.close()
+
+
+# the parts of a control tick :class:`TickTimer` times, in its columns' order
+TICK_PARTS = ("sim", "state", "lowlevel", "mpc", "log", "total")
+
+
+class TickTimer(Observer):
+    """Wall time of every control tick, split by part (``bench loop``).
+
+    The runner finds a timer among its observers and then times each tick's parts with
+    ``time.perf_counter``; without one it takes no times at all. ``ms`` (n_ticks, 6)
+    holds, per tick ``k`` (stand-up included), the ms spent in each of
+    :data:`TICK_PARTS`: ``sim`` the simulator's step, ``state`` reading its state and the
+    whole-body CoM, ``mpc`` the replan (measured state, solve), ``log`` the per-tick record,
+    ``lowlevel`` the rest (the low level's torque, reference sampling, fall check),
+    ``total`` the whole tick. ``first_tick`` is ``time.perf_counter()`` at the start of
+    the first tick; ``n`` the ticks timed.
+    """
+
+    SIM, STATE, LOWLEVEL, MPC, LOG, TOTAL = range(len(TICK_PARTS))
+
+    def __init__(self) -> None:
+        self.ms = np.zeros((0, len(TICK_PARTS)))
+        self.row = np.zeros(len(TICK_PARTS))  # the tick being timed, s
+        self.n = 0
+        self.n_stand = 0
+        self.first_tick = float("nan")
+
+    def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
+        self.ms = np.zeros((n_ticks, len(TICK_PARTS)))
+        self.n, self.n_stand = 0, n_stand
+        self.first_tick = float("nan")
+
+    def begin(self) -> None:
+        """A tick starts: its parts are zeroed."""
+        self.row[:] = 0.0
+
+    def add(self, part: int, seconds: float) -> None:
+        self.row[part] += seconds
+
+    def end(self, k: int, total: float) -> None:
+        """Tick ``k`` took ``total`` s: its row (ms) stored, ``lowlevel`` the remainder."""
+        r = self.row
+        r[self.TOTAL] = total
+        r[self.LOWLEVEL] = total - (r[self.SIM] + r[self.STATE] + r[self.MPC] + r[self.LOG])
+        self.ms[k] = r * 1e3
+        self.n = k + 1
