@@ -111,7 +111,7 @@ def test_leg_mass_is_the_joint_block_of_the_mass_matrix(robot):
     body = WholeBody(robot)
     q = np.asarray(robot.nominal_q, dtype=float) + 0.1
     mass = body.leg_mass(q)
-    full = pin.crba(body.model, body.data, body.q)
+    full = pin.crba(body.model, body.data, body.configuration(np.eye(3), q))
     full = np.triu(full) + np.triu(full, 1).T
     rng = np.random.default_rng(0)
     for leg in range(4):

@@ -209,3 +209,16 @@ def test_load_reference_from_rollout_dir(tmp_path, shared_dir):
                  "--out", str(tmp_path / "ro")]) == 0
     ref = load_reference(tmp_path / "ro", "mini_cheetah")
     assert ref.robot == "mini_cheetah" and ref.duration > 1.0
+
+
+def test_state24_at_one_time_is_the_batch_value_exactly():
+    """A single time is sampled by index in one kernel (core.reftable): bit for bit the
+    interpolation and schedule lookup of the batch call, at sample times, between them,
+    on phase boundaries and outside the range."""
+    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=3.0)
+    rng = np.random.default_rng(3)
+    times = np.concatenate([rng.uniform(-0.5, 3.5, 200), ref.time[::7], ref.schedule.start,
+                            ref.schedule.end])
+    batch = ref.state24_at(times)
+    for t, want in zip(times, batch, strict=True):
+        assert np.array_equal(ref.state24_at(float(t)), want)

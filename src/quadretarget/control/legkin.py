@@ -12,47 +12,30 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
+from quadretarget.control.small3 import leg_chain, mv
+
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
 @numba.njit(cache=True, fastmath=False)
 def _fk_jac(rot, trans, axis, foot, sign, zero, q, pos_out, jac_out):  # pragma: no cover
+    origins = np.empty((3, 3))
+    axes_w = np.empty((3, 3))
+    frames = np.empty((3, 3, 3))
+    v = np.empty(3)
     for leg in range(4):
-        R = np.eye(3)
-        p = np.zeros(3)
-        origins = np.zeros((3, 3))
-        axes_w = np.zeros((3, 3))
+        leg_chain(rot, trans, axis, sign, zero, q, leg, origins, axes_w, frames)
+        mv(frames[2], foot[leg], v)
+        f0, f1, f2 = origins[2, 0] + v[0], origins[2, 1] + v[1], origins[2, 2] + v[2]
+        pos_out[leg, 0], pos_out[leg, 1], pos_out[leg, 2] = f0, f1, f2
         for i in range(3):
-            p = p + R @ trans[leg, i]
-            R = R @ rot[leg, i]
-            a = axis[leg, i]
-            origins[i] = p
-            axes_w[i] = R @ a
-            ang = sign[3 * leg + i] * q[3 * leg + i] + zero[3 * leg + i]
-            c, s = np.cos(ang), np.sin(ang)
-            t = 1.0 - c
-            x, y, z = a[0], a[1], a[2]
-            Ri = np.empty((3, 3))
-            Ri[0, 0] = c + x * x * t
-            Ri[0, 1] = x * y * t - z * s
-            Ri[0, 2] = x * z * t + y * s
-            Ri[1, 0] = y * x * t + z * s
-            Ri[1, 1] = c + y * y * t
-            Ri[1, 2] = y * z * t - x * s
-            Ri[2, 0] = z * x * t - y * s
-            Ri[2, 1] = z * y * t + x * s
-            Ri[2, 2] = c + z * z * t
-            R = R @ Ri
-        f = p + R @ foot[leg]
-        pos_out[leg] = f
-        for i in range(3):
-            d = f - origins[i]
+            d0, d1, d2 = f0 - origins[i, 0], f1 - origins[i, 1], f2 - origins[i, 2]
             w = axes_w[i]
             sg = sign[3 * leg + i]
-            jac_out[leg, 0, i] = (w[1] * d[2] - w[2] * d[1]) * sg
-            jac_out[leg, 1, i] = (w[2] * d[0] - w[0] * d[2]) * sg
-            jac_out[leg, 2, i] = (w[0] * d[1] - w[1] * d[0]) * sg
+            jac_out[leg, 0, i] = (w[1] * d2 - w[2] * d1) * sg
+            jac_out[leg, 1, i] = (w[2] * d0 - w[0] * d2) * sg
+            jac_out[leg, 2, i] = (w[0] * d1 - w[1] * d0) * sg
 
 
 class LegKinematics:

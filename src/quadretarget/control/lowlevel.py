@@ -37,11 +37,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
+import numba
 import numpy as np
 
 from quadretarget.control.legkin import LegKinematics
 from quadretarget.control.settings import ControlSettings
-from quadretarget.control.swing import swing_state
+from quadretarget.control.swing import swing_curve
 from quadretarget.control.wholebody import WholeBody
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -87,6 +88,87 @@ def swing_intervals(schedule: ContactSchedule) -> list[np.ndarray]:
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
+
+
+@numba.njit(cache=True, fastmath=False)
+def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correction,
+                  corrected, foot_contact, force_scale, swing, des, swing_kp, swing_kd,
+                  stance_kd, swing_damping, stance_damping, feedforward, mass, gravity,
+                  friction, viscous, friction_velocity, tau):  # pragma: no cover
+    """The walking torque of :class:`LowLevelModel` (module docstring) into ``tau`` (12,);
+    returns the world-vertical stance force commanded, N.
+
+    ``R`` (3,3) body->world, ``base_pos``, ``base_vel`` (3,) world, ``w`` (3,) body
+    angular velocity, ``qd`` (12,); ``pos`` (4,3), ``jac`` (4,3,3) the feet (body frame)
+    and their Jacobians; ``plan_forces`` (4,3) the MPC's world forces, plus ``correction``
+    (4,3) on the feet in ``foot_contact`` where ``corrected`` (vertical part >= 0), times
+    ``force_scale``; ``swing`` (4,) bool, ``des`` (4,3,3) per swing leg its curve's
+    position, velocity, acceleration (world); ``mass`` (4,3,3) the legs' mass blocks (used
+    with ``feedforward``), ``gravity`` (12,) the legs' gravity torques (zeros: none)."""
+    applied_fz = 0.0
+    rdot = np.empty(3)
+    still = np.empty(3)
+    f = np.empty(3)
+    v_body = np.empty(3)
+    _rt_mul(R, base_vel, v_body)
+    for leg in range(4):
+        J = jac[leg]
+        p = pos[leg]
+        for i in range(3):
+            rdot[i] = J[i, 0] * qd[3 * leg] + J[i, 1] * qd[3 * leg + 1] + J[i, 2] * qd[3 * leg + 2]
+        # body-frame velocity of a foot fixed in the world
+        still[0] = -v_body[0] - (w[1] * p[2] - w[2] * p[1])
+        still[1] = -v_body[1] - (w[2] * p[0] - w[0] * p[2])
+        still[2] = -v_body[2] - (w[0] * p[1] - w[1] * p[0])
+        if not swing[leg]:
+            fw = plan_forces[leg].copy()
+            if corrected:  # only feet on the ground, and the ground only pushes
+                if foot_contact[leg]:
+                    fw += correction[leg]
+                fw[2] = max(fw[2], 0.0)
+            _rt_mul(R, fw, f)
+            for i in range(3):
+                f[i] = -force_scale * f[i] + stance_kd[i] * (still[i] - rdot[i])
+            applied_fz += force_scale * fw[2]
+            damping = stance_damping
+        else:
+            _rt_mul(R, des[leg, 0] - base_pos, f)  # r_des
+            rdot_des = np.empty(3)
+            _rt_mul(R, des[leg, 1], rdot_des)
+            for i in range(3):
+                f[i] = swing_kp[i] * (f[i] - p[i]) + swing_kd[i] * (rdot_des[i] + still[i] - rdot[i])
+            damping = swing_damping
+        for i in range(3):
+            tau[3 * leg + i] = (J[0, i] * f[0] + J[1, i] * f[1] + J[2, i] * f[2]) \
+                - damping * qd[3 * leg + i]
+        if swing[leg] and feedforward:
+            _feedforward(R, J, mass[leg], des[leg, 2], tau[3 * leg : 3 * leg + 3])
+    for j in range(12):
+        tau[j] += gravity[j]
+    for j in range(12):
+        tau[j] += friction[j] * np.tanh(qd[j] / friction_velocity) + viscous[j] * qd[j]
+    return applied_fz
+
+
+@numba.njit(cache=True, fastmath=False)
+def _rt_mul(R, v, out):  # pragma: no cover
+    """``out = R^T v`` (3,)."""
+    for i in range(3):
+        out[i] = R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2]
+
+
+@numba.njit(cache=True, fastmath=False)
+def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
+    """``tau_leg += M J^-1 R^T a_world``: a swing foot's acceleration through the leg's mass
+    block (nothing where ``J`` is singular)."""
+    acc = np.empty(3)
+    _rt_mul(R, a_world, acc)
+    try:
+        qdd = np.linalg.solve(J, acc)
+    except Exception:
+        return
+    for i in range(3):
+        tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
 
 
 class LowLevelModel:
@@ -173,66 +255,44 @@ class LowLevelModel:
         """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance.
 
         Updates ``data`` (the swing in progress, the foothold average, the swing target).
+        The swing bookkeeping runs here, the arithmetic in :func:`_track_kernel`.
         """
-        R = state.R
-        Rt = R.T
-        pos, jac = self.kin.fk_jac(state.q)  # (4,3) body frame, (4,3,3)
-        qd = state.qd.reshape(4, 3)
-        rdot = np.einsum("lij,lj->li", jac, qd)  # foot velocity relative to the body
-        v_body = Rt @ state.base_vel
-        w = state.omega
-        # body-frame velocity of a foot fixed in the world, per leg
-        still = -v_body - np.cross(w, pos)
+        R, q = state.R, state.q
+        pos, jac = self.kin.fk_jac(q)  # (4,3) body frame, (4,3,3)
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
-        forces = np.asarray(plan.forces[idx], dtype=float)  # (4,3) world
-        if data.force_correction is not None:
-            # only feet on the ground take the correction (a foot still in the air would be
-            # whipped by it), and the ground only pushes
-            on = np.asarray(state.foot_contact, dtype=bool)[:, None]
-            forces = forces + data.force_correction * on
-            forces[:, 2] = np.maximum(forces[:, 2], 0.0)
-        data.applied_fz = 0.0
-        force = np.empty((4, 3))
-        damping = np.empty(4)
-        ff_legs = []
+        swing = data.swing_now
+        des = data.swing_des
+        base_pos = state.base_pos
 
         def foot_world(leg: int) -> np.ndarray:  # (3,) world foot position now, m
-            return state.base_pos + R @ pos[leg]
+            return base_pos + R @ pos[leg]
 
         for leg in range(4):
-            if not data.update_swing(leg, t, bool(stance[leg]), foot_world, plan.schedule):
-                force[leg] = (-data.force_scale * (Rt @ forces[leg])
-                              + self.stance_kd * (still[leg] - rdot[leg]))
-                data.applied_fz += data.force_scale * float(forces[leg][2])
-                damping[leg] = self.stance_damping
-                continue
-            p_des, v_des, a_des = self._swing_point(data, leg, t, plan)
-            r_des = Rt @ (p_des - state.base_pos)
-            rdot_des = Rt @ v_des + still[leg]
-            force[leg] = self.swing_kp * (r_des - pos[leg]) + self.swing_kd * (rdot_des - rdot[leg])
-            damping[leg] = self.swing_damping
-            if self.feedforward:
-                ff_legs.append((leg, Rt @ a_des))
-        tau = np.einsum("lji,lj->li", jac, force) - damping[:, None] * qd
-        if ff_legs:
-            mass = self.body.leg_mass(state.q)
-            for leg, acc in ff_legs:
-                try:
-                    qdd = np.linalg.solve(jac[leg], acc)
-                except np.linalg.LinAlgError:
-                    continue
-                tau[leg] += mass[leg] @ qdd
-        tau = tau.reshape(12)
-        if self.gravity:
-            tau += self.body.leg_gravity(R, state.q)
-        tau += self.friction * np.tanh(state.qd / self.friction_velocity) + self.viscous * state.qd
+            on = data.update_swing(leg, t, bool(stance[leg]), foot_world, plan.schedule)
+            swing[leg] = on
+            if on:
+                self._swing_point(data, leg, t, plan, des[leg])
+        ff = self.feedforward and bool(swing.any())
+        mass = self.body.leg_mass(q) if ff else data.no_mass
+        grav = self.body.leg_gravity(R, q) if self.gravity else data.no_gravity
+        corr = data.force_correction
+        tau = np.empty(12)
+        data.applied_fz = _track_kernel(
+            R, base_pos, state.base_vel, state.omega, state.qd, pos, jac,
+            np.asarray(plan.forces[idx], dtype=float),
+            data.no_correction if corr is None else np.asarray(corr, dtype=float),
+            corr is not None, np.asarray(state.foot_contact, dtype=bool), data.force_scale,
+            swing, des, self.swing_kp, self.swing_kd, self.stance_kd, self.swing_damping,
+            self.stance_damping, ff, mass, grav, self.friction, self.viscous,
+            self.friction_velocity, tau)
         return tau
 
     def _swing_point(
-        self, data: LowLevelData, leg: int, t: float, plan: PlanLike
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """World position, velocity, acceleration (3,) on leg ``leg``'s swing curve at ``t``,
-        toward the averaged MPC foothold (recorded in ``data.last_swing_target``)."""
+        self, data: LowLevelData, leg: int, t: float, plan: PlanLike, out: np.ndarray
+    ) -> None:
+        """World position, velocity, acceleration (``out`` (3, 3), rows) on leg ``leg``'s
+        swing curve at ``t``, toward the averaged MPC foothold (recorded in
+        ``data.last_swing_target``)."""
         restart = data.fh_n[leg] == 0 or t <= data.t0[leg] + 1e-12
         target = np.array(plan.footholds[leg], dtype=float)
         if not np.all(np.isfinite(target)):
@@ -241,8 +301,8 @@ class LowLevelModel:
         p1 = data.foothold(leg, target, restart)
         data.last_swing_target[leg] = p1
         duration = max(data.t1[leg] - data.t0[leg], self.settings.control_dt)
-        tau_s = t - data.t0[leg]
-        return swing_state(data.p0[leg], p1, self.settings.swing.height, duration, tau_s)
+        swing_curve(data.p0[leg], p1, self.settings.swing.height, duration, t - data.t0[leg],
+                    out[0], out[1], out[2])
 
 
 class LowLevelData:
@@ -272,6 +332,13 @@ class LowLevelData:
         # (4, 3) N world, added to the MPC's stance forces (runtime: the plan's feedback
         # gains on the body state error), None: none
         self.force_correction: np.ndarray | None = None
+        # per-tick scratch of track_torque: which legs swing, their curve points (4, 3, 3)
+        # [position, velocity, acceleration] world; zeros for what a tick does not use
+        self.swing_now = np.zeros(4, dtype=bool)
+        self.swing_des = np.zeros((4, 3, 3))
+        self.no_mass = np.zeros((4, 3, 3))
+        self.no_gravity = np.zeros(12)
+        self.no_correction = np.zeros((4, 3))
 
     def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
         if schedule is not self.schedule:

@@ -9,16 +9,40 @@ zero velocity at both ends. The height rises on the first half from ``p0z`` to
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
-def _bezier(s: float) -> tuple[float, float, float]:
+@numba.njit(cache=True, fastmath=False)
+def _bezier(s: float) -> tuple[float, float, float]:  # pragma: no cover
     """b(s) = 3 s^2 - 2 s^3, db/ds and d2b/ds2, s clipped to [0, 1] (derivatives 0 outside)."""
     if s <= 0.0:
         return 0.0, 0.0, 0.0
     if s >= 1.0:
         return 1.0, 0.0, 0.0
     return 3.0 * s * s - 2.0 * s * s * s, 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
+
+
+@numba.njit(cache=True, fastmath=False)
+def swing_curve(p0, p1, height, duration, t, pos, vel, acc):  # pragma: no cover
+    """:func:`swing_state` into ``pos``, ``vel``, ``acc`` (3,) (numba; ``duration`` > 0)."""
+    s = t / duration
+    b, db, ddb = _bezier(s)
+    for i in range(2):
+        d = p1[i] - p0[i]
+        pos[i] = p0[i] + d * b
+        vel[i] = d * db / duration
+        acc[i] = d * ddb / duration**2
+    top = p0[2] + height
+    if s < 0.5:
+        bz, dbz, ddbz = _bezier(2.0 * s)
+        lo, dz = p0[2], top - p0[2]
+    else:
+        bz, dbz, ddbz = _bezier(2.0 * s - 1.0)
+        lo, dz = top, p1[2] - top
+    pos[2] = lo + dz * bz
+    vel[2] = dz * dbz * 2.0 / duration
+    acc[2] = dz * ddbz * 4.0 / duration**2
 
 
 def swing_state(
@@ -32,25 +56,9 @@ def swing_state(
     """
     if duration <= 0.0:
         raise ValueError("swing duration must be positive")
-    s = t / duration
-    b, db, ddb = _bezier(s)
-    pos = np.empty(3)
-    vel = np.empty(3)
-    acc = np.empty(3)
-    d = p1[:2] - p0[:2]
-    pos[:2] = p0[:2] + d * b
-    vel[:2] = d * db / duration
-    acc[:2] = d * ddb / duration**2
-    top = p0[2] + height
-    if s < 0.5:
-        bz, dbz, ddbz = _bezier(2.0 * s)
-        lo, dz = p0[2], top - p0[2]
-    else:
-        bz, dbz, ddbz = _bezier(2.0 * s - 1.0)
-        lo, dz = top, p1[2] - top
-    pos[2] = lo + dz * bz
-    vel[2] = dz * dbz * 2.0 / duration
-    acc[2] = dz * ddbz * 4.0 / duration**2
+    pos, vel, acc = np.empty(3), np.empty(3), np.empty(3)
+    swing_curve(np.asarray(p0, dtype=float), np.asarray(p1, dtype=float), float(height),
+                float(duration), float(t), pos, vel, acc)
     return pos, vel, acc
 
 

@@ -11,6 +11,13 @@
   trotting the legs move the Mini Cheetah's CoM about 6 mm back on average (legs are
   more than half its mass), so moments planned about the nominal point are off by
   ``6 mm x m g`` = 0.5 N m of pitch.
+- :meth:`WholeBody.leg_mass`: per leg the joints' block of the joint-space mass matrix.
+
+All three run every control tick, so they are numba kernels over the four leg chains
+(:func:`_links`), fed with the numbers of the robot's Pinocchio model (joint placements,
+axes, link masses, CoMs and inertias, fixed links merged as Pinocchio merges them, and its
+gravity); the tests check them against Pinocchio's ``centerOfMass``,
+``computeGeneralizedGravity`` and ``crba`` to 1e-12.
 The MPC's rigid body takes the inertia the base really shows when the legs are
 torque-controlled (:func:`quadretarget.robots.inertia.articulated_inertia`), to go with the
 measured CoM above.
@@ -20,14 +27,138 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
+
+from quadretarget.control.small3 import leg_chain, mv
+from quadretarget.errors import QuadretargetError
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
+@numba.njit(cache=True, fastmath=False)
+def _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom):  # pragma: no cover
+    """Per leg l and joint i (base frame, URDF angles ``sign * q + zero``): its axis
+    ``axes[l, i]``, the CoM ``com[l, i]`` and frame rotation ``frame[l, i]`` of the link
+    rigidly attached to it, and ``dcom[l, j, b]`` = d com[l, b] / d angle_j (j <= b)."""
+    orig = np.empty((3, 3))
+    v = np.empty(3)
+    for leg in range(4):
+        leg_chain(rot, trans, axis, sign, zero, q, leg, orig, axes[leg], frame[leg])
+        for i in range(3):
+            mv(frame[leg, i], lever[3 * leg + i], v)
+            for r in range(3):
+                com[leg, i, r] = orig[i, r] + v[r]
+        for b in range(3):
+            for jj in range(b + 1):
+                a = axes[leg, jj]
+                d0 = com[leg, b, 0] - orig[jj, 0]
+                d1 = com[leg, b, 1] - orig[jj, 1]
+                d2 = com[leg, b, 2] - orig[jj, 2]
+                dcom[leg, jj, b, 0] = a[1] * d2 - a[2] * d1
+                dcom[leg, jj, b, 1] = a[2] * d0 - a[0] * d2
+                dcom[leg, jj, b, 2] = a[0] * d1 - a[1] * d0
+
+
+@numba.njit(cache=True, fastmath=False)
+def _gravity(rot, trans, axis, sign, zero, lever, mass, g_body, q, out):  # pragma: no cover
+    """(12,) project-convention joint torques holding the legs' links against ``g_body``
+    (3,), gravity in the base frame."""
+    axes = np.empty((4, 3, 3))
+    com = np.empty((4, 3, 3))
+    frame = np.empty((4, 3, 3, 3))
+    dcom = np.empty((4, 3, 3, 3))
+    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    for leg in range(4):
+        for j in range(3):
+            g = 0.0
+            for b in range(j, 3):
+                dc = dcom[leg, j, b]
+                g -= mass[3 * leg + b] * (dc[0] * g_body[0] + dc[1] * g_body[1]
+                                          + dc[2] * g_body[2])
+            out[3 * leg + j] = sign[3 * leg + j] * g
+
+
+@numba.njit(cache=True, fastmath=False)
+def _mass(rot, trans, axis, sign, zero, lever, mass, inertia, armature, q,
+          out):  # pragma: no cover
+    """(4, 3, 3) per leg its joints' block of the joint-space mass matrix, project
+    convention, rotor ``armature`` (12,) on the diagonal."""
+    axes = np.empty((4, 3, 3))
+    com = np.empty((4, 3, 3))
+    frame = np.empty((4, 3, 3, 3))
+    dcom = np.empty((4, 3, 3, 3))
+    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    u = np.empty((3, 3))  # u[j] = F_b^T a_j, the axes in link b's frame
+    Iu = np.empty((3, 3))
+    for leg in range(4):
+        for r in range(3):
+            for k in range(3):
+                out[leg, r, k] = 0.0
+        for b in range(3):
+            ib = 3 * leg + b
+            F = frame[leg, b]
+            I = inertia[ib]
+            for j in range(b + 1):
+                a = axes[leg, j]
+                for r in range(3):
+                    u[j, r] = F[0, r] * a[0] + F[1, r] * a[1] + F[2, r] * a[2]
+                mv(I, u[j], Iu[j])
+            for j in range(b + 1):
+                dj = dcom[leg, j, b]
+                for k in range(j, b + 1):
+                    dk = dcom[leg, k, b]
+                    out[leg, j, k] += (mass[ib] * (dj[0] * dk[0] + dj[1] * dk[1] + dj[2] * dk[2])
+                                       + (u[j, 0] * Iu[k, 0] + u[j, 1] * Iu[k, 1]
+                                          + u[j, 2] * Iu[k, 2]))
+        for j in range(3):
+            for k in range(j, 3):
+                m = out[leg, j, k] * (sign[3 * leg + j] * sign[3 * leg + k])
+                out[leg, j, k] = m
+                out[leg, k, j] = m
+            out[leg, j, j] += armature[3 * leg + j]
+
+
+@numba.njit(cache=True, fastmath=False)
+def _com(rot, trans, axis, sign, zero, lever, mass, base_mass, base_lever, q, qd,
+         out):  # pragma: no cover
+    """Base frame: ``out[0]`` the whole-body CoM relative to the base origin, ``out[1]``
+    its velocity relative to the base from the joint velocities ``qd`` (12,)."""
+    axes = np.empty((4, 3, 3))
+    com = np.empty((4, 3, 3))
+    frame = np.empty((4, 3, 3, 3))
+    dcom = np.empty((4, 3, 3, 3))
+    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    total = base_mass
+    c = np.empty(3)
+    v = np.zeros(3)
+    for r in range(3):
+        c[r] = base_mass * base_lever[r]
+    for leg in range(4):
+        for b in range(3):
+            ib = 3 * leg + b
+            m = mass[ib]
+            total += m
+            for r in range(3):
+                c[r] += m * com[leg, b, r]
+            for j in range(b + 1):
+                s = m * sign[3 * leg + j] * qd[3 * leg + j]
+                for r in range(3):
+                    v[r] += s * dcom[leg, j, b, r]
+    for r in range(3):
+        out[0, r] = c[r] / total
+        out[1, r] = v[r] / total
+
+
 class WholeBody:
-    """Pinocchio model of ``robot`` with a free-flyer base (project joint convention)."""
+    """Pinocchio model of ``robot`` with a free-flyer base (project joint convention) and
+    the four leg chains' numbers for the per-tick kernels.
+
+    Pinocchio's model (``model``, ``data``; ``iq``/``iv`` the joints' configuration and
+    velocity indices, ``continuous`` the joints that hold (cos, sin)) is what the kernels'
+    numbers are read from and what the tests check them against.
+    """
 
     def __init__(self, robot: Robot) -> None:
         import pinocchio as pin
@@ -37,47 +168,74 @@ class WholeBody:
         self.model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
         self.data = self.model.createData()
         ids = [self.model.getJointId(n) for n in robot.joint_names]
+        if self.model.njoints != 2 + len(ids) or sorted(ids) != list(range(2, self.model.njoints)):
+            raise QuadretargetError(
+                f"{robot.name}: the whole-body model needs exactly the free-flyer base and the"
+                f" 12 leg joints (Pinocchio has {self.model.njoints - 1} joints)")
         self.iq = np.array([self.model.idx_qs[j] for j in ids])
         self.iv = np.array([self.model.idx_vs[j] for j in ids])
         # continuous joints hold (cos, sin) in q
         self.continuous = np.array([self.model.nqs[j] == 2 for j in ids])
         self.sign = np.asarray(robot.joint_sign, dtype=float)
-        self.q = pin.neutral(self.model)
-        self.v = np.zeros(self.model.nv)
-        self.armature = np.asarray(robot.armature, dtype=float)
+        self.armature = np.ascontiguousarray(robot.armature, dtype=float)
+        # the kernels' numbers: the leg chains (robot.legs: this model's joint
+        # placements), per joint (project order) its link's mass, CoM and inertia about
+        # it in the joint's frame, the base's, and gravity
+        c = np.ascontiguousarray
+        self._rot = c(np.stack([leg.rot for leg in robot.legs]), float)
+        self._trans = c(np.stack([leg.trans for leg in robot.legs]), float)
+        # the axes exactly as Pinocchio turns the joints: the angular part of each joint's
+        # motion subspace (robot.legs holds them by finite differences, to ~1e-10)
+        pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
+        self._axis = c([np.asarray(self.data.joints[j].S).reshape(6)[3:6] for j in ids],
+                       float).reshape(4, 3, 3)
+        self._zero = c(robot.joint_zero, float)
+        inert = [self.model.inertias[j] for j in ids]
+        self._mass = c([i.mass for i in inert], float)
+        self._lever = c([i.lever for i in inert], float)
+        self._inertia = c([i.inertia for i in inert], float)
+        base = self.model.inertias[1]
+        self._base_mass = float(base.mass)
+        self._base_lever = c(base.lever, float)
+        self.gravity = np.array(self.model.gravity.linear, dtype=float)  # world, m/s^2
+        self._c = np.empty((2, 3))
 
-    def _set_q(self, R: np.ndarray, q12: np.ndarray, base_pos: np.ndarray | None = None) -> None:
+    def configuration(
+        self, R: np.ndarray, q12: np.ndarray, base_pos: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Pinocchio's configuration vector for base orientation ``R`` (3,3), joints ``q12``
+        (12,) project convention and base origin ``base_pos`` (3,; None: 0)."""
         pin = self._pin
+        q = pin.neutral(self.model)
         quat = pin.Quaternion(np.asarray(R, dtype=float))
         quat.normalize()
         if base_pos is not None:
-            self.q[0:3] = base_pos
-        self.q[3:7] = quat.coeffs()  # x, y, z, w
+            q[0:3] = base_pos
+        q[3:7] = quat.coeffs()  # x, y, z, w
         qu = np.asarray(self.robot.to_urdf(q12), dtype=float)
         c = self.continuous
-        self.q[self.iq[~c]] = qu[~c]
-        self.q[self.iq[c]] = np.cos(qu[c])
-        self.q[self.iq[c] + 1] = np.sin(qu[c])
+        q[self.iq[~c]] = qu[~c]
+        q[self.iq[c]] = np.cos(qu[c])
+        q[self.iq[c] + 1] = np.sin(qu[c])
+        return q
 
     def leg_gravity(self, R: np.ndarray, q12: np.ndarray) -> np.ndarray:
-        """(12,) N m joint torques holding the legs' links, project convention."""
-        self._set_q(R, q12)
-        g = self._pin.computeGeneralizedGravity(self.model, self.data, self.q)
-        return self.sign * g[self.iv]
+        """(12,) N m joint torques holding the legs' links, project convention, base
+        orientation ``R`` (3,3) body->world."""
+        g_body = np.asarray(R, dtype=float).T @ self.gravity
+        out = np.empty(12)
+        _gravity(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
+                 self._mass, g_body, np.ascontiguousarray(q12, dtype=float), out)
+        return out
 
     def leg_mass(self, q12: np.ndarray) -> np.ndarray:
         """(4, 3, 3) kg m^2: per leg its joints' block of the joint-space mass matrix
         (rotor armature on the diagonal), project convention: the inertia a leg's own
         joint torques accelerate while the base is held still (swing feed-forward)."""
-        self._set_q(np.eye(3), q12)
-        m = self._pin.crba(self.model, self.data, self.q)
         out = np.empty((4, 3, 3))
-        for leg in range(4):
-            iv = self.iv[3 * leg : 3 * leg + 3]
-            blk = m[np.ix_(iv, iv)]
-            blk = np.triu(blk) + np.triu(blk, 1).T  # crba fills the upper triangle
-            sg = self.sign[3 * leg : 3 * leg + 3]
-            out[leg] = sg[:, None] * blk * sg[None, :] + np.diag(self.armature[3 * leg : 3 * leg + 3])
+        _mass(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
+              self._mass, self._inertia, self.armature, np.ascontiguousarray(q12, dtype=float),
+              out)
         return out
 
     def com(
@@ -90,10 +248,17 @@ class WholeBody:
         of the base origin; omega (3,) body-frame angular velocity; q12, qd12 (12,) joint
         angles and velocities, project convention.
         """
-        self._set_q(R, q12, base_pos)
+        out = self._c
+        _com(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
+             self._mass, self._base_mass, self._base_lever,
+             np.ascontiguousarray(q12, dtype=float), np.ascontiguousarray(qd12, dtype=float),
+             out)
         Rm = np.asarray(R, dtype=float)
-        self.v[0:3] = Rm.T @ np.asarray(base_vel, dtype=float)  # free flyer: local frame
-        self.v[3:6] = omega
-        self.v[self.iv] = self.sign * np.asarray(qd12, dtype=float)
-        self._pin.centerOfMass(self.model, self.data, self.q, self.v)
-        return self.data.com[0].copy(), self.data.vcom[0].copy()
+        w = np.asarray(omega, dtype=float)
+        c = out[0]
+        # base-frame velocity of the CoM: the base's own, omega x c, the legs' motion
+        v = Rm.T @ np.asarray(base_vel, dtype=float)
+        v[0] += w[1] * c[2] - w[2] * c[1] + out[1, 0]
+        v[1] += w[2] * c[0] - w[0] * c[2] + out[1, 1]
+        v[2] += w[0] * c[1] - w[1] * c[0] + out[1, 2]
+        return np.asarray(base_pos, dtype=float) + Rm @ c, Rm @ v

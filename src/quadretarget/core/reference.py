@@ -14,11 +14,12 @@ on the ground has z = robot.foot_radius.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 
-from quadretarget.core import csv_format
+from quadretarget.core import csv_format, reftable
 from quadretarget.core.schedule import ContactSchedule
 from quadretarget.core.state import NX, leg_coordinates, pack
 from quadretarget.errors import QuadretargetError
@@ -119,13 +120,25 @@ class Reference:
             out[name] = (1 - ww) * a[i0] + ww * a[i0 + 1]
         return out
 
+    @cached_property
+    def table(self) -> tuple[float, float, np.ndarray, np.ndarray, np.ndarray]:
+        """``(time0, dt, table, end, contacts)``: this reference for numba kernels
+        (:mod:`quadretarget.core.reftable`), built on first use."""
+        return reftable.reference_table(self)
+
     def state24_at(self, t: np.ndarray | float) -> np.ndarray:
         """HKD state reference [..., 24] at time(s) t.
 
         Layout :mod:`quadretarget.core.state`: a swinging leg holds its joint angles, a stance
         leg its world foot position (pos + foot_rel), as the contact schedule says at t.
+        A single time is sampled by index in one kernel (:func:`reftable.state24`, the
+        same arithmetic as :meth:`interp` and ``contact_at``).
         """
         scalar = np.ndim(t) == 0
+        if scalar:
+            out = np.empty(NX)
+            reftable.state24(float(t), *self.table, out)
+            return out
         r = self.interp(t)
         c = self.contact_at(np.atleast_1d(t))
         feet = r["pos"][:, None, :] + r["foot_rel"]

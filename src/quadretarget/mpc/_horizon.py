@@ -3,8 +3,7 @@
 They do what :class:`~quadretarget.mpc.controller.HKDMPC` describes in numpy terms
 (``node_contacts``, ``reference_states``, the parameter layout of
 :mod:`quadretarget.hkd.layout`), in one call each, with the same arithmetic (no fastmath):
-the reference interpolation ``(1 - w) a[i0] + w a[i0 + 1]`` and the phase lookup
-``searchsorted(end, t, side="right")`` clamped to the phases, as
+the reference interpolation and phase lookup of :mod:`quadretarget.core.reftable`, as
 :meth:`quadretarget.reference.Reference.interp` and ``contact_at`` do.
 """
 
@@ -13,14 +12,12 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from quadretarget.core.state import BODY, LEGS_0, N_LEGS, NX, POS_0
+from quadretarget.core.reftable import TABLE_FOOT0, TABLE_JOINT0
+from quadretarget.core.reftable import interp_row as _interp_row
+from quadretarget.core.reftable import phase as _phase
+from quadretarget.core.state import BODY, LEGS_0, NX, POS_0
 from quadretarget.hkd import layout as L
 
-# columns of the reference table (HKDMPC.reference): the body part of the state
-# [eul, pos, omega, vel], then the joint angles (12), then foot minus CoM (12), per leg
-TABLE_JOINT0 = LEGS_0
-TABLE_FOOT0 = LEGS_0 + 3 * N_LEGS
-TABLE_COLS = TABLE_FOOT0 + 3 * N_LEGS
 # columns of the weight table (HKDMPC's model): body state weights (12), the per-axis leg
 # weight of a swinging leg's joints (3) and of a standing leg's foot (3); row 0 running
 # nodes, row 1 the terminal node
@@ -42,34 +39,6 @@ _CP0 = L.R_CPREV.start
 _CN0 = L.R_CNEXT.start
 _SIG0 = L.R_SIGMA.start
 _LAM0 = L.R_LAM.start
-
-
-@njit(cache=True)
-def _phase(end, t):
-    """Index of the phase holding t (``searchsorted(end, t, 'right')`` clamped)."""
-    i = np.searchsorted(end, t, side="right")
-    if i > len(end) - 1:
-        i = len(end) - 1
-    return i
-
-
-@njit(cache=True)
-def _interp_row(t, time0, rdt, table, out):
-    """out = reference row at t: (1 - w) table[i0] + w table[i0 + 1], clamped."""
-    nt = table.shape[0]
-    s = (t - time0) / rdt
-    if s < 0.0:
-        s = 0.0
-    elif s > nt - 1.0:
-        s = nt - 1.0
-    i0 = int(np.floor(s))
-    if i0 > nt - 2:
-        i0 = nt - 2
-    w = s - i0
-    r0 = table[i0]
-    r1 = table[i0 + 1]
-    for i in range(table.shape[1]):
-        out[i] = (1 - w) * r0[i] + w * r1[i]
 
 
 @njit(cache=True)

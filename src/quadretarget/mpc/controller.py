@@ -222,16 +222,8 @@ class HKDMPC:
     @reference.setter
     def reference(self, ref: Reference) -> None:
         self._reference = ref
-        n = len(ref.time)
-        # rows [eul, pos, omega, vel, joint (12), foot_rel (12)] for the horizon kernel
-        table = np.ascontiguousarray(np.concatenate(
-            [pack(ref.eul, ref.pos, ref.omega, ref.vel, ref.joint), ref.foot_rel.reshape(n, 12)],
-            axis=1), dtype=float)
-        self._ref_args = (
-            float(ref.time[0]), float(ref.dt), table,
-            np.ascontiguousarray(ref.schedule.end, dtype=float),
-            np.ascontiguousarray(ref.schedule.contacts, dtype=np.bool_),
-        )
+        # the table of the horizon kernel (core.reftable), shared with the reference
+        self._ref_args = ref.table
 
     # -- public helpers ----------------------------------------------------------------------
     def contact_at(self, t: float) -> np.ndarray:
