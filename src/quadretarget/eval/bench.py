@@ -1,15 +1,15 @@
 """``quadretarget bench solver|loop``: the benchmarks, one subcommand each.
 
 ``bench solver`` times MPC replans (:mod:`quadretarget.mpc.bench`); ``bench loop`` the
-closed loop part by part (:mod:`quadretarget.runtime.bench`).
+closed loop part by part (:mod:`quadretarget.eval.loop_bench`).
 """
 
 from __future__ import annotations
 
 import argparse
 
+from quadretarget.eval import loop_bench
 from quadretarget.mpc import bench as solver_bench
-from quadretarget.runtime import bench as loop_bench
 
 BENCHES = {
     "solver": (solver_bench, "MPC replan timing (median / p90 / max ms per replan)"),

@@ -76,6 +76,10 @@ class _Recorder:
         self.n += 1
 
     def arrays(self) -> dict[str, np.ndarray]:
+        """The ticks recorded: the arrays themselves when the run filled them (no copy
+        of a long run's log), else copies of their first ``n`` rows."""
+        if self.n == len(self.a["time"]):
+            return dict(self.a)
         return {k: v[: self.n].copy() for k, v in self.a.items()}
 
 

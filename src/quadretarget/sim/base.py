@@ -38,11 +38,12 @@ import abc
 import dataclasses
 from typing import TYPE_CHECKING, Literal
 
+import numba
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim.params import check_payload
-from quadretarget.spatial import eul_from_rot, quat_from_eul, rot_from_quat
+from quadretarget.spatial import quat_from_eul
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
@@ -57,7 +58,8 @@ class SimulationError(QuadretargetError):
 
 @dataclasses.dataclass(frozen=True)
 class SimState:
-    """Ground-truth state read from a simulator after a step (all arrays float64 copies).
+    """Ground-truth state read from a simulator after a step (all arrays float64, its own:
+    nothing the engine changes later).
 
     Attributes:
       time: simulated time, s.
@@ -89,6 +91,50 @@ class SimState:
     foot_contact: np.ndarray
     body_contact: bool
     tau: np.ndarray
+
+
+# --------------------------------------------------------------------------- state
+
+# the layout of the buffer a SimState's arrays view
+_POS, _QUAT, _EUL, _ROT = slice(0, 3), slice(3, 7), slice(7, 10), slice(10, 19)
+_VEL, _OMEGA, _Q, _QD, _FEET = (slice(19, 22), slice(22, 25), slice(25, 37), slice(37, 49),
+                                slice(49, 61))
+_STATE_LEN = 61
+
+
+@numba.njit(cache=True, fastmath=False)
+def _fill_state(pos, quat, vel, omega, q_urdf, qd_urdf, feet, sign, zero,
+                out):  # pragma: no cover
+    """``out`` (_STATE_LEN,): the state's numbers in the layout above, from the engine's
+    (URDF joint convention): R from the normalized quaternion as
+    :func:`~quadretarget.spatial.rot_from_quat`, eul from R as ``eul_from_rot``, the
+    joints in the project convention (``sign * (q - zero)``, ``sign * qd``)."""
+    for i in range(3):
+        out[i] = pos[i]
+        out[19 + i] = vel[i]
+        out[22 + i] = omega[i]
+    n = np.sqrt(quat[0] * quat[0] + quat[1] * quat[1] + quat[2] * quat[2] + quat[3] * quat[3])
+    w, x, y, z = quat[0] / n, quat[1] / n, quat[2] / n, quat[3] / n
+    for i in range(4):
+        out[3 + i] = quat[i]
+    R = out[10:19]
+    R[0] = 1 - 2 * (y * y + z * z)
+    R[1] = 2 * (x * y - w * z)
+    R[2] = 2 * (x * z + w * y)
+    R[3] = 2 * (x * y + w * z)
+    R[4] = 1 - 2 * (x * x + z * z)
+    R[5] = 2 * (y * z - w * x)
+    R[6] = 2 * (x * z - w * y)
+    R[7] = 2 * (y * z + w * x)
+    R[8] = 1 - 2 * (x * x + y * y)
+    out[7] = np.arctan2(R[3], R[0])
+    out[8] = np.arcsin(max(-1.0, min(1.0, -R[6])))
+    out[9] = np.arctan2(R[7], R[8])
+    for j in range(12):
+        out[25 + j] = sign[j] * (q_urdf[j] - zero[j])
+        out[37 + j] = sign[j] * qd_urdf[j]
+    for i in range(12):
+        out[49 + i] = feet[i]
 
 
 # --------------------------------------------------------------------------- rates
@@ -141,6 +187,8 @@ class Simulator(abc.ABC):
         self._tau = np.zeros(12)
         self._n_steps = 0
         self._closed = False
+        self._sign = np.ascontiguousarray(robot.joint_sign, dtype=float)
+        self._zero = np.ascontiguousarray(robot.joint_zero, dtype=float)
 
     @property
     def time(self) -> float:
@@ -179,22 +227,26 @@ class Simulator(abc.ABC):
             )
 
     def state(self) -> SimState:
-        """The current ground-truth :class:`SimState`."""
+        """The current ground-truth :class:`SimState` (its arrays: views of one fresh
+        buffer, filled by one kernel from the engine's arrays)."""
         self._check_open()
         pos, quat, vel, omega, q_urdf, qd_urdf, feet, fc, bc = self._read()
-        R = rot_from_quat(quat)
-        sign = np.asarray(self.robot.joint_sign, dtype=float)
+        f = np.asarray
+        buf = np.empty(_STATE_LEN)
+        _fill_state(f(pos, dtype=float), f(quat, dtype=float), f(vel, dtype=float),
+                    f(omega, dtype=float), f(q_urdf, dtype=float), f(qd_urdf, dtype=float),
+                    f(feet, dtype=float).reshape(-1), self._sign, self._zero, buf)
         return SimState(
             time=self.time,
-            base_pos=np.array(pos, dtype=float),
-            base_quat=np.array(quat, dtype=float),
-            eul=eul_from_rot(R),
-            R=R,
-            base_vel=np.array(vel, dtype=float),
-            omega=np.array(omega, dtype=float),
-            q=np.asarray(self.robot.to_project(np.asarray(q_urdf, float)), dtype=float),
-            qd=sign * np.asarray(qd_urdf, dtype=float),
-            foot_pos=np.array(feet, dtype=float).reshape(4, 3),
+            base_pos=buf[_POS],
+            base_quat=buf[_QUAT],
+            eul=buf[_EUL],
+            R=buf[_ROT].reshape(3, 3),
+            base_vel=buf[_VEL],
+            omega=buf[_OMEGA],
+            q=buf[_Q],
+            qd=buf[_QD],
+            foot_pos=buf[_FEET].reshape(4, 3),
             foot_contact=np.array(fc, dtype=bool).reshape(4),
             body_contact=bool(bc),
             tau=self._tau.copy(),

@@ -117,26 +117,30 @@ class MujocoSimulator(Simulator):
         as that foot's: some calf meshes (Mini Cheetah) end at the foot sphere."""
         d, info = self.data, self.info
         foot_contact = np.zeros(4, dtype=bool)
+        if d.ncon == 0:
+            return foot_contact, False
+        con = d.contact
+        geom = con.geom
+        floor = info.floor_geom
+        # touching (dist <= 0) contacts with the floor, and the other geom of each
+        keep = (con.dist <= 0.0) & ((geom[:, 0] == floor) | (geom[:, 1] == floor))
+        if not keep.any():
+            return foot_contact, False
+        other = np.where(geom[keep, 0] == floor, geom[keep, 1], geom[keep, 0])
+        legs = self._foot_index[other]
+        foot_contact[legs[legs >= 0]] = True
         body_contact = False
-        zone = FOOT_ZONE * self.robot.foot_radius
-        for i in range(d.ncon):
-            con = d.contact[i]
-            if con.dist > 0.0:
-                continue
-            g1, g2 = con.geom
-            if info.floor_geom not in (g1, g2):
-                continue
-            g = g2 if g1 == info.floor_geom else g1
-            leg = self._foot_index[g]
-            if leg < 0:
-                body = self.model.geom_bodyid[g]
-                near = np.linalg.norm(feet - con.pos, axis=1) <= zone
-                legs = np.flatnonzero(near & (self._calf_bodies == body))
-                if legs.size == 0:
+        if (legs < 0).any():
+            zone = FOOT_ZONE * self.robot.foot_radius
+            pos = con.pos[keep]
+            for i in np.flatnonzero(legs < 0):
+                body = self.model.geom_bodyid[other[i]]
+                near = np.linalg.norm(feet - pos[i], axis=1) <= zone
+                match = np.flatnonzero(near & (self._calf_bodies == body))
+                if match.size == 0:
                     body_contact = True
-                    continue
-                leg = legs[0]
-            foot_contact[leg] = True
+                else:
+                    foot_contact[match[0]] = True
         return foot_contact, body_contact
 
     def total_mass(self) -> float:
@@ -144,8 +148,9 @@ class MujocoSimulator(Simulator):
 
     def _invalid_state(self) -> str:
         d = self.data
+        counts = d.warning.number
         for kind, text in _BAD_WARNINGS:
-            if d.warning[kind].number > 0:
+            if counts[kind] > 0:
                 return text
         if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             return "NaN or inf in qpos/qvel"

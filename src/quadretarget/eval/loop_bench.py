@@ -20,8 +20,6 @@ import json
 import os
 import time
 
-from quadretarget.errors import QuadretargetError
-
 DEFAULT_DURATION = 20.0  # s, the demo's
 
 
@@ -32,6 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sim", choices=("mujoco", "pybullet"), default="mujoco")
     parser.add_argument("--preset", default="control_default", metavar="NAME",
                         help="closed-loop preset (control gains, MPC preset name)")
+    parser.add_argument("--latency", type=float, default=None, metavar="S",
+                        help="fixed policy lag instead of each solve's measured time (the"
+                             " demo's default); a fixed lag makes the run independent of the"
+                             " machine's load")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
 
 
@@ -55,26 +57,28 @@ def peak_rss_mb() -> float:
 
 
 def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
-               preset: str = "control_default", launch: float | None = None) -> dict:
-    """One timed closed-loop run; ``launch``: ``time.perf_counter()`` at the process's
-    launch (None: :func:`process_age`)."""
+               preset: str = "control_default", latency: float | None = None,
+               launch: float | None = None) -> dict:
+    """One timed closed-loop run; ``latency``: fixed policy lag, s (None: measured);
+    ``launch``: ``time.perf_counter()`` at the process's launch (None: :func:`process_age`)."""
     import numpy as np
 
     from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.checks import check_duration, check_latency
     from quadretarget.eval.demo import DEMO_GAIT, DEMO_ROBOT, DEMO_SPEED, DEMO_TAIL
     from quadretarget.reference.gait import make_gait
     from quadretarget.robots import get_robot
     from quadretarget.runtime import experiment
     from quadretarget.runtime.observers import TICK_PARTS, TickTimer
 
-    if not (np.isfinite(duration) and duration > 0):
-        raise QuadretargetError(f"--duration must be a positive number of seconds, got {duration}")
+    check_duration(duration)
+    check_latency(latency)
     robot = get_robot(DEMO_ROBOT)
     settings = load_control_settings(preset)
     reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=duration + DEMO_TAIL)
     timer = TickTimer()
     log = experiment.run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
-                         observers=[timer])
+                         latency=latency, observers=[timer])
     ms = timer.ms[: timer.n]
     track = ms[timer.n_stand:]
     tenth = max(1, len(track) // 10)
@@ -91,7 +95,7 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     first_tick_s = (float(timer.first_tick - launch) if launch is not None else float("nan"))
     return {
         "robot": robot.name, "reference": f"built-in {DEMO_GAIT} {DEMO_SPEED} m/s",
-        "sim": sim_kind, "duration_s": float(duration), "ticks": int(timer.n),
+        "sim": sim_kind, "duration_s": float(duration), "latency_s": latency, "ticks": int(timer.n),
         "stand_ticks": int(timer.n_stand), "fell": bool(log.fell),
         "survived_s": float(log.survived_s), "wall_s": round(float(log.wall_s), 3),
         "realtime_factor": round(float(log.sim_s / log.wall_s), 3),
@@ -106,11 +110,12 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
 
 
 def run(args: argparse.Namespace) -> int:
-    out = bench_loop(args.duration, args.sim, args.preset)
+    out = bench_loop(args.duration, args.sim, args.preset, args.latency)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
-    print(f"{out['robot']}, {out['reference']}, {out['sim']}: {out['duration_s']:g} s tracked"
+    lag = "measured lag" if out["latency_s"] is None else f"lag {out['latency_s']:g} s"
+    print(f"{out['robot']}, {out['reference']}, {out['sim']}, {lag}: {out['duration_s']:g} s tracked"
           f" ({out['ticks']} ticks, {out['stand_ticks']} of them standing up)"
           + (f", fell at {out['survived_s']:.2f} s" if out["fell"] else ""))
     print(f"  real-time factor {out['realtime_factor']:.2f} ({out['wall_s']:.2f} s wall)")
