@@ -171,6 +171,34 @@ def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
         tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
 
 
+@numba.njit(cache=True, fastmath=False)
+def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: no cover
+    """A swing's target ``out`` (3,) world m: the moving average of the leg's MPC
+    footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,), its
+    lift-off point ``p0`` where not finite; height ``touchdown_z``); ``n`` written so far
+    this swing, ``restart``: the buffer then holds this one only. Returns the new count."""
+    target = np.empty(3)
+    finite = True
+    for i in range(3):
+        finite = finite and np.isfinite(foothold[i])
+    for i in range(3):
+        target[i] = foothold[i] if finite else p0[i]
+    target[2] = touchdown_z
+    if restart or n == 0:
+        for k in range(buf.shape[0]):
+            buf[k] = target
+        n = 1
+    else:
+        buf[n % buf.shape[0]] = target
+        n += 1
+    for i in range(3):
+        acc = 0.0
+        for k in range(buf.shape[0]):
+            acc += buf[k, i]
+        out[i] = acc / buf.shape[0]
+    return n
+
+
 class LowLevelModel:
     """The low level's fixed description: robot, settings, mass-scaled gains, kinematics.
 
@@ -294,15 +322,12 @@ class LowLevelModel:
         swing curve at ``t``, toward the averaged MPC foothold (recorded in
         ``data.last_swing_target``)."""
         restart = data.fh_n[leg] == 0 or t <= data.t0[leg] + 1e-12
-        target = np.array(plan.footholds[leg], dtype=float)
-        if not np.all(np.isfinite(target)):
-            target = data.p0[leg].copy()
-        target[2] = self.touchdown_z
-        p1 = data.foothold(leg, target, restart)
-        data.last_swing_target[leg] = p1
+        data.fh_n[leg] = _swing_target(
+            np.asarray(plan.footholds[leg], dtype=float), data.p0[leg], self.touchdown_z,
+            data.fh_buf[leg], int(data.fh_n[leg]), restart, data.last_swing_target[leg])
         duration = max(data.t1[leg] - data.t0[leg], self.settings.control_dt)
-        swing_curve(data.p0[leg], p1, self.settings.swing.height, duration, t - data.t0[leg],
-                    out[0], out[1], out[2])
+        swing_curve(data.p0[leg], data.last_swing_target[leg], self.settings.swing.height,
+                    duration, t - data.t0[leg], out[0], out[1], out[2])
 
 
 class LowLevelData:
@@ -313,8 +338,9 @@ class LowLevelData:
     l: ``swinging[l]`` in a swing now; ``p0[l]`` (3,) world lift-off foot position, m;
     ``t0[l]``, ``t1[l]`` s its lift-off time and scheduled touchdown (``-inf``: none yet);
     ``fh_buf[l]`` (n_average, 3) the last MPC footholds, world m, ``fh_n[l]`` how many were
-    written this swing; ``last_swing_target`` (4, 3) world m, the averaged foothold the
-    curve last aimed at (NaN before a leg's first swing).
+    written this swing (their average: :func:`_swing_target`); ``last_swing_target``
+    (4, 3) world m, the averaged foothold the curve last aimed at (NaN before a leg's
+    first swing).
     """
 
     def __init__(self, n_average: int) -> None:
@@ -377,19 +403,6 @@ class LowLevelData:
         if not swing:
             self.swinging[leg] = bool(self.swinging[leg] and not stance)
         return swing
-
-    def foothold(self, leg: int, target: np.ndarray, restart: bool) -> np.ndarray:
-        """(3,) the moving average of leg ``leg``'s MPC footholds with ``target`` (3,) added
-        (``restart``: the buffer holds ``target`` only)."""
-        buf = self.fh_buf[leg]
-        if restart or self.fh_n[leg] == 0:
-            buf[:] = target
-            self.fh_n[leg] = 1
-        else:
-            buf[self.fh_n[leg] % len(buf)] = target
-            self.fh_n[leg] += 1
-        return buf.mean(axis=0)
-
 
 def safe_torque(tau: np.ndarray, limits: np.ndarray, qd: np.ndarray,
                 damping: float) -> np.ndarray:

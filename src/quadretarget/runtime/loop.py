@@ -17,6 +17,7 @@ Reference time ``t = 0`` is the first MPC tick; the stand-up runs at negative ti
 
 from __future__ import annotations
 
+import math
 import time as _time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
@@ -27,7 +28,7 @@ from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog
-from quadretarget.core.state import EUL_0, NX, VEL, YAW
+from quadretarget.core.state import EUL_0, NX, VEL_0, YAW
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
@@ -163,10 +164,13 @@ class Runner:
         """bias += (v_ref - v) dt / time, forward and left in the reference's heading."""
         vi = self.settings.velocity_integral
         yaw = float(ref_x[EUL_0 + YAW])
-        c, s = np.cos(yaw), np.sin(yaw)
-        e = ref_x[VEL][:2] - vel[:2]
-        err = np.array([c * e[0] + s * e[1], -s * e[0] + c * e[1]])
-        self.vbias = np.clip(self.vbias + err * (self.dt / vi.time), -vi.max, vi.max)
+        c, s = math.cos(yaw), math.sin(yaw)
+        e0 = float(ref_x[VEL_0]) - float(vel[0])
+        e1 = float(ref_x[VEL_0 + 1]) - float(vel[1])
+        k = self.dt / vi.time
+        b = self.vbias
+        self.vbias = np.array([min(max(b[0] + (c * e0 + s * e1) * k, -vi.max), vi.max),
+                               min(max(b[1] + (-s * e0 + c * e1) * k, -vi.max), vi.max)])
 
     def _track(self, i: int, state: SimState, rec: _Recorder) -> tuple[np.ndarray | None, str]:
         """Tracking tick ``i``: (torque, fall reason); torque None if the run must stop."""

@@ -137,6 +137,19 @@ def _fill_state(pos, quat, vel, omega, q_urdf, qd_urdf, feet, sign, zero,
         out[49 + i] = feet[i]
 
 
+@numba.njit(cache=True, fastmath=False)
+def _clip_torque(tau, limits, sign, clipped, tau_urdf):  # pragma: no cover
+    """``clipped`` = ``tau`` (12,) clipped to +-``limits``, ``tau_urdf`` = ``sign *
+    clipped``; False (nothing written) if ``tau`` holds NaN or inf."""
+    for j in range(12):
+        if not np.isfinite(tau[j]):
+            return False
+    for j in range(12):
+        clipped[j] = min(max(tau[j], -limits[j]), limits[j])
+        tau_urdf[j] = sign[j] * clipped[j]
+    return True
+
+
 # --------------------------------------------------------------------------- rates
 
 
@@ -212,12 +225,16 @@ class Simulator(abc.ABC):
     def step(self, tau: np.ndarray) -> None:
         """Apply joint torques ``tau`` (12,) N m, project convention, clipped to
         ``robot.torque_limits``, for ``control_dt`` (``n_substeps`` physics steps)."""
-        tau = _vector(tau, 12, "tau")
+        a = np.asarray(tau, dtype=float)
+        if a.shape != (12,):
+            raise QuadretargetError(f"tau must have shape (12,), got {a.shape}")
         self._check_open()
-        tau = np.clip(tau, -self.torque_limits, self.torque_limits)
-        self._tau = tau
-        # project -> URDF convention: torques map with the joint sign, like velocities
-        tau_urdf = np.asarray(self.robot.joint_sign, dtype=float) * tau
+        clipped, tau_urdf = np.empty(12), np.empty(12)
+        # clipped to the limits, then project -> URDF convention: torques map with the
+        # joint sign, like velocities
+        if not _clip_torque(a, self.torque_limits, self._sign, clipped, tau_urdf):
+            raise QuadretargetError("tau contains NaN or inf")
+        self._tau = clipped
         self._step(tau_urdf)
         self._n_steps += 1
         problem = self._invalid_state()

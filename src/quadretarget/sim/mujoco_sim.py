@@ -12,6 +12,7 @@ from __future__ import annotations
 import os
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
@@ -34,6 +35,37 @@ _BAD_WARNINGS = (
     (mujoco.mjtWarning.mjWARN_BADQVEL, "bad qvel"),
     (mujoco.mjtWarning.mjWARN_BADQACC, "bad qacc (instability)"),
 )
+
+
+@numba.njit(cache=True)
+def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
+              foot_contact):  # pragma: no cover
+    """:meth:`MujocoSimulator._contacts` over MuJoCo's contact arrays (``dist`` (n,),
+    ``geom`` (n, 2), ``pos`` (n, 3)): sets ``foot_contact`` (4,), returns whether a
+    non-foot body touches the floor."""
+    body_contact = False
+    for i in range(dist.shape[0]):
+        if dist[i] > 0.0:
+            continue
+        g1, g2 = geom[i, 0], geom[i, 1]
+        if g1 != floor and g2 != floor:
+            continue
+        g = g2 if g1 == floor else g1
+        leg = foot_index[g]
+        if leg < 0:
+            leg = -1
+            for k in range(4):
+                d0 = feet[k, 0] - pos[i, 0]
+                d1 = feet[k, 1] - pos[i, 1]
+                d2 = feet[k, 2] - pos[i, 2]
+                if np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= zone and calf_bodies[k] == geom_body[g]:
+                    leg = k
+                    break
+            if leg < 0:
+                body_contact = True
+                continue
+        foot_contact[leg] = True
+    return body_contact
 
 
 class MujocoSimulator(Simulator):
@@ -115,33 +147,15 @@ class MujocoSimulator(Simulator):
         """Foot contacts (4,) and whether a non-foot body touches the floor. A contact of a
         foot's parent link (the calf) within FOOT_ZONE foot radii of the foot centre counts
         as that foot's: some calf meshes (Mini Cheetah) end at the foot sphere."""
-        d, info = self.data, self.info
+        d = self.data
         foot_contact = np.zeros(4, dtype=bool)
         if d.ncon == 0:
             return foot_contact, False
         con = d.contact
-        geom = con.geom
-        floor = info.floor_geom
-        # touching (dist <= 0) contacts with the floor, and the other geom of each
-        keep = (con.dist <= 0.0) & ((geom[:, 0] == floor) | (geom[:, 1] == floor))
-        if not keep.any():
-            return foot_contact, False
-        other = np.where(geom[keep, 0] == floor, geom[keep, 1], geom[keep, 0])
-        legs = self._foot_index[other]
-        foot_contact[legs[legs >= 0]] = True
-        body_contact = False
-        if (legs < 0).any():
-            zone = FOOT_ZONE * self.robot.foot_radius
-            pos = con.pos[keep]
-            for i in np.flatnonzero(legs < 0):
-                body = self.model.geom_bodyid[other[i]]
-                near = np.linalg.norm(feet - pos[i], axis=1) <= zone
-                match = np.flatnonzero(near & (self._calf_bodies == body))
-                if match.size == 0:
-                    body_contact = True
-                else:
-                    foot_contact[match[0]] = True
-        return foot_contact, body_contact
+        body = _contacts(con.dist, con.geom, con.pos, self.info.floor_geom, self._foot_index,
+                         self.model.geom_bodyid, self._calf_bodies, np.asarray(feet, dtype=float),
+                         FOOT_ZONE * self.robot.foot_radius, foot_contact)
+        return foot_contact, bool(body)
 
     def total_mass(self) -> float:
         return float(self.model.body_mass.sum())
