@@ -21,7 +21,8 @@ def test_bench_loop_json_keys(capsys):
     assert parts["total"] > 0 and all(parts[p] >= 0 for p in ("sim", "state", "mpc", "log"))
     assert abs(sum(parts[p] for p in TICK_PARTS[:-1]) - parts["total"]) < 1e-3
     assert out["realtime_factor"] > 0 and out["peak_rss_mb"] > 0
-    assert 0 < out["first_tick_s"] < 60 and len(out["load_average"]) == 3
+    # from this (pytest's) process's launch: more than building the loop took
+    assert out["first_tick_s"] > 0 and len(out["load_average"]) == 3
     assert out["ticks"] == out["stand_ticks"] + 150
 
 

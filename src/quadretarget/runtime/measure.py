@@ -8,12 +8,12 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 
 from quadretarget.core import state as S
 from quadretarget.core.measure import measured_state
 from quadretarget.robots.kinematics import foot_positions
-from quadretarget.spatial import wrap_to_pi
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.wholebody import WholeBody
@@ -80,11 +80,35 @@ def plan_feedback(
     where the plan has no gains."""
     if plan.gains is None:
         return None
-    k = plan.at(t)
-    x = S.pack_body(state.eul, com, state.omega, vel)
-    err = x - plan_state_at(plan, t)[S.BODY]
-    err[S.EUL_0 + S.YAW] = wrap_to_pi(err[S.EUL_0 + S.YAW])
-    return (plan.gains[k] @ err).reshape(S.N_LEGS, 3)
+    out = np.empty((S.N_LEGS, 3))
+    _plan_feedback(plan.gains[plan.at(t)], plan.states, float(plan.t0), float(plan.dt), t,
+                   state.eul, com, state.omega, vel, out)
+    return out
+
+
+@numba.njit(cache=True, fastmath=False)
+def _plan_feedback(gain, states, t0, dt, t, eul, com, omega, vel, out):  # pragma: no cover
+    """:func:`plan_feedback` into ``out`` (4, 3): ``gain`` (12, 12) times the body state
+    [eul, com, omega, vel] minus the plan's (``states`` (N+1, 24), linear between its
+    nodes as :func:`plan_state_at`), the yaw difference wrapped to [-pi, pi)."""
+    n = states.shape[0]
+    u = min(max((t - t0) / dt, 0.0), float(n - 1))
+    k = min(int(np.floor(u)), n - 2)
+    err = np.empty(S.LEGS_0)
+    for i in range(3):
+        err[S.EUL_0 + i] = eul[i]
+        err[S.POS_0 + i] = com[i]
+        err[S.OMEGA_0 + i] = omega[i]
+        err[S.VEL_0 + i] = vel[i]
+    for i in range(S.LEGS_0):
+        a = states[k, i]
+        err[i] -= a + (states[k + 1, i] - a) * (u - k)
+    err[S.EUL_0 + S.YAW] = (err[S.EUL_0 + S.YAW] + np.pi) % (2 * np.pi) - np.pi  # wrap_to_pi
+    for r in range(gain.shape[0]):
+        acc = 0.0
+        for c in range(S.LEGS_0):
+            acc += gain[r, c] * err[c]
+        out[r // 3, r % 3] = acc
 
 
 def predicted_state(x: np.ndarray, plan: Plan, t: float, ts: float) -> np.ndarray:
