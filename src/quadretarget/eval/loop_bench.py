@@ -2,13 +2,16 @@
 
 The demo's built-in trot (0.5 m/s on the Mini Cheetah, the demo's reference: ``--duration``
 s plus its tail) tracked for ``--duration`` s in ``--sim``, the preset's closed loop with
-the measured policy lag, timed by a :class:`~quadretarget.runtime.observers.TickTimer`.
+the measured policy lag (or a fixed one, ``--latency``), timed by a
+:class:`~quadretarget.runtime.observers.TickTimer`.
 
 Reported: ``realtime_factor`` (simulated s, stand-up included, per wall s of the loop);
 ``ms_per_tick`` per part (:data:`~quadretarget.runtime.observers.TICK_PARTS`, the mean
 over every tick); ``first_tenth_ms`` and ``last_tenth_ms``, the mean ms per tick of the
 first and the last tenth of the tracking ticks (``first_tenth`` / ``last_tenth``: per
-part); ``peak_rss_mb``, the process's peak resident memory; ``first_tick_s``, seconds
+part); the same in CPU time of the loop's thread (``cpu_ms_per_tick``,
+``first_tenth_cpu_ms``, ``last_tenth_cpu_ms``: less sensitive to the machine's load);
+``peak_rss_mb``, the process's peak resident memory; ``first_tick_s``, seconds
 from the process's launch to the loop's first tick (imports, model building, compiled
 kernels loaded); and the machine's load average (``os.getloadavg``) at the end.
 """
@@ -82,6 +85,7 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     ms = timer.ms[: timer.n]
     track = ms[timer.n_stand:]
     tenth = max(1, len(track) // 10)
+    cpu = timer.cpu_ms[timer.n_stand: timer.n]
 
     def parts(rows: np.ndarray) -> dict[str, float]:
         mean = rows.mean(axis=0) if len(rows) else np.full(len(TICK_PARTS), np.nan)
@@ -102,6 +106,9 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
         "ms_per_tick": parts(ms),
         "first_tenth_ms": first["total"], "last_tenth_ms": last["total"],
         "first_tenth": first, "last_tenth": last,
+        "cpu_ms_per_tick": round(float(timer.cpu_ms[: timer.n].mean()), 4),
+        "first_tenth_cpu_ms": round(float(cpu[:tenth].mean()), 4),
+        "last_tenth_cpu_ms": round(float(cpu[-tenth:].mean()), 4),
         "solve_ms_median": round(float(np.median(log.solve_ms)), 3),
         "peak_rss_mb": round(peak_rss_mb(), 1),
         "first_tick_s": round(first_tick_s, 3),
@@ -122,6 +129,8 @@ def run(args: argparse.Namespace) -> int:
     print("  ms per tick    " + "  ".join(f"{p} {v:.3f}" for p, v in out["ms_per_tick"].items()))
     print("  first tenth    " + "  ".join(f"{p} {v:.3f}" for p, v in out["first_tenth"].items()))
     print("  last tenth     " + "  ".join(f"{p} {v:.3f}" for p, v in out["last_tenth"].items()))
+    print(f"  CPU ms per tick {out['cpu_ms_per_tick']:.3f} (first tenth"
+          f" {out['first_tenth_cpu_ms']:.3f}, last tenth {out['last_tenth_cpu_ms']:.3f})")
     print(f"  peak RSS {out['peak_rss_mb']:.0f} MB, launch to first tick "
           f"{out['first_tick_s']:.2f} s, median solve {out['solve_ms_median']:.2f} ms")
     load = out["load_average"]

@@ -12,6 +12,7 @@ Observers only watch: they must not step or reset the simulator.
 from __future__ import annotations
 
 import sys
+import time
 from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
@@ -81,26 +82,32 @@ class TickTimer(Observer):
     whole-body CoM, ``mpc`` the replan (measured state, solve), ``log`` the per-tick record,
     ``lowlevel`` the rest (the low level's torque, reference sampling, fall check),
     ``total`` the whole tick. ``first_tick`` is ``time.perf_counter()`` at the start of
-    the first tick; ``n`` the ticks timed.
+    the first tick; ``n`` the ticks timed. ``cpu_ms`` (n_ticks,): each tick's CPU time
+    of this thread (``time.thread_time``), ms: on a loaded machine wall time also counts
+    the other processes' turns, CPU time much less.
     """
 
     SIM, STATE, LOWLEVEL, MPC, LOG, TOTAL = range(len(TICK_PARTS))
 
     def __init__(self) -> None:
         self.ms = np.zeros((0, len(TICK_PARTS)))
+        self.cpu_ms = np.zeros(0)
         self.row = np.zeros(len(TICK_PARTS))  # the tick being timed, s
+        self._cpu0 = 0.0
         self.n = 0
         self.n_stand = 0
         self.first_tick = float("nan")
 
     def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
         self.ms = np.zeros((n_ticks, len(TICK_PARTS)))
+        self.cpu_ms = np.zeros(n_ticks)
         self.n, self.n_stand = 0, n_stand
         self.first_tick = float("nan")
 
     def begin(self) -> None:
         """A tick starts: its parts are zeroed."""
         self.row[:] = 0.0
+        self._cpu0 = time.thread_time()
 
     def add(self, part: int, seconds: float) -> None:
         self.row[part] += seconds
@@ -111,4 +118,5 @@ class TickTimer(Observer):
         r[self.TOTAL] = total
         r[self.LOWLEVEL] = total - (r[self.SIM] + r[self.STATE] + r[self.MPC] + r[self.LOG])
         self.ms[k] = r * 1e3
+        self.cpu_ms[k] = (time.thread_time() - self._cpu0) * 1e3
         self.n = k + 1
