@@ -404,6 +404,7 @@ class LowLevelData:
             self.swinging[leg] = bool(self.swinging[leg] and not stance)
         return swing
 
+
 def safe_torque(tau: np.ndarray, limits: np.ndarray, qd: np.ndarray,
                 damping: float) -> np.ndarray:
     """``tau`` (12,) N m made safe to apply: an entry that is NaN or inf (a measured state
