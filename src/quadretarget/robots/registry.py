@@ -18,6 +18,7 @@ import numpy as np
 from quadretarget.config import from_dict, preset_path, read_yaml
 from quadretarget.errors import QuadretargetError
 from quadretarget.robots.model import LegChain, Robot
+from quadretarget.spatial import rot_zyx
 
 _CANONICAL_AXES = (np.array([1.0, 0, 0]), np.array([0, -1.0, 0]), np.array([0, -1.0, 0]))
 
@@ -96,8 +97,6 @@ def _foot_radius(urdf: Path, link: str) -> float:
 
 def _base_link_inertia(urdf: Path) -> tuple[str, float, np.ndarray, np.ndarray]:
     """Name, mass, CoM [3] and inertia [3,3] (about its CoM, link axes) of the root link."""
-    from scipy.spatial.transform import Rotation
-
     root = ET.parse(urdf).getroot()
     children = {_attr(urdf, _child(urdf, j, "child"), "link") for j in root.findall("joint")}
     link = next(el for el in root.findall("link") if el.get("name") not in children)
@@ -108,7 +107,7 @@ def _base_link_inertia(urdf: Path) -> tuple[str, float, np.ndarray, np.ndarray]:
     i = {k: float(v) for k, v in _child(urdf, inertial, "inertia").attrib.items()}
     local = np.array([[i["ixx"], i["ixy"], i["ixz"]], [i["ixy"], i["iyy"], i["iyz"]],
                       [i["ixz"], i["iyz"], i["izz"]]])
-    rot = Rotation.from_euler("xyz", rpy).as_matrix()
+    rot = rot_zyx(rpy[::-1])  # URDF rpy: R = Rz(yaw) Ry(pitch) Rx(roll)
     mass = float(_attr(urdf, _child(urdf, inertial, "mass"), "value"))
     return _attr(urdf, link, "name"), mass, xyz, rot @ local @ rot.T
 
