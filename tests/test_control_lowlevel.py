@@ -208,3 +208,20 @@ def test_the_model_is_immutable():
     scale = robot.total_mass / s.reference_mass
     assert np.allclose(model.stance_kd, np.array(s.stance.kd) * scale)
     assert model.n_average == max(1, round(s.swing.foothold_window / s.control_dt))
+
+
+def test_swing_feedforward_kernel_is_the_mass_block_through_the_jacobian():
+    """tau += M J^-1 R^T a (numpy's solve, to 1e-12); a singular J adds nothing."""
+    from quadretarget.control.lowlevel import _feedforward
+    from quadretarget.spatial import rot_zyx
+
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        R = rot_zyx(rng.uniform(-1, 1, 3))
+        J, M, a = rng.normal(size=(3, 3)), rng.normal(size=(3, 3)), rng.normal(size=3)
+        tau = np.zeros(3)
+        _feedforward(R, J, M, a, tau)
+        assert np.allclose(tau, M @ np.linalg.solve(J, R.T @ a), rtol=0, atol=1e-12)
+    tau = np.ones(3)
+    _feedforward(np.eye(3), np.zeros((3, 3)), np.eye(3), np.ones(3), tau)
+    assert np.array_equal(tau, np.ones(3))
