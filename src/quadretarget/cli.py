@@ -24,6 +24,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from typing import NoReturn, Protocol, cast
 
+from quadretarget import __version__
 from quadretarget.errors import Interrupted, QuadretargetError
 
 DESCRIPTION = ("Retarget RL locomotion policies from one quadruped onto another with"
@@ -44,7 +45,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "quadretarget.eval.commands",
         "run HKD-MPC on a target robot along a reference",
     ),
-    "demo": ("quadretarget.eval.demo", "built-in trot on the Mini Cheetah in MuJoCo"),
+    "demo": (
+        "quadretarget.eval.demo",
+        "the packaged A1 trot policy retargeted onto the Mini Cheetah (MuJoCo), baseline beside",
+    ),
     "reproduce": ("quadretarget.eval.reproduce", "reproduce the paper's simulation results"),
     "bench": ("quadretarget.eval.bench", "benchmarks (bench solver, bench loop)"),
 }
@@ -74,6 +78,7 @@ def _build_parser(
 ) -> tuple[argparse.ArgumentParser, CommandModule | None]:
     epilog = "exit codes: " + "; ".join(f"{k} {v}" for k, v in EXIT_CODES.items())
     parser = Parser(prog="quadretarget", description=DESCRIPTION, epilog=epilog)
+    parser.add_argument("--version", action="version", version=f"quadretarget {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     module: CommandModule | None = None
     wanted = next((a for a in argv if not a.startswith("-")), None)

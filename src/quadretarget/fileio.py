@@ -13,6 +13,8 @@ the README): a ``.npz`` archive's arrays are checked from their ``.npy`` headers
 dtype, size against the limit and against the bytes stored) before any is read; JSON is
 checked for size and nesting depth before it is parsed; every failure is one
 ``QuadretargetError`` naming the file and what is wrong.
+
+Caching: :func:`user_cache_dir` (the compiled HKD libraries, the demo's roll-outs).
 """
 
 from __future__ import annotations
@@ -44,6 +46,17 @@ MAX_JSON_DEPTH = 32  # nesting of JSON arrays and objects
 MAX_TEXT_BYTES = 64 * MiB  # a text table (the CSV reference files)
 
 STAGE_PREFIX = ".quadretarget-"  # temporary siblings of outputs
+
+
+def user_cache_dir() -> Path:
+    """The user's cache folder for quadretarget: ``$QUADRETARGET_CACHE``, else
+    ``$XDG_CACHE_HOME/quadretarget`` (default ``~/.cache/quadretarget``); not created here.
+    It holds the compiled HKD libraries and the demo's policy roll-outs."""
+    env = os.environ.get("QUADRETARGET_CACHE")
+    if env:
+        return Path(env)
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "quadretarget"
 
 
 # --------------------------------------------------------------------------- writing

@@ -283,6 +283,14 @@ def load_catalogue(name: str | Path = CATALOGUE_PRESET) -> Catalogue:
 # --------------------------------------------------------------------------- data folder
 
 
+def packaged_data_dir() -> Path:
+    """The data folder inside the package (``quadretarget/data``: the A1 trot policy and its
+    clip, laid out as ``../shared/data`` is, with their licence notices in ``NOTICE.md``)."""
+    from importlib.resources import files
+
+    return Path(str(files("quadretarget") / "data"))
+
+
 def default_data_dir() -> Path | None:
     """``../shared/data`` from the current directory, else next to the repository."""
     here = Path(__file__).resolve()

@@ -1,5 +1,11 @@
 """``quadretarget retarget``: run HKD-MPC on a target robot along a reference.
 
+``--reference FILE_OR_DIR`` tracks a reference made before; ``--policy ZIP --motion CLIP
+--source ROBOT`` instead rolls the policy out on its own robot, makes the reference for
+``--target`` and tracks it, in one command (what ``rollout``, ``reference`` and
+``retarget --reference`` do, by the same functions), and also writes ``DIR/rollout/``
+(``rollout.npz``, ``summary.json``) and ``DIR/reference.npz``.
+
 ``--payload KG`` and ``--friction MU`` perturb the simulated target only (a mass on the
 trunk, the ground's friction); ``metrics.json`` records them as ``payload_kg`` and
 ``friction`` (null when not given), next to ``latency_s``.
@@ -14,6 +20,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -38,8 +45,12 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "--reference", required=True, metavar="FILE_OR_DIR", type=input_path(),
+    from quadretarget.reference.commands import add_reference_options
+    from quadretarget.source.commands import add_policy_arguments
+
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument(
+        "--reference", metavar="FILE_OR_DIR", type=input_path(),
         help="reference .npz, roll-out directory (rollout.npz) or original CSV directory"
         " (contact_post.csv, state_post.csv)",
     )
@@ -53,6 +64,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         " (eval.checks.LONG_RUN_S) in full")
     parser.add_argument("--out", required=True, metavar="DIR", type=out_dir(),
                         help="output directory")
+    policy = parser.add_argument_group(
+        "one command from a policy (instead of --reference)",
+        "--policy ZIP --motion CLIP --source ROBOT: roll the policy out on its own robot"
+        " (as `quadretarget rollout`), make the reference for --target (as `quadretarget"
+        " reference`, with its options below) and run it; DIR/rollout/ and"
+        " DIR/reference.npz are written as well")
+    add_policy_arguments(policy, robot_option="--source", required=False, policy_parser=what)
+    add_reference_options(policy)
 
 
 def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
@@ -79,18 +98,23 @@ def check_perturbations(
     return payload, check_friction(friction, name="--friction")
 
 
-def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+def add_run_arguments(
+    parser: argparse.ArgumentParser,
+    duration_help: str = "seconds of the reference to track (default: all of it)",
+    duration_max_s: float = RUN_MAX_S,
+) -> None:
     """The options ``retarget`` and ``demo`` share: --sim, --duration, --preset, --latency,
-    --video."""
+    --video, --view."""
     parser.add_argument("--sim", choices=("mujoco", "pybullet"), default="mujoco")
-    parser.add_argument("--duration", type=number(0, RUN_MAX_S, lo_open=True, unit="s"),
-                        default=None, metavar="S",
-                        help="seconds of the reference to track (default: all of it)")
+    parser.add_argument("--duration", type=number(0, duration_max_s, lo_open=True, unit="s"),
+                        default=None, metavar="S", help=duration_help)
     parser.add_argument("--preset", default="control_default", metavar="NAME",
                         help="closed-loop preset (control gains, MPC preset name)")
     parser.add_argument("--latency", type=number(0, LATENCY_MAX_S, unit="s"), default=None,
                         metavar="S", help="fixed policy lag instead of the measured solve time")
     parser.add_argument("--video", action="store_true", help="also write DIR/video.mp4")
+    parser.add_argument("--view", action="store_true",
+                        help="watch the run live in MuJoCo's viewer (needs a display)")
 
 
 # --------------------------------------------------------------------------- input
@@ -101,10 +125,19 @@ def load_reference(path: str | Path, robot: Robot, settings: ControlSettings) ->
     a roll-out directory or an original CSV directory), check that the motion as given
     can be tracked, and give it the lead-in and lead-out it lacks."""
     from quadretarget.reference import load_reference as read_reference
+
+    return prepare_reference(read_reference(path, robot, lead_in_out=False), robot, settings,
+                             str(path))
+
+
+def prepare_reference(
+    ref: Reference, robot: Robot, settings: ControlSettings, where: str = "reference"
+) -> Reference:
+    """Check that ``robot`` can track the motion as given, then give it the lead-in and
+    lead-out it lacks (what ``--reference`` does after reading the file)."""
     from quadretarget.reference.loading import with_lead_in_and_out
 
-    ref = read_reference(path, robot, lead_in_out=False)
-    validate_reference(ref, robot, settings, str(path))  # the motion as given
+    validate_reference(ref, robot, settings, where)
     return with_lead_in_and_out(ref, robot)
 
 
@@ -153,12 +186,15 @@ def execute(
     title: str = "",
     payload: float | None = None,
     friction: float | None = None,
+    view: bool = False,
 ) -> Metrics:
     """Run the closed loop and write the output files into ``out``; returns the metrics.
     ``payload`` (kg on the simulated trunk) and ``friction`` (ground coefficient): see
-    :func:`quadretarget.runtime.experiment.run`; None: not given."""
+    :func:`quadretarget.runtime.experiment.run`; None: not given. ``view``: watch it in
+    MuJoCo's viewer (:mod:`quadretarget.eval.view`)."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
+    from quadretarget.eval.view import ViewerObserver, check_view
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -167,17 +203,19 @@ def execute(
     check_duration(duration)
     latency = check_latency(latency)
     payload, friction = check_perturbations(robot, payload, friction)
+    check_view(view, sim_kind)
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     recorder = None
     bar = None
+    viewer = ViewerObserver(reference, settings.control_dt) if view else None
     try:
         with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
             if video:
                 recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
             bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
                               disable=not progress)
-            observers = [o for o in (recorder, bar) if o is not None]
+            observers = [o for o in (recorder, bar, viewer) if o is not None]
             log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
                       latency=latency, observers=observers, payload=payload,
                       friction=friction)
@@ -196,23 +234,79 @@ def execute(
             recorder.close()
         if bar is not None:
             bar.close()
+        if viewer is not None:
+            viewer.close()
 
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.view import check_view
     from quadretarget.robots import get_robot
 
     robot = get_robot(args.target)
     check_latency(args.latency)
     payload, friction = check_perturbations(robot, args.payload, args.friction)
     settings = load_control_settings(args.preset)
-    reference = load_reference(args.reference, robot, settings)
-    check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
-    metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=args.duration,
-                      settings=settings, latency=args.latency, video=args.video,
-                      payload=payload, friction=friction)
+    check_view(args.view, args.sim)
+    run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
+                    latency=args.latency, video=args.video, payload=payload,
+                    friction=friction, view=args.view)
+    if args.policy is not None:
+        metrics = retarget_policy(args, robot, settings, run_opts)
+    else:
+        _refuse_policy_options(args)
+        reference = load_reference(args.reference, robot, settings)
+        check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
+        metrics = execute(robot, reference, args.out, **run_opts)
     print_summary(metrics, args.out)
     return 0
+
+
+def _refuse_policy_options(args: argparse.Namespace) -> None:
+    """With --reference: the roll-out and reference options (--policy's) are errors."""
+    from quadretarget.reference.commands import options_from_args
+    from quadretarget.reference.from_rollout import reference_options
+    from quadretarget.source.commands import ROLLOUT_STEPS
+
+    given = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is not None]
+    if args.steps != ROLLOUT_STEPS:
+        given.append("--steps")
+    if options_from_args(args) != reference_options():
+        given.append("reference options")
+    if given:
+        raise QuadretargetError(f"{', '.join(given)}: only with --policy (--reference is a"
+                                " reference already made)")
+
+
+def retarget_policy(
+    args: argparse.Namespace, robot: Robot, settings: ControlSettings, run_opts: dict
+) -> Metrics:
+    """``retarget --policy``: roll-out (``rollout``), reference (``reference``), closed loop
+    (``retarget --reference``) in one go; ``--out`` also gets ``rollout/`` (rollout.npz,
+    summary.json) and ``reference.npz``, and gets nothing unless every stage succeeds."""
+    from quadretarget.reference.commands import options_from_args
+    from quadretarget.reference.from_rollout import from_rollout_info
+    from quadretarget.source.commands import roll_out
+    from quadretarget.source.rollout import write_rollout_dir
+
+    missing = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is None]
+    if missing:
+        raise QuadretargetError(f"--policy needs {' and '.join(missing)}")
+    opts = options_from_args(args)
+    check_out_dir(args.out)
+    ro = roll_out(args.policy, args.motion, args.source, args.steps)  # inputs checked first
+    if ro.fell:
+        print(f"note: the policy fell on its own robot at step {ro.fell_step} ({ro.fell_reason})",
+              file=sys.stderr)
+    ref, _ = from_rollout_info(ro, robot, opts)
+    reference = prepare_reference(ref, robot, settings, f"the reference from {args.policy}")
+    check_run_length(reference.duration, args.duration, args.allow_long,
+                     f"the reference from {args.policy}")
+    with staged_dir(args.out) as stage:  # renamed onto --out at the end, removed on failure
+        write_rollout_dir(ro, stage / "rollout")
+        ref.save_npz(stage / "reference.npz")
+        metrics = execute(robot, reference, stage, **run_opts)
+    return metrics
 
 
 def print_summary(m: Metrics, out: str | Path) -> None:

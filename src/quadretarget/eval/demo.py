@@ -1,49 +1,171 @@
-"""``quadretarget demo``: the built-in trot (0.5 m/s, 20 s) on the Mini Cheetah in MuJoCo.
+"""``quadretarget demo``: the paper's headline, on the policy the package ships.
 
-Needs no files: the reference comes from the gait generator. Writes the same files as
-``quadretarget retarget`` into ``./quadretarget-demo/`` (or ``--out DIR``).
+The A1 trot policy (``quadretarget/data``, licences in its ``NOTICE.md``) is rolled out on
+the A1 in its own PyBullet environment (warm-up, then 20 s of source motion; the roll-out
+is cached, :mod:`quadretarget.source.cache`, so the second demo starts at once), turned
+into a reference for the Mini Cheetah and tracked by HKD-MPC in MuJoCo over the whole
+reference (lead-in and lead-out included): the ``reproduce`` case ``a1_trot``
+(:func:`quadretarget.eval.reproduce.run_case`) on the packaged data; beside it the
+direct-transfer baseline (the same policy driving the Mini Cheetah, PyBullet, paper
+Fig. 4). Settings: the preset ``presets/demo.yaml``.
+
+Writes into ``./quadretarget-demo/`` (or ``--out DIR``): ``metrics.json``, ``log.npz``,
+``tracking.png``, ``side_by_side.png`` (source and target snapshots at the same reference
+times), ``reference.npz``, ``summary.json`` (both runs and whether they meet the paper
+cases' bars), ``baseline/`` (``metrics.json``, ``log.npz``, ``fall.png``,
+``snapshots.png``) and with ``--video`` ``video.mp4`` (source left, target right, same
+clock, captioned) and ``baseline/video.mp4``. Nothing appears in ``DIR`` unless every
+part succeeds.
+
+``--gait NAME`` runs a built-in gait instead (``--gait trot``: the trot at 0.5 m/s, 20 s,
+the demo before the packaged policy), writing ``metrics.json``, ``log.npz`` and
+``tracking.png`` as ``quadretarget retarget`` does.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+from pathlib import Path
 
 from quadretarget.checks import out_dir
 from quadretarget.eval.commands import add_run_arguments, print_summary
 
-DEMO_ROBOT = "mini_cheetah"
-DEMO_GAIT = "trot"
-DEMO_SPEED = 0.5  # m/s
-DEMO_DURATION = 20.0  # s
-# the gait runs one MPC horizon (42 x 0.011 s) longer than the demo tracks it: past the
-# end of a reference the MPC would plan on its last phase held forever (two diagonal feet
-# for 0.46 s), which tipped the robot over in the last 30 ms of the run
-DEMO_TAIL = 0.5  # s
+PRESET = "demo"
+DEMO_MAX_S = 600.0  # s, the longest --duration (as reproduce's)
+SIDE_BY_SIDE = "side_by_side.png"
+
+
+@dataclasses.dataclass(frozen=True)
+class GaitDemo:
+    """``demo --gait``: speed m/s, duration s tracked, tail s of gait past it."""
+
+    speed: float
+    duration: float
+    tail: float
+
+
+@dataclasses.dataclass(frozen=True)
+class DemoSettings:
+    """The preset ``demo.yaml`` (see its comments)."""
+
+    case: str
+    baseline: bool
+    duration: float
+    gait: GaitDemo
+
+
+def load_demo_settings(name: str = PRESET) -> DemoSettings:
+    from quadretarget.config import load_preset
+    from quadretarget.errors import QuadretargetError
+
+    d = load_preset(DemoSettings, name)
+    for what, v in (("duration", d.duration), ("gait.speed", d.gait.speed),
+                    ("gait.duration", d.gait.duration)):
+        if not (isinstance(v, (int, float)) and v > 0):
+            raise QuadretargetError(f"{name}.yaml: {what} must be a positive number, got {v!r}")
+    return d
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from quadretarget.reference.gait import PATTERNS
+
     parser.add_argument("--out", default="quadretarget-demo", metavar="DIR", type=out_dir(),
                         help="output directory (default: ./%(default)s)")
-    add_run_arguments(parser)
+    add_run_arguments(parser, duration_help="seconds of source motion rolled out (default:"
+                      " 20; the whole reference made from it is tracked); with --gait:"
+                      " seconds of the gait tracked (at most 20)", duration_max_s=DEMO_MAX_S)
+    parser.add_argument("--gait", choices=list(PATTERNS), default=None,
+                        help="a built-in gait instead of the packaged policy (--gait trot:"
+                        " the trot at 0.5 m/s)")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="roll the policy out again instead of reading the cached roll-out")
+    parser.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.checks import check_duration, check_latency, check_out_dir
+    from quadretarget.eval.view import check_view
+
+    demo = load_demo_settings()
+    settings = load_control_settings(args.preset)
+    check_out_dir(args.out)
+    check_duration(args.duration, max_s=DEMO_MAX_S)
+    check_latency(args.latency)
+    check_view(args.view, args.sim)
+    if args.gait is not None:
+        return run_gait(args, demo.gait, settings)
+    return run_policy(args, demo, settings)
+
+
+def run_gait(args: argparse.Namespace, gait, settings) -> int:
+    """``demo --gait NAME``: the built-in gait on the catalogue's target."""
     from quadretarget.eval.commands import execute, validate_reference
+    from quadretarget.eval.reproduce import CATALOGUE
     from quadretarget.reference.gait import make_gait
     from quadretarget.robots import get_robot
 
-    robot = get_robot(DEMO_ROBOT)
-    settings = load_control_settings(args.preset)
-    check_out_dir(args.out)
-    check_duration(args.duration)
-    check_latency(args.latency)
-    reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=DEMO_DURATION + DEMO_TAIL)
-    validate_reference(reference, robot, settings, f"built-in {DEMO_GAIT}")
-    duration = DEMO_DURATION if args.duration is None else min(args.duration, DEMO_DURATION)
+    robot = get_robot(CATALOGUE.target)
+    reference = make_gait(robot, args.gait, speed=gait.speed, duration=gait.duration + gait.tail)
+    validate_reference(reference, robot, settings, f"built-in {args.gait}")
+    duration = gait.duration if args.duration is None else min(args.duration, gait.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,
                       settings=settings, latency=args.latency, video=args.video,
-                      title=f"demo: {DEMO_GAIT} {DEMO_SPEED} m/s, {robot.name} ({args.sim})")
+                      view=args.view, progress=not args.quiet,
+                      title=f"demo: {args.gait} {gait.speed} m/s, {robot.name} ({args.sim})")
     print_summary(metrics, args.out)
+    return 0
+
+
+def run_policy(args: argparse.Namespace, demo: DemoSettings, settings) -> int:
+    """The packaged policy retargeted (and the baseline): see the module docstring."""
+    from quadretarget.eval.catalogue import load_inputs, packaged_data_dir
+    from quadretarget.eval.report import criteria, summary_entry
+    from quadretarget.eval.reproduce import CATALOGUE, Progress, run_baseline_case, run_case
+    from quadretarget.fileio import staged_dir
+
+    cat = CATALOGUE
+    case = cat.case(demo.case)
+    names = [case.name] + ([cat.baseline.name] if demo.baseline else [])
+    inputs = load_inputs(cat, packaged_data_dir(), names)
+    duration = demo.duration if args.duration is None else float(args.duration)
+    out = Path(args.out)
+    prog = Progress(args.quiet, len(names))
+    with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
+        metrics, _ = run_case(case, inputs[case.name], tmp, duration, args.video, prog, 1,
+                              args.latency, cache=not args.no_cache, settings=settings,
+                              sim=args.sim, view=args.view)
+        folder = tmp / case.name
+        (folder / "snapshots.png").replace(folder / SIDE_BY_SIDE)
+        entries = {case.name: summary_entry(metrics)}
+        if demo.baseline:
+            base = run_baseline_case(cat.baseline, inputs[cat.baseline.name], folder, duration,
+                                     prog, 2, args.video)
+            entries[cat.baseline.name] = summary_entry(base)
+        lines = []
+        for name, e in entries.items():
+            sets = cat.threshold_sets[:1] if name == cat.baseline.name else cat.threshold_sets
+            meets = {}
+            for t in sets:
+                ok, why = criteria(cat, name, e, float(e["duration_s"]), t)
+                meets[t.label] = ok
+                claim = (f"falls within {cat.baseline.fall_before:g} s, as in the paper"
+                         if name == cat.baseline.name else f"meets {t.label}'s bars")
+                lines.append(f"{name}: {claim}: " + ("yes" if ok else f"no ({why})"))
+            e["meets"] = meets
+        (folder / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")
+        for f in list(folder.iterdir()):  # the case's files at the top of DIR
+            f.rename(tmp / f.name)
+        folder.rmdir()
+    b = entries.get(cat.baseline.name)
+    if b is not None:
+        print(f"baseline (the policy directly on the {cat.target}): "
+              + (f"FELL at {b['survived_s']:.2f} s" if b["fell"] else
+                 f"no fall in {b['survived_s']:.2f} s"))
+    for line in lines:
+        print(line)
+    print_summary(metrics, out)
+    prog.say(len(names), "demo", "done")
     return 0

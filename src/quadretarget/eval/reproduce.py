@@ -97,6 +97,7 @@ from quadretarget.fileio import staged_dir
 from quadretarget.runtime.observers import Observer
 
 if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.control.settings import ControlSettings
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.eval.video import VideoRecorder
     from quadretarget.reference import Reference
@@ -169,15 +170,19 @@ def _rollout_steps(duration: float, start_time: float, dt: float) -> int:
 
 def run_case(
     case: Case, inputs: Inputs, out: Path, duration: float, video: bool, prog: Progress,
-    index: int, latency: float | None = None, margins: bool = False,
+    index: int, latency: float | None = None, margins: bool = False, cache: bool = False,
+    **track: Any,
 ) -> tuple[Metrics, CaseNotes]:
     """Roll-out (warm-up + ``duration`` s) -> reference -> closed loop on the target over
     the whole reference (and, with ``margins``, the catalogue's margins); writes
-    ``out/<case>/``. Returns the metrics and the report's notes on the case."""
+    ``out/<case>/``. Returns the metrics and the report's notes on the case. ``cache``:
+    the roll-out through :func:`quadretarget.source.cache.cached_rollout` (``demo``);
+    ``track``: :func:`track_reference`'s ``settings``, ``sim``, ``view``."""
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.reference.checks import check_reference
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
+    from quadretarget.source.cache import cached_rollout
     from quadretarget.source.env import env_config
     from quadretarget.source.rollout import run_rollout
 
@@ -190,8 +195,14 @@ def run_case(
 
     prog.say(index, case.name, f"roll-out of the {case.source} policy ({steps} steps, PyBullet)")
     w0 = _time.perf_counter()
-    ro = run_rollout(inputs.policy, inputs.clip, case.source, steps, progress=not prog.quiet,
-                     cfg=cfg)
+    if cache:
+        ro, hit = cached_rollout(inputs.policy_path, inputs.motion_path, case.source, steps,
+                                 cfg, progress=not prog.quiet)
+        prog.say(index, case.name, "roll-out read from the cache" if hit else
+                 f"roll-out done in {_time.perf_counter() - w0:.1f} s, cached for the next run")
+    else:
+        ro = run_rollout(inputs.policy, inputs.clip, case.source, steps,
+                         progress=not prog.quiet, cfg=cfg)
     rollout_wall = _time.perf_counter() - w0
     if ro.fell:
         prog.say(index, case.name, f"note: the source policy fell at step {ro.fell_step}"
@@ -229,6 +240,7 @@ def run_case(
         metrics = track_reference(
             reference, folder, case.name, case.title, None, video, prog, index,
             source=(replay, to_source, f"source: {case.source} (PyBullet)"), latency=latency,
+            **track,
         )
     finally:
         replay.close()
@@ -296,13 +308,15 @@ class _CaseFrames(Observer):
     ``source`` is given). ``render_s``: wall time spent rendering, s."""
 
     def __init__(self, dt: float, snap_t: np.ndarray, recorder: VideoRecorder | None,
-                 stride: int, source: tuple[PoseReplay, Callable[[float], float], str] | None) -> None:
+                 stride: int, source: tuple[PoseReplay, Callable[[float], float], str] | None,
+                 captions: tuple[str, str] = ("", "")) -> None:
         from quadretarget.eval.snapshots import FRAME_SIZE
 
         self.size = FRAME_SIZE
         self.dt = dt
         self.snap_k = {int(round(t / dt)): j for j, t in enumerate(snap_t)}
         self.recorder, self.stride, self.source = recorder, stride, source
+        self.captions = captions  # of the video's source and target halves
         self.frames: dict[int, np.ndarray] = {}
         self.render_s = 0.0
         self.sim: Simulator | None = None
@@ -327,8 +341,12 @@ class _CaseFrames(Observer):
             self.frames[self.snap_k[i]] = img
         if self.recorder is not None and want_video:
             if self.source is not None:
+                from quadretarget.eval.video import caption
+
+                t = f"t = {i * self.dt:5.2f} s"
                 src = self.source[0].render(self.source[1](i * self.dt), *self.size)
-                img = np.concatenate([src, img], axis=1)
+                img = np.concatenate([caption(src, f"{self.captions[0]}   {t}"),
+                                      caption(img, f"{self.captions[1]}   {t}")], axis=1)
             self.recorder.add(img)
         self.render_s += _time.perf_counter() - r0
 
@@ -344,16 +362,22 @@ def track_reference(
     index: int = 1,
     source: tuple[PoseReplay, Callable[[float], float], str] | None = None,
     latency: float | None = None,
+    settings: ControlSettings | None = None,
+    sim: str | None = None,
+    view: bool = False,
 ) -> Metrics:
     """HKD-MPC on the target in MuJoCo along ``reference`` for ``duration`` s (None: the
     whole reference; at most its length); writes ``folder/{metrics.json, log.npz,
     tracking.png, snapshots.png}`` (and ``video.mp4``). ``source``: (a
     :class:`~quadretarget.eval.snapshots.PoseReplay` of the source, the source time of
     reference time 0, its row label) for the snapshot sheet's first row and the video's
-    left half; None draws the target only. ``latency``: fixed policy lag, s."""
+    left half (captioned); None draws the target only. ``latency``: fixed policy lag, s.
+    ``settings`` (None: the preset ``control_default``), ``sim`` (None: the catalogue's
+    simulator), ``view``: watch the run in MuJoCo's viewer (:mod:`quadretarget.eval.view`)."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.snapshots import FRAME_SIZE, compose_snapshots, snapshot_times
     from quadretarget.eval.video import VideoRecorder, frame_stride
+    from quadretarget.eval.view import ViewerObserver
     from quadretarget.robots import get_robot
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
@@ -361,12 +385,13 @@ def track_reference(
     cat = CATALOGUE
     folder.mkdir(parents=True, exist_ok=True)
     target = get_robot(cat.target)
-    settings = load_control_settings()
+    settings = settings or load_control_settings()
+    sim = sim or cat.sim
     whole = float(reference.duration)
     run_s = whole if duration is None else min(float(duration), whole)
     if run_s <= 0:
         raise QuadretargetError(f"{name}: the reference is empty")
-    prog.say(index, name, f"HKD-MPC on the {cat.target} in {cat.sim}, {run_s:.2f} s")
+    prog.say(index, name, f"HKD-MPC on the {cat.target} in {sim}, {run_s:.2f} s")
     dt = settings.control_dt
     snap_t = snapshot_times(run_s, cat.snapshots)
     recorder = None
@@ -376,23 +401,27 @@ def track_reference(
             stride, fps = frame_stride(dt, cat.video_fps)
             width = FRAME_SIZE[0] * (2 if source is not None else 1)
             recorder = VideoRecorder(folder / "video.mp4", fps, width=width, height=FRAME_SIZE[1])
-        frames = _CaseFrames(dt, snap_t, recorder, stride, source)
+        frames = _CaseFrames(dt, snap_t, recorder, stride, source,
+                             (source[2] if source else "", f"target: {cat.target} ({sim})"))
         bar = ProgressBar(f"{name} closed loop", every=100, leave=False, disable=prog.quiet)
+        viewer = ViewerObserver(reference, dt) if view else None
         try:
-            log = run(target, reference, settings, sim_kind=cat.sim,
+            log = run(target, reference, settings, sim_kind=sim,
                       duration=None if duration is None else run_s, latency=latency,
-                      observers=[frames, bar])
+                      observers=[o for o in (frames, bar, viewer) if o is not None])
         except QuadretargetError as exc:  # e.g. the simulation became invalid
             raise QuadretargetError(f"{name}: closed loop failed: {exc}") from None
         finally:
             bar.close()
+            if viewer is not None:
+                viewer.close()
         if recorder is not None:
             recorder.close()
             recorder = None
         metrics = dataclasses.replace(
             Metrics.from_log(log),
             realtime_factor=float(log.sim_s / max(log.wall_s - frames.render_s, 1e-9)),
-            run=RunLabels(target=cat.target, sim=cat.sim, reference=str(reference.source),
+            run=RunLabels(target=cat.target, sim=sim, reference=str(reference.source),
                           latency_s=latency),
         )
         write_run_files(folder, log, f"{title}: solid retargeted, dashed roll-out reference")
@@ -404,7 +433,7 @@ def track_reference(
         if source is not None:
             rows.append((source[2], [source[0].render(source[1](float(t)), *FRAME_SIZE)
                                      for t in snap_t]))
-        rows.append((f"target: {cat.target} ({cat.sim})",
+        rows.append((f"target: {cat.target} ({sim})",
                      [frames.frames.get(j, fell_note) for j in range(len(snap_t))]))
         compose_snapshots(rows, [float(t) for t in snap_t], folder / "snapshots.png", title=title)
         metrics = dataclasses.replace(

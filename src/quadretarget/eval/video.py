@@ -64,3 +64,17 @@ class VideoObserver(Observer):
 
     def close(self) -> None:
         self.recorder.close()
+
+
+CAPTION_HEIGHT = 22  # px of the dark strip a caption is written on
+
+
+def caption(frame: np.ndarray, text: str) -> np.ndarray:
+    """``frame`` (H, W, 3) uint8 with ``text`` in white on a dark strip along its top."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(np.asarray(frame, dtype=np.uint8))
+    draw = ImageDraw.Draw(img)
+    draw.rectangle((0, 0, img.width, CAPTION_HEIGHT), fill=(30, 30, 30))
+    draw.text((6, 5), text, fill=(255, 255, 255))
+    return np.asarray(img)

@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.fileio import user_cache_dir
 from quadretarget.hkd import layout as L
 from quadretarget.robots.model import Robot
 
@@ -32,11 +33,8 @@ CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("QUADRETARGET_CACHE")
-    if env:
-        return Path(env)
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "quadretarget"
+    """Where the compiled libraries live (:func:`quadretarget.fileio.user_cache_dir`)."""
+    return user_cache_dir()
 
 
 def _cpu_tag() -> str:

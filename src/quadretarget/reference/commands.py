@@ -40,12 +40,22 @@ def _max_height(text: str) -> float | str | None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options; their defaults are the preset ``reference_default``."""
-    from quadretarget.reference.from_rollout import reference_options
-
-    d = reference_options()
     parser.add_argument("--rollout", required=True, type=input_path(),
                         help="roll-out directory or rollout.npz")
     parser.add_argument("--target", default="mini_cheetah", help="target robot (registry name)")
+    add_reference_options(parser)
+    parser.add_argument("--out", required=True, type=out_file(".npz"), help="output .npz")
+    parser.add_argument("--csv", default=None, type=out_dir(),
+                        help="also write the original CSV format into this folder")
+
+
+def add_reference_options(parser: argparse.ArgumentParser | argparse._ArgumentGroup) -> None:
+    """How a roll-out becomes a reference (scales, lead-in and lead-out, contact clean-up):
+    the options of ``reference`` that ``retarget --policy`` shares, read back by
+    :func:`options_from_args`; defaults from the preset ``reference_default``."""
+    from quadretarget.reference.from_rollout import reference_options
+
+    d = reference_options()
     parser.add_argument(
         "--velocity-scale",
         type=auto_or(_SCALE),
@@ -102,19 +112,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default=d.debounce_window, help="policy steps (default: %(default)s)")
     parser.add_argument("--debounce-threshold", type=number(0, 1), default=d.debounce_threshold,
                         help="on the window's mean stance (default: %(default)s)")
-    parser.add_argument("--out", required=True, type=out_file(".npz"), help="output .npz")
-    parser.add_argument("--csv", default=None, type=out_dir(),
-                        help="also write the original CSV format into this folder")
 
 
-def run(args: argparse.Namespace) -> int:
-    from quadretarget.reference.checks import check_reference
-    from quadretarget.reference.from_rollout import from_rollout_info, reference_options
-    from quadretarget.robots import get_robot
+def options_from_args(args: argparse.Namespace):
+    """The :class:`~quadretarget.reference.from_rollout.RolloutReferenceOptions` of the
+    options :func:`add_reference_options` added."""
+    from quadretarget.reference.from_rollout import reference_options
 
-    target = get_robot(args.target)
     preset = reference_options()
-    opts = reference_options(
+    return reference_options(
         preset,
         dt=args.dt,
         start_time=args.start_time,
@@ -133,6 +139,15 @@ def run(args: argparse.Namespace) -> int:
         substep_timing=preset.substep_timing and not args.policy_rate_timing,
         level_body=preset.level_body or args.level_body,
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    from quadretarget.reference.checks import check_reference
+    from quadretarget.reference.from_rollout import from_rollout_info
+    from quadretarget.robots import get_robot
+
+    target = get_robot(args.target)
+    opts = options_from_args(args)
     ref, meta = from_rollout_info(args.rollout, target, opts)
     if args.csv:
         with staged_dir(args.csv) as tmp:  # the CSV pair appears whole or not at all
