@@ -266,3 +266,49 @@ def test_demo_on_the_packaged_policy(tmp_path, capsys, monkeypatch):
 
         with np.load(io.BytesIO(first)) as b:
             np.testing.assert_array_equal(a["com"], b["com"])
+
+
+# ------------------------------------------------------------------ README
+
+
+def _readme():
+    from pathlib import Path
+
+    return (Path(__file__).resolve().parents[1] / "README.md").read_text()
+
+
+def _section(text, heading):
+    start = text.index(f"\n## {heading}\n")
+    end = text.find("\n## ", start + 1)
+    return text[start: end if end > 0 else None]
+
+
+def test_readme_first_command_runs_the_demo():
+    two = _section(_readme(), "Two commands")
+    blocks = [b.split("```", 1)[0] for b in two.split("```bash\n")[1:]]
+    assert len(blocks) == 2
+    assert "pip install -e ." in blocks[0] and blocks[0].rstrip().endswith("quadretarget demo")
+    assert "pytest" in blocks[1]
+
+
+def test_readme_quick_start_shows_the_demo_figures():
+    import re
+    from pathlib import Path
+
+    quick = _section(_readme(), "Quick start")
+    figures = re.findall(r"!\[[^\]]*\]\((docs/demo/[^)]+\.png)\)", quick)
+    assert {"docs/demo/side_by_side.png", "docs/demo/tracking.png"} <= set(figures)
+    root = Path(__file__).resolve().parents[1]
+    for f in figures:
+        assert (root / f).is_file(), f
+    summary = json.loads((root / "docs/demo/summary.json").read_text())
+    assert not summary["a1_trot"]["fell"] and summary["baseline"]["fell"]
+
+
+@pytest.mark.slow
+def test_readme_python_example_runs(capsys):
+    code = _section(_readme(), "Use it from Python").split("```python\n", 1)[1].split("```", 1)[0]
+    assert len(code.strip().splitlines()) <= 16
+    exec(compile(code, "README.md", "exec"), {})
+    fell, survived = capsys.readouterr().out.split()[:2]
+    assert fell == "False" and float(survived) > 3.0
