@@ -312,3 +312,25 @@ def test_readme_python_example_runs(capsys):
     exec(compile(code, "README.md", "exec"), {})
     fell, survived = capsys.readouterr().out.split()[:2]
     assert fell == "False" and float(survived) > 3.0
+
+
+@pytest.mark.slow
+def test_wheel_holds_the_presets_and_the_default_policy(tmp_path):
+    """``python -m build --wheel`` (the ``build`` package of the test extra): the wheel has
+    every preset, the packaged policy and clip and their licence notices."""
+    import subprocess
+    import sys
+    import zipfile
+    from pathlib import Path
+
+    pytest.importorskip("build")
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, "-m", "build", "--wheel", "--outdir", str(tmp_path),
+                           str(root)], capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    (wheel,) = tmp_path.glob("quadretarget-*.whl")
+    names = set(zipfile.ZipFile(wheel).namelist())
+    presets = {f"quadretarget/presets/{p.name}" for p in (root / "src/quadretarget/presets").glob("*.yaml")}
+    assert presets and presets <= names
+    assert {f"quadretarget/data/{n}" for n in (POLICY, MOTION, "NOTICE.md", "LICENSE-Apache-2.0")} <= names
+    assert any(n.endswith("licenses/src/quadretarget/data/NOTICE.md") for n in names)
