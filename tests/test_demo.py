@@ -219,13 +219,15 @@ def test_retarget_policy_bad_options(tmp_path, capsys, trot_npz):
     err = _one_line_error(capsys, main(["retarget", "--policy", str(tmp_path / "none.zip"),
                                         "--motion", str(data / MOTION), "--source", "a1",
                                         "--out", str(out)]))
+    assert "none.zip" in err
     err = _one_line_error(capsys, main(["retarget", "--policy", str(data / POLICY), "--motion",
                                         str(data / MOTION), "--source", "laikago", "--out", str(out)]))
     assert "does not fit" in err
-    with pytest.raises(SystemExit) as exc:  # argparse: not both
-        main(["retarget", "--reference", str(trot_npz), "--policy", str(data / POLICY),
-              "--out", str(out)])
-    assert exc.value.code == 2
+    err = _one_line_error(capsys, main(["retarget", "--reference", str(trot_npz), "--policy",
+                                        str(data / POLICY), "--out", str(out)]))
+    assert "not allowed with" in err
+    err = _one_line_error(capsys, main(["retarget", "--out", str(out)]))
+    assert "--reference" in err and "--policy" in err
     assert not out.exists()
 
 
