@@ -37,10 +37,14 @@ DEMO_MAX_S = 600.0  # s, the longest --duration (as reproduce's)
 SIDE_BY_SIDE = "side_by_side.png"
 
 
+DEMO_GAIT = "trot"  # the built-in gait `bench loop` runs
+
+
 @dataclasses.dataclass(frozen=True)
 class GaitDemo:
-    """``demo --gait``: speed m/s, duration s tracked, tail s of gait past it."""
+    """``demo --gait``: the robot, speed m/s, duration s tracked, tail s of gait past it."""
 
+    robot: str
     speed: float
     duration: float
     tail: float
@@ -100,15 +104,21 @@ def run(args: argparse.Namespace) -> int:
     return run_policy(args, demo, settings)
 
 
-def run_gait(args: argparse.Namespace, gait, settings) -> int:
-    """``demo --gait NAME``: the built-in gait on the catalogue's target."""
-    from quadretarget.eval.commands import execute, validate_reference
-    from quadretarget.eval.reproduce import CATALOGUE
+def gait_reference(robot, name: str, gait: GaitDemo, duration: float):
+    """The built-in gait ``name`` at ``gait.speed`` for ``duration`` s tracked (made
+    ``gait.tail`` s longer, see the preset)."""
     from quadretarget.reference.gait import make_gait
+
+    return make_gait(robot, name, speed=gait.speed, duration=duration + gait.tail)
+
+
+def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
+    """``demo --gait NAME``: the built-in gait on the preset's robot."""
+    from quadretarget.eval.commands import execute, validate_reference
     from quadretarget.robots import get_robot
 
-    robot = get_robot(CATALOGUE.target)
-    reference = make_gait(robot, args.gait, speed=gait.speed, duration=gait.duration + gait.tail)
+    robot = get_robot(gait.robot)
+    reference = gait_reference(robot, args.gait, gait, gait.duration)
     validate_reference(reference, robot, settings, f"built-in {args.gait}")
     duration = gait.duration if args.duration is None else min(args.duration, gait.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,

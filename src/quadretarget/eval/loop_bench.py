@@ -68,17 +68,17 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
 
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.checks import check_duration, check_latency
-    from quadretarget.eval.demo import DEMO_GAIT, DEMO_ROBOT, DEMO_SPEED, DEMO_TAIL
-    from quadretarget.reference.gait import make_gait
+    from quadretarget.eval.demo import DEMO_GAIT, gait_reference, load_demo_settings
     from quadretarget.robots import get_robot
     from quadretarget.runtime import experiment
     from quadretarget.runtime.observers import TICK_PARTS, TickTimer
 
     check_duration(duration)
     check_latency(latency)
-    robot = get_robot(DEMO_ROBOT)
+    gait = load_demo_settings().gait
+    robot = get_robot(gait.robot)
     settings = load_control_settings(preset)
-    reference = make_gait(robot, DEMO_GAIT, speed=DEMO_SPEED, duration=duration + DEMO_TAIL)
+    reference = gait_reference(robot, DEMO_GAIT, gait, duration)
     timer = TickTimer()
     log = experiment.run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
                          latency=latency, observers=[timer])
@@ -98,7 +98,7 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     # the process's age is read now; the first tick was timer.first_tick
     first_tick_s = (float(timer.first_tick - launch) if launch is not None else float("nan"))
     return {
-        "robot": robot.name, "reference": f"built-in {DEMO_GAIT} {DEMO_SPEED} m/s",
+        "robot": robot.name, "reference": f"built-in {DEMO_GAIT} {gait.speed} m/s",
         "sim": sim_kind, "duration_s": float(duration), "latency_s": latency, "ticks": int(timer.n),
         "stand_ticks": int(timer.n_stand), "fell": bool(log.fell),
         "survived_s": float(log.survived_s), "wall_s": round(float(log.wall_s), 3),

@@ -7,7 +7,8 @@ baseline: true       # also that catalogue's baseline beside it: the same policy
 duration: 20.0       # s of source motion rolled out after the policy's warm-up (--duration);
                      # the closed loop tracks the whole reference made from it, lead-in and
                      # lead-out included
-gait:                # `demo --gait NAME`: a built-in gait on the catalogue's target instead
+gait:                # `demo --gait NAME`: a built-in gait instead (and `bench loop`'s trot)
+  robot: mini_cheetah
   speed: 0.5         # m/s
   duration: 20.0     # s tracked (--duration: at most this)
   tail: 0.5          # s of gait made past the tracked end: past a reference's end the MPC
