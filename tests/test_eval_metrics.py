@@ -67,3 +67,34 @@ def test_log_round_trip(tmp_path):
     with np.load(tmp_path / "log.npz") as d:
         assert d["tau"].shape == (50, 12) and bool(d["fell"]) is False
         assert str(d["fall_reason"]) == ""
+
+
+def test_cost_of_transport_by_hand():
+    """|tau qd| = 2 N m x 3 rad/s = 6 W on one joint for 101 ticks of 2 ms (1.212 J); the
+    CoM moves 0.5 m/s forward (0.1 m over the 100 intervals); mass 10 kg:
+    CoT = 1.212 / (10 x 9.81 x 0.1). A torque above the limit counts as applied (clipped)."""
+    from quadretarget.constants import GRAVITY
+    from quadretarget.core.metrics import cost_of_transport, joint_work, path_length
+
+    k = 101
+    tau = np.zeros((k, 12))
+    qd = np.zeros((k, 12))
+    tau[:, 4], qd[:, 4] = -2.0, 3.0  # sign does not matter: |tau qd|
+    tau[:, 7], qd[:, 7] = 50.0, 0.0  # no velocity, no work
+    com = np.zeros((k, 3)) + [0, 0, 0.25]
+    com[:, 0] = 0.5 * np.arange(k) * 0.002
+    assert joint_work(tau, qd, 0.002) == pytest.approx(1.212)
+    assert path_length(com) == pytest.approx(0.1)
+    want = 1.212 / (10.0 * GRAVITY * 0.1)
+    assert cost_of_transport(1.212, 0.1, 10.0) == pytest.approx(want)
+    log = _log(k, tau=tau, qd=qd, com=com, mass_kg=10.0)
+    m = Metrics.from_log(log)
+    assert m.cot == pytest.approx(want, rel=1e-12)
+    assert m.to_json()["cot"] == pytest.approx(want, rel=1e-12)
+    # clipped to the simulator's limits: 2 N m above a 1.5 N m limit does 3/4 of the work
+    clipped = dataclasses.replace(log, torque_limits=np.full(12, 1.5))
+    assert Metrics.from_log(clipped).cot == pytest.approx(0.75 * want, rel=1e-12)
+    # standing still or no mass known: not defined
+    assert Metrics.from_log(_log(k, tau=tau, qd=qd, mass_kg=10.0)).cot is None
+    assert Metrics.from_log(_log(k, tau=tau, qd=qd, com=com)).cot is None
+    assert cost_of_transport(1.0, 0.0, 10.0) is None

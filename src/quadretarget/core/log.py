@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 
@@ -29,6 +30,8 @@ class ClosedLoopLog:
       fell: whether the fall detector fired.  fall_reason: why ("" if not).
       survived_s: reference time reached, s.  duration_s: requested duration, s.
       wall_s: wall time of the loop (stand-up included), s.  sim_s: simulated time, s.
+      mass_kg: the target model's total mass, kg (NaN: not known, no cost of transport).
+      torque_limits: (12,) N m, the simulator's symmetric clip of ``tau`` (inf: none).
     """
 
     time: np.ndarray
@@ -53,6 +56,15 @@ class ClosedLoopLog:
     duration_s: float
     wall_s: float
     sim_s: float
+    mass_kg: float = math.nan
+    torque_limits: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.full(12, np.inf))
+
+    @property
+    def applied_tau(self) -> np.ndarray:
+        """(K, 12) N m: ``tau`` as the simulator applied it (clipped to ``torque_limits``)."""
+        lim = np.asarray(self.torque_limits, dtype=float)
+        return np.asarray(np.clip(self.tau, -lim, lim), dtype=float)
 
     def save_npz(self, path: str) -> None:
         """Write every field to ``path`` (.npz; strings and scalars as 0-d arrays)."""

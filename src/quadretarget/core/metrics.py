@@ -6,6 +6,11 @@ compared with the yaw difference wrapped to (-pi, pi]. RMS over the ticks tracke
 
 :class:`Metrics` is a retargeted run (``retarget``, ``demo``, a ``reproduce`` case),
 :class:`BaselineMetrics` the ``reproduce`` baseline (the source policy on the target).
+Cost of transport (``cot``, dimensionless): the joints' absolute mechanical work, the sum
+over joints of ``|tau qd|`` integrated over the run, over ``m g d``, ``m`` the target
+model's total mass, ``g`` :data:`~quadretarget.constants.GRAVITY` and ``d`` the horizontal
+path length of the CoM (:func:`cost_of_transport`; None when the CoM did not move).
+
 ``to_json()`` gives each file's dictionary (keys in their order; numbers may be NaN,
 which the writers turn into null); ``summary()`` the ``summary.json`` entry.
 """
@@ -18,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from quadretarget.constants import GRAVITY
 from quadretarget.core.log import ClosedLoopLog
 from quadretarget.core.state import StateView
 
@@ -45,6 +51,40 @@ def tracked_series(log: ClosedLoopLog) -> dict[str, tuple[np.ndarray, np.ndarray
         "pitch": (log.eul[:, 1], ref.pitch),
         "yaw": (yaw_meas, yaw_ref),
     }
+
+
+def joint_work(tau: np.ndarray, qd: np.ndarray, dt: float) -> float:
+    """J: the sum over samples and joints of ``|tau qd| dt``; ``tau`` N m and ``qd`` rad/s
+    (K, J), each sample's torque held for ``dt`` s at that sample's velocity."""
+    return float(np.sum(np.abs(np.asarray(tau, float) * np.asarray(qd, float))) * dt)
+
+
+def path_length(xy: np.ndarray) -> float:
+    """m: the length of the polyline through the points ``xy`` (K, 2+); columns 0, 1 used."""
+    p = np.asarray(xy, dtype=float)[:, :2]
+    return float(np.sum(np.linalg.norm(np.diff(p, axis=0), axis=1))) if len(p) > 1 else 0.0
+
+
+def cost_of_transport(
+    work: float, distance: float, mass: float, gravity: float = GRAVITY
+) -> float | None:
+    """``work / (mass gravity distance)``: ``work`` J (:func:`joint_work`), ``distance`` m
+    (:func:`path_length` of the CoM), ``mass`` kg, ``gravity`` m/s^2. None when the CoM
+    travelled nothing or ``mass`` is not a positive number."""
+    if not (math.isfinite(mass) and mass > 0) or not distance > 0:
+        return None
+    return float(work) / (mass * gravity * float(distance))
+
+
+def log_cost_of_transport(log: ClosedLoopLog) -> float | None:
+    """The cost of transport of ``log``'s tracked ticks: the torques the simulator applied
+    (``log.applied_tau``), the joint velocities and CoM logged, the control tick as
+    ``dt``, the log's ``mass_kg`` (None: fewer than 2 ticks, no mass, no distance)."""
+    if len(log.time) < 2:
+        return None
+    dt = float(np.median(np.diff(log.time)))
+    return cost_of_transport(joint_work(log.applied_tau, log.qd, dt), path_length(log.com),
+                             float(log.mass_kg))
 
 
 def _pct(a: np.ndarray, p: float) -> float:
@@ -133,8 +173,9 @@ class Metrics:
 
     fell, fall_reason; survived_s, duration_s (s, rounded to 0.1 ms); rms; solve_ms;
     realtime_factor: simulated / wall time (``reproduce``: rendering excluded); sim_s,
-    wall_s: simulated and wall time of the loop, s. ``run``: what ran (None: unlabelled);
-    ``render_s``: wall time spent rendering, s (``reproduce``); ``case``: the
+    wall_s: simulated and wall time of the loop, s; cot: cost of transport over the
+    tracked ticks (None: not defined, see :func:`log_cost_of_transport`). ``run``: what
+    ran (None: unlabelled); ``render_s``: wall time spent rendering, s (``reproduce``); ``case``: the
     ``reproduce`` case.
     """
 
@@ -147,6 +188,7 @@ class Metrics:
     realtime_factor: float
     sim_s: float
     wall_s: float
+    cot: float | None = None
     run: RunLabels | None = None
     render_s: float | None = None
     case: CaseInfo | None = None
@@ -178,6 +220,7 @@ class Metrics:
             realtime_factor=float(log.sim_s / log.wall_s) if log.wall_s > 0 else math.inf,
             sim_s=round(float(log.sim_s), 4),
             wall_s=float(log.wall_s),
+            cot=log_cost_of_transport(log),
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -192,6 +235,7 @@ class Metrics:
             "realtime_factor": self.realtime_factor,
             "sim_s": self.sim_s,
             "wall_s": self.wall_s,
+            "cot": self.cot,
         }
         if self.run is not None:
             out.update(target=self.run.target, sim=self.run.sim,

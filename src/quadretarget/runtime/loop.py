@@ -290,7 +290,8 @@ class Runner:
             replan_time=np.array(self.replan_t), solve_ms=np.array(self.solve_ms),
             solve_ok=np.array(self.solve_ok, dtype=bool),
             fell=fell, fall_reason=reason or "", survived_s=survived, duration_s=total,
-            wall_s=wall, sim_s=self.sim.time,
+            wall_s=wall, sim_s=self.sim.time, mass_kg=float(self.robot.total_mass),
+            torque_limits=np.asarray(self.sim.torque_limits, dtype=float).copy(),
         )
 
 
