@@ -48,6 +48,9 @@ class Rollout:
       contact [T,4] bool raw toe-ground contact at each sample; sub_contact [S,4] raw.
       action [T,12] policy output (clipped); obs [T,160] the observation it saw.
       ref_pos [T,3] m world, the imitation reference's root (with its x-y re-sync).
+      joint_work [T] J: sum over joints of |tau qd| dt accumulated since the reset, at each
+        sample (the environment's own 1 kHz torques and velocities); None in files written
+        before it was recorded.
     """
 
     robot: str
@@ -78,6 +81,7 @@ class Rollout:
     action: np.ndarray
     obs: np.ndarray
     ref_pos: np.ndarray
+    joint_work: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -85,7 +89,8 @@ class Rollout:
 
     def save_npz(self, path: str | Path) -> Path:
         """Write atomically to ``path``."""
-        return save_npz_atomic(path, compressed=True, format=FORMAT, **asdict(self))
+        data = {k: v for k, v in asdict(self).items() if v is not None}
+        return save_npz_atomic(path, compressed=True, format=FORMAT, **data)
 
     @classmethod
     def load_npz(cls, path: str | Path) -> Rollout:
@@ -100,6 +105,8 @@ class Rollout:
             raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
         kw: dict[str, Any] = {}
         for f in fields(cls):
+            if f.name == "joint_work" and f.name not in d:
+                continue  # older files: not recorded
             if f.name not in d:
                 raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
             v = d[f.name]
@@ -136,6 +143,11 @@ class Rollout:
                 raise QuadretargetError(f"{where}: field {name} has shape {a.shape}, not {shape}")
             if a.dtype != bool and not np.all(np.isfinite(a)):
                 raise QuadretargetError(f"{where}: field {name} holds NaN or inf")
+        if self.joint_work is not None:
+            w = np.asarray(self.joint_work)
+            if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(np.diff(w) < 0):
+                raise QuadretargetError(f"{where}: field joint_work must be {n} finite,"
+                                        " non-decreasing numbers")
 
     # -- analysis ---------------------------------------------------------------------
     def debounced_contact(self, window: int = 5, threshold: float = 0.5) -> np.ndarray:

@@ -66,7 +66,7 @@ class SourceEnvConfig:
     init_orientation: tuple[float, ...]  # (4,) xyzw
     init_motor_angles: tuple[float, ...]  # (3,)
     pose_offset: tuple[float, ...]  # (3,) added to the policy's action
-    motor_offset: tuple[float, ...]  # (3,)
+    motor_offset: tuple[float, ...]  # (3,) per leg, or (12,) in motor order
     motor_direction: tuple[float, ...]  # (12,) +-1
     kp: tuple[float, ...]  # (3,)
     kd: tuple[float, ...]  # (3,)
@@ -95,7 +95,6 @@ class SourceEnvConfig:
             "init_orientation": 4,
             "init_motor_angles": 3,
             "pose_offset": 3,
-            "motor_offset": 3,
             "motor_direction": 12,
             "kp": 3,
             "kd": 3,
@@ -104,6 +103,8 @@ class SourceEnvConfig:
         for name, n in sizes.items():
             if len(getattr(self, name)) != n:
                 raise ValueError(f"{name} needs {n} values, got {len(getattr(self, name))}")
+        if len(self.motor_offset) not in (3, 12):
+            raise ValueError(f"motor_offset needs 3 or 12 values, got {len(self.motor_offset)}")
         if sorted(self.motor_legs) != sorted(LEGS):
             raise ValueError(f"motor_legs must order the legs {', '.join(LEGS)}, got {self.motor_legs}")
         if self.settle_steps < 0:
@@ -120,8 +121,10 @@ class SourceEnvConfig:
     def latency_steps(self) -> int:
         return int(round(self.control_latency / self.time_step))
 
-    def per_joint(self, triple: tuple[float, ...]) -> np.ndarray:
-        return np.tile(np.asarray(triple, dtype=float), 4)
+    def per_joint(self, values: tuple[float, ...]) -> np.ndarray:
+        """(12,) in motor order: a triple (abad, hip, knee) repeated per leg, or 12 values."""
+        v = np.asarray(values, dtype=float)
+        return v.copy() if v.size == 12 else np.tile(v, 4)
 
     @property
     def motor_index(self) -> np.ndarray:
@@ -252,15 +255,24 @@ class SourceEnv:
     """One robot on a plane, stepped by absolute policy actions; see the module docstring.
 
     ``reset() -> obs (160,)``; ``step(action (12,)) -> obs``. After each step,
-    ``sub_contacts`` (action_repeat, 4) holds the raw toe contacts after every sub-step and
-    ``fallen`` / ``fall_reason`` the original's termination test."""
+    ``sub_contacts`` (action_repeat, 4) holds the raw toe contacts after every sub-step,
+    ``fallen`` / ``fall_reason`` the original's termination test and ``joint_work`` (J) the
+    sum over joints of ``|tau qd|`` times the sub-step, accumulated since reset (the
+    settling before t = 0 not counted): each sub-step's torque at the velocity it was
+    computed from."""
 
     def __init__(
-        self, cfg: SourceEnvConfig, clip: MotionClip, torque_limits: np.ndarray | None = None
+        self, cfg: SourceEnvConfig, clip: MotionClip, torque_limits: np.ndarray | None = None,
+        body_rotation: np.ndarray | None = None, default_joints: np.ndarray | None = None,
     ) -> None:
-        """``torque_limits`` (12,) N m, in motor order (the baseline's is the project's):
-        optional symmetric clip of the joint torques (the original has none; the baseline
-        on the Mini Cheetah uses its actuator limits)."""
+        """``torque_limits`` (12,) N m, in motor order: optional symmetric clip of the joint
+        torques (the original has none; the baseline on another body uses its actuator
+        limits). The baseline's other two (None: this URDF is the policy's own):
+        ``body_rotation`` (4,) xyzw, the policy's URDF frame in the simulated URDF's base
+        frame: every orientation is reported (and ``init_orientation`` read) as that of the
+        policy's frame, and the URDF is loaded at ``init_orientation * body_rotation^-1``;
+        ``default_joints`` (12,) rad, URDF leg order, the warm-up pose's joints in the
+        reference frames of the observation (else the start pose in this URDF)."""
         import pybullet as p
         import pybullet_data
 
@@ -281,15 +293,22 @@ class SourceEnv:
         self.init_motor = cfg.per_joint(cfg.init_motor_angles)
         self.init_quat = np.asarray(cfg.init_orientation, dtype=float)
         self.init_quat_inv = quat.conjugate(self.init_quat)
+        self.body_rotation = (None if body_rotation is None
+                              else quat.normalize(np.asarray(body_rotation, dtype=float)))
+        self.load_quat = (self.init_quat if self.body_rotation is None else
+                          quat.multiply(self.init_quat, quat.conjugate(self.body_rotation)))
         b, a = butter_lowpass(cfg.filter_order, cfg.filter_cutoff_hz, 1.0 / cfg.dt)
         self.filter = ActionFilter(b, a, ACT_DIM)
         self.motor_index = cfg.motor_index
-        self.reference = ImitationReference(clip, cfg, self.to_legs(self.to_urdf(self.init_motor)))
+        if default_joints is None:
+            default_joints = self.to_legs(self.to_urdf(self.init_motor))
+        self.reference = ImitationReference(clip, cfg, np.asarray(default_joints, dtype=float))
         self.robot = -1
         self.ground = -1
         self.fallen = False
         self.fall_reason = ""
         self.sub_contacts = np.zeros((cfg.action_repeat, 4), dtype=bool)
+        self.joint_work = 0.0  # J, sum over joints of |tau qd| dt since t = 0
 
     # -- conventions ------------------------------------------------------------------
     def to_motor(self, q_urdf: np.ndarray) -> np.ndarray:
@@ -331,15 +350,12 @@ class SourceEnv:
         p.setTimeStep(cfg.time_step, physicsClientId=c)
         p.setGravity(0, 0, cfg.gravity, physicsClientId=c)
         self.ground = p.loadURDF("plane_implicit.urdf", physicsClientId=c)
-        self.robot = p.loadURDF(
-            str(self.urdf_path), cfg.init_position, cfg.init_orientation, physicsClientId=c
-        )
+        orient = self.load_quat.tolist()
+        self.robot = p.loadURDF(str(self.urdf_path), cfg.init_position, orient, physicsClientId=c)
         # The original resets the base after loading: PyBullet's base frame is the base
         # link's inertial frame, so this puts the base CoM (not the URDF link origin) at
         # init_position. It also zeroes the multibody's default velocity damping (0.04).
-        p.resetBasePositionAndOrientation(
-            self.robot, cfg.init_position, cfg.init_orientation, physicsClientId=c
-        )
+        p.resetBasePositionAndOrientation(self.robot, cfg.init_position, orient, physicsClientId=c)
         p.resetBaseVelocity(self.robot, [0, 0, 0], [0, 0, 0], physicsClientId=c)
         p.changeDynamics(self.robot, -1, linearDamping=0, angularDamping=0, physicsClientId=c)
         names = {}
@@ -382,7 +398,10 @@ class SourceEnv:
         p, c = self.p, self.cid
         pos, orn = p.getBasePositionAndOrientation(self.robot, physicsClientId=c)
         v, w = p.getBaseVelocity(self.robot, physicsClientId=c)
-        return np.array(pos), np.array(orn), np.array(v), np.array(w)
+        q = np.array(orn)
+        if self.body_rotation is not None:
+            q = quat.multiply(q, self.body_rotation)
+        return np.array(pos), q, np.array(v), np.array(w)
 
     def _imu(self, orn: np.ndarray, w_world: np.ndarray) -> tuple[np.ndarray, float]:
         """IMU reading [roll, pitch, wx, wy] and heading of the start-relative orientation."""
@@ -419,6 +438,7 @@ class SourceEnv:
             pos, orn, v, w = self._read_base()
         imu, head = self._imu(seen_orn, seen_w)
         self.delayed_imu, self.delayed_heading = imu, head
+        self.joint_work = 0.0
         h = cfg.history_length
         self.imu_hist = deque([imu] * h, maxlen=h)
         self.act_hist = deque([np.zeros(ACT_DIM)] * h, maxlen=h)
@@ -493,6 +513,7 @@ class SourceEnv:
         tau_max = self.torque_limits
         sub = self.sub_contacts
         sub[:] = False
+        work = 0.0
         bad_contact = False
         delayed_base = None
         for i in range(n):
@@ -503,6 +524,7 @@ class SourceEnv:
             if tau_max is not None:
                 tau = np.clip(tau, -tau_max, tau_max)
             p.setJointMotorControlArray(robot, ids, torque_mode, forces=tau.tolist(), physicsClientId=c)
+            work += float(np.abs(tau * self.qd).sum())  # |tau qd|, either sign convention
             p.stepSimulation(physicsClientId=c)
             self.q, self.qd = self._read_joints()
             self.q_hist.append(self.q)
@@ -515,6 +537,7 @@ class SourceEnv:
             if i == record_at:
                 delayed_base = self._read_base()
         self.prev_filtered = filtered
+        self.joint_work += work * cfg.time_step
         self.substeps += n
         self.steps += 1
         self.contacts_now = sub[-1].copy()

@@ -95,6 +95,7 @@ class _Recorder:
                 "action",
                 "obs",
                 "ref_pos",
+                "joint_work",
             )
         }
         self.sub_contact: list[np.ndarray] = []
@@ -137,6 +138,7 @@ class _Recorder:
         r["contact"].append(env.contacts_now.copy())
         r["obs"].append(obs)
         r["ref_pos"].append(env.reference.current[0:3].copy())
+        r["joint_work"].append(env.joint_work)
 
     def arrays(self) -> dict[str, np.ndarray]:
         out = {k: np.array(v) for k, v in self.rows.items()}
