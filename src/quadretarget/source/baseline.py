@@ -1,12 +1,19 @@
-"""The paper's baseline (Fig. 4): the A1 trot policy run directly on the Mini Cheetah.
+"""Direct transfer (the paper's baseline, Fig. 4): a source policy run directly on another body.
 
-The policy sees the Mini Cheetah's state in the A1's conventions and drives it through
-the A1's action pipeline (pose offset, Butterworth filter, sub-step interpolation, +-0.2
-rad clip, PD with the A1 gains): the environment of :mod:`quadretarget.source.env` with
-the Mini Cheetah's URDF, its joints mapped to A1 motor angles through the canonical
-convention (``m = a1.to_urdf(mc.to_project(q_mc))``, and back for the targets), the A1's
-start pose and height, and the Mini Cheetah's actuator torque limits. The paper reports it
-falls within a couple of steps.
+The policy sees the target's state in the source robot's conventions and drives it through
+the source's action pipeline (pose offset, Butterworth filter, sub-step interpolation,
++-0.2 rad clip, PD with the source's gains): the environment of
+:mod:`quadretarget.source.env` with the target's URDF, its joints mapped to the source's
+motor angles through the canonical convention (:func:`joint_map`: ``m =
+to_motor_src(src.to_urdf(tgt.to_project(q_tgt)))``, and back for the targets), the
+source's start pose and drop onto the ground (its start height moved by the difference of
+the two bodies' standing heights at that pose), the source's settling, the source's warm-up
+pose in the observation (its own URDF angles, as in training), and the target's actuator
+torque limits. A source URDF that is not z-up (the Laikago's) is handled by reporting the
+target body's orientation as that of the source's frame. The paper's case is the A1 trot
+policy on the Mini Cheetah, which the paper reports falls within a couple of steps (here
+at 3.3 s: with the warm-up frames in the Mini Cheetah's URDF convention, as before the
+source's own angles were given, it fell at 0.63 s).
 
 Fall test (as the closed-loop controller's): |roll| or |pitch| above 40 deg, the body
 below half its nominal height, a link other than a toe on the ground, or the original's
@@ -92,28 +99,76 @@ def _calf_links(robot) -> tuple[str, ...]:
     return tuple(child[robot.joint_names[3 * leg + 2]] for leg in range(4))
 
 
-def baseline_env(motion_path: str | Path, target: str = "mini_cheetah") -> SourceEnv:
-    """The A1 policy's environment with ``target``'s body (see the module docstring)."""
+def joint_map(source: str, target: str) -> tuple[np.ndarray, np.ndarray]:
+    """(direction, offset), each (12,) in the source's motor order: the source policy's
+    motor angles on ``target``'s URDF joints, ``m = (q_target[motor_index] - offset) *
+    direction``, through the canonical convention (the source's roll-outs' own map,
+    ``q = src.to_project(q_urdf_src)``, ``q_urdf_src = to_urdf_env(m)``):
+    ``m = to_motor_src(src.to_urdf(tgt.to_project(q_target)))``. Every number from the
+    registry (URDF joint signs and zeros) and the source environment preset."""
     from quadretarget.robots import get_robot
 
-    a1 = get_robot("a1")
-    tgt = get_robot(target)
-    a1cfg = env_config("a1")
-    direction = a1.joint_sign * tgt.joint_sign
-    offset = tgt.joint_zero - a1.joint_zero * direction
-    if np.ptp(offset.reshape(4, 3), axis=0).max() > 1e-9:
-        raise QuadretargetError(f"{target}: joint zeros differ between legs; cannot map to the A1")
-    rel_urdf = Path(tgt.urdf_path).relative_to(Path(a1.urdf_path).parents[1])
+    src, tgt = get_robot(source), get_robot(target)
+    cfg = env_config(source)
+    mi = cfg.motor_index
+    d_src = np.asarray(cfg.motor_direction, dtype=float)
+    off_src = cfg.per_joint(cfg.motor_offset)
+    s = (np.asarray(src.joint_sign) * np.asarray(tgt.joint_sign))[mi]
+    direction = d_src * s
+    offset = np.asarray(tgt.joint_zero)[mi] - s * (np.asarray(src.joint_zero)[mi] - off_src)
+    return direction, offset
+
+
+def _stand_height(robot, q: np.ndarray) -> float:
+    """m: the base origin's height with the lowest foot on the ground at canonical ``q``."""
+    from quadretarget.robots.kinematics import foot_positions
+
+    return float(-foot_positions(robot, q)[:, 2].min() + robot.foot_radius)
+
+
+def _urdf_up_rotation(source: str, target: str) -> np.ndarray | None:
+    """The source policy's URDF frame in the target URDF's base frame when both stand
+    upright (None: the same, as for every z-up URDF): the source environment's start
+    orientation, the target's being the identity (its URDF is z-up)."""
+    q0 = np.asarray(env_config(source).init_orientation, dtype=float)
+    return None if np.allclose(q0, quat.IDENTITY) else q0
+
+
+def baseline_env(motion_path: str | Path, target: str = "mini_cheetah",
+                 source: str = "a1") -> SourceEnv:
+    """The ``source`` policy's environment with ``target``'s body (see the module
+    docstring): the source's action pipeline and gains, :func:`joint_map`, the source's
+    start pose and drop, the source's warm-up pose in the observation's reference frames
+    (the source's URDF angles, as the policy saw in training), the target's actuator
+    torque limits and its URDF (toes and calves may touch the ground)."""
+    from quadretarget.robots import get_robot
+
+    src, tgt = get_robot(source), get_robot(target)
+    scfg = env_config(source)
+    direction, offset = joint_map(source, target)
+    rel_urdf = Path(tgt.urdf_path).relative_to(Path(src.urdf_path).parents[1])
+    src_urdf = scfg.per_joint(scfg.init_motor_angles) * np.asarray(scfg.motor_direction) \
+        + scfg.per_joint(scfg.motor_offset)  # the start pose in the source's URDF, motor order
+    default_joints = np.empty(12)
+    default_joints[scfg.motor_index] = src_urdf  # URDF leg order
+    q_start = src.to_project(default_joints)
+    # the source's start height, moved by the difference of the two bodies' standing
+    # heights at that pose: the same drop onto the ground (a self-pair: the source's own)
+    z0 = float(scfg.init_position[2]) + _stand_height(tgt, q_start) - _stand_height(src, q_start)
     cfg = replace(
-        a1cfg,
+        scfg,
         robot=target,
         urdf=str(rel_urdf),
-        motor_offset=tuple(offset[:3]),
-        motor_direction=tuple(direction),
+        init_position=(*scfg.init_position[:2], z0),
+        motor_offset=tuple(float(x) for x in offset),
+        motor_direction=tuple(float(x) for x in direction),
         toe_links=tuple(tgt.foot_links),
         foot_links=tuple(tgt.foot_links) + _calf_links(tgt),
     )
-    return SourceEnv(cfg, load_motion(motion_path), torque_limits=tgt.torque_limits)
+    return SourceEnv(cfg, load_motion(motion_path),
+                     torque_limits=np.asarray(tgt.torque_limits)[scfg.motor_index],
+                     body_rotation=_urdf_up_rotation(source, target),
+                     default_joints=default_joints)
 
 
 def run_baseline(
@@ -123,15 +178,16 @@ def run_baseline(
     target: str = "mini_cheetah",
     stop_on_fall: bool = False,
     progress: bool = False,
+    source: str = "a1",
 ) -> BaselineResult:
-    """Run the A1 ``policy_path`` (imitating ``motion_path``) on ``target`` for
-    ``duration`` s; the log continues after the fall unless ``stop_on_fall``."""
+    """Run the ``source`` robot's ``policy_path`` (imitating ``motion_path``) on ``target``
+    for ``duration`` s; the log continues after the fall unless ``stop_on_fall``."""
     from quadretarget.robots import get_robot
 
     if not (np.isfinite(duration) and duration > 0):
         raise QuadretargetError(f"baseline duration must be positive, got {duration}")
     tgt = get_robot(target)
-    env = baseline_env(motion_path, target)
+    env = baseline_env(motion_path, target, source)
     policy = load_ppo_zip(policy_path, env.cfg.action_bound, OBS_DIM)
     steps = max(1, int(round(duration / env.cfg.dt)))
     rows_t, rows_p, rows_r, rows_q = [], [], [], []
@@ -147,7 +203,9 @@ def run_baseline(
         for k in range(steps + 1):
             st = env.state()
             body_q = quat.multiply(st.base_quat, env.init_quat_inv)
-            pos = st.base_pos + quat.to_matrix(st.base_quat) @ offset
+            base_q = st.base_quat if env.body_rotation is None else quat.multiply(
+                st.base_quat, quat.conjugate(env.body_rotation))  # the target URDF's base
+            pos = st.base_pos + quat.to_matrix(base_q) @ offset
             yaw, pitch, roll = quat.euler_zyx(body_q)
             rows_t.append(env.time)
             rows_p.append(pos)
