@@ -50,6 +50,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
         "the packaged A1 trot policy retargeted onto the Mini Cheetah (MuJoCo), baseline beside",
     ),
     "reproduce": ("quadretarget.eval.reproduce", "reproduce the paper's simulation results"),
+    "matrix": ("quadretarget.eval.matrix", "every source policy onto every target robot"),
     "bench": ("quadretarget.eval.bench", "benchmarks (bench solver, bench loop)"),
 }
 

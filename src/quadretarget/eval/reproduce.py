@@ -115,20 +115,7 @@ REPRODUCE_MAX_S = 600.0  # s, the longest --duration of source motion per case
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     cat = CATALOGUE
-    parser.add_argument("--out", default="quadretarget-reproduce", metavar="DIR", type=out_dir(),
-                        help="output directory (default: ./%(default)s)")
-    parser.add_argument("--data", default=None, metavar="DIR",
-                        help="data folder with policies/ and motions/ (default: ../shared/data,"
-                        " else the shared/data next to the repository)")
-    parser.add_argument("--duration", type=number(0, REPRODUCE_MAX_S, lo_open=True, unit="s"),
-                        default=cat.duration, metavar="S",
-                        help="seconds of source motion each case rolls out after the policy's"
-                        " warm-up (default: %(default)s); the closed loop tracks the whole"
-                        " reference made from it, lead-in and lead-out included")
-    parser.add_argument("--latency", type=number(0, LATENCY_MAX_S, unit="s"), default=None,
-                        metavar="S",
-                        help="fixed policy lag of every closed loop, s (default: each"
-                        " solve's measured time); makes runs reproducible")
+    add_source_run_arguments(parser, "quadretarget-reproduce", cat.duration)
     parser.add_argument("--video", action="store_true", help="also write an mp4 per case")
     parser.add_argument("--cases", default=",".join(cat.names), metavar="LIST",
                         help="comma-separated subset of: " + ", ".join(cat.names))
@@ -140,6 +127,26 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--readme", default=None, metavar="FILE", type=input_file(),
                         help="also put the report (table and figures, linked into --out) into"
                              f" FILE between the lines {README_BEGIN} and {README_END}")
+
+
+def add_source_run_arguments(parser: argparse.ArgumentParser, out: str, duration: float) -> None:
+    """--out (default ``./out``), --data, --duration (default ``duration``, at most
+    :data:`REPRODUCE_MAX_S`), --latency: the options of the commands that roll policies out
+    and track what they did (``reproduce``, ``matrix``)."""
+    parser.add_argument("--out", default=out, metavar="DIR", type=out_dir(),
+                        help="output directory (default: ./%(default)s)")
+    parser.add_argument("--data", default=None, metavar="DIR",
+                        help="data folder with policies/ and motions/ (default: ../shared/data,"
+                        " else the shared/data next to the repository)")
+    parser.add_argument("--duration", type=number(0, REPRODUCE_MAX_S, lo_open=True, unit="s"),
+                        default=duration, metavar="S",
+                        help="seconds of source motion each policy rolls out after its"
+                        " warm-up (default: %(default)s); the closed loop tracks the whole"
+                        " reference made from it, lead-in and lead-out included")
+    parser.add_argument("--latency", type=number(0, LATENCY_MAX_S, unit="s"), default=None,
+                        metavar="S",
+                        help="fixed policy lag of every closed loop, s (default: each"
+                        " solve's measured time); makes runs reproducible")
 
 
 # --------------------------------------------------------------------------- progress
