@@ -35,7 +35,7 @@ def _check_outputs(out, sources, targets):
 def test_one_pair_writes_valid_md_and_json(shared_dir, tmp_path, capsys):
     out = tmp_path / "m"
     rc = main(["matrix", "--sources", "mc_trot", "--targets", "a1", "--duration", "1",
-               "--out", str(out), "--quiet"])
+               "--latency", "0.003", "--out", str(out), "--quiet"])
     assert rc == 0
     _, pairs = _check_outputs(out, ["mc_trot"], ["a1"])
     e = pairs["mc_trot", "a1"]
@@ -50,15 +50,16 @@ def test_one_pair_writes_valid_md_and_json(shared_dir, tmp_path, capsys):
 def test_two_by_two_matrix_and_native_comparison(shared_dir, tmp_path):
     out = tmp_path / "m"
     rc = main(["matrix", "--sources", "a1_trot", "mc_trot", "--targets", "mini_cheetah,a1",
-               "--duration", "2", "--out", str(out), "--quiet"])
+               "--duration", "2", "--latency", "0.003", "--out", str(out), "--quiet"])
     assert rc == 0
     doc, pairs = _check_outputs(out, ["a1_trot", "mc_trot"], ["mini_cheetah", "a1"])
     assert pairs["a1_trot", "a1"]["self_retarget"] and pairs["mc_trot", "mini_cheetah"]["self_retarget"]
     rows = doc["native"]
     assert len(rows) == 3 and "native" in rows[0]["run"]
-    for r in rows:
-        assert r["forward_speed"] > 0.2 and 0.15 < r["com_height"] < 0.4
-        assert len(r["duty_factor"]) == 4 and r["cot"] > 0
+    for r in rows:  # each trot moves forward at about the Mini Cheetah's height
+        assert r["forward_speed"] > 0.5 and 0.2 < r["com_height"] < 0.32
+        assert len(r["duty_factor"]) == 4 and all(0.1 < d < 0.9 for d in r["duty_factor"])
+        assert 0.1 < r["cot"] < 3.0
     assert "## Native comparison" in (out / "matrix.md").read_text()
 
 
