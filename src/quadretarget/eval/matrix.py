@@ -559,6 +559,8 @@ def matrix(
     data_dir = resolve_data_dir(data)
     inputs = load_inputs(CATALOGUE, data_dir, srcs)
     nat = SETTINGS.native
+    for key in ("source", "retargeted"):
+        parse_names([getattr(nat, key)], source_names(), f"matrix.yaml native {key}", ())
     native_robot = CATALOGUE.case(nat.source).source
     bar = _Bar(len(srcs) * len(tgts), quiet)
     try:
