@@ -177,7 +177,8 @@ class PairResult:
             "scales": {"velocity_scale": case.velocity_scale, "height_scale": case.height_scale,
                        "max_height": case.max_height, "time_scale": self.time_scale,
                        "size_adaptation": self.size_adaptation},
-            "solve_ms": {"median": m.solve_ms.median, "p90": m.solve_ms.p90},
+            "solve_ms": {"median": m.solve_ms.median, "p90": m.solve_ms.p90,
+                         "max": m.solve_ms.max},
             "cot": m.cot,
             "realtime_factor": m.realtime_factor,
             "baseline_fell": self.baseline_fell,
@@ -359,7 +360,8 @@ def write_matrix_md(path: Path, pairs: list[dict[str, Any]], native: list[dict[s
         " of it; policy lag: " + ("each solve's measured time" if head["latency"] is None
                                   else f"fixed {head['latency']:g} s") + "."
         " RMS against the (adjusted) roll-out reference, velocities in the heading frame"
-        " (m/s), angles (rad). Solve: MPC solves after the first, ms. CoT: cost of"
+        " (m/s), angles (rad). Solve: MPC solves after the first, ms (with the measured"
+        " lag a slow solve is a long lag). CoT: cost of"
         " transport, the sum over joints of |tau qd| integrated over the run, over m g times"
         " the CoM's horizontal path (m the target's total mass). Direct transfer: the"
         " source policy driving the target's joints through the joint convention in"
@@ -367,8 +369,9 @@ def write_matrix_md(path: Path, pairs: list[dict[str, Any]], native: list[dict[s
         "",
         "| source | target | fell | survived [s] | reference [s] | RMS vx | RMS vy | RMS z |"
         " RMS roll | RMS pitch | RMS yaw | v scale | t scale | z scale | z cap [m] |"
-        " solve median [ms] | solve p90 [ms] | CoT | direct transfer survived [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        " solve median [ms] | solve p90 [ms] | solve max [ms] | CoT |"
+        " direct transfer survived [s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in pairs:
         r, sc, sm = e["rms"], e["scales"], e["solve_ms"]
@@ -384,7 +387,8 @@ def write_matrix_md(path: Path, pairs: list[dict[str, Any]], native: list[dict[s
             + " | ".join(_cell(r[k]) for k in ("vx", "vy", "z", "roll", "pitch", "yaw"))
             + f" | {_cell(sc['velocity_scale'])} | {_cell(sc['time_scale'])}"
             f" | {_cell(sc['height_scale'])} | {_cell(sc['max_height'])}"
-            f" | {_cell(sm['median'], 2)} | {_cell(sm['p90'], 2)} | {_cell(e['cot'], 2)}"
+            f" | {_cell(sm['median'], 2)} | {_cell(sm['p90'], 2)} | {_cell(sm['max'], 0)}"
+            f" | {_cell(e['cot'], 2)}"
             f" | {base} |")
     held = [e for e in pairs if not e["fell"]]
     cross = [e for e in pairs if e["baseline_survived_s"] is not None]
