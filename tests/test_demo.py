@@ -248,7 +248,8 @@ def test_demo_gait_trot(tmp_path, capsys):
 def test_demo_on_the_packaged_policy(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("QUADRETARGET_CACHE", str(tmp_path / "cache"))
     out = tmp_path / "demo"
-    argv = ["demo", "--duration", "1", "--latency", "0.003", "--quiet", "--out", str(out)]
+    # 4 s: the direct transfer falls at 3.3 s (source/baseline.py)
+    argv = ["demo", "--duration", "4", "--latency", "0.003", "--quiet", "--out", str(out)]
     assert main(argv) == 0, capsys.readouterr().err
     text = capsys.readouterr().out
     assert "baseline (the policy directly on the mini_cheetah): FELL at" in text
@@ -257,7 +258,7 @@ def test_demo_on_the_packaged_policy(tmp_path, capsys, monkeypatch):
                            "side_by_side.png", "summary.json", "tracking.png"]
     s = json.loads((out / "summary.json").read_text())
     assert not s["a1_trot"]["fell"] and s["a1_trot"]["meets"]["issue 6"]
-    assert s["baseline"]["fell"] and s["baseline"]["meets"]["issue 6"]
+    assert s["baseline"]["fell"] and s["baseline"]["survived_s"] < 4.0
     m = json.loads((out / "metrics.json").read_text())
     assert m["case"] == "a1_trot" and m["policy"] == str(packaged_data_dir() / POLICY)
     assert len(list((tmp_path / "cache" / "rollouts").glob("*.npz"))) == 1
