@@ -16,6 +16,7 @@ import time
 import numpy as np
 
 from quadretarget.constants import GRAVITY
+from quadretarget.control.legkin import LegKinematics
 from quadretarget.core.state import (
     BODY,
     EUL,
@@ -51,7 +52,6 @@ from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
 from quadretarget.robots import get_robot
 from quadretarget.robots.inertia import articulated_inertia
-from quadretarget.robots.kinematics import foot_positions
 from quadretarget.robots.model import Robot
 from quadretarget.solver import DDPData, SolveResult, SolveStatus, feedback_gains, solve
 from quadretarget.spatial import rot_zyx, wrap_to_pi
@@ -182,6 +182,7 @@ class HKDMPC:
             settings = load_mpc_settings(settings or "mpc_default")
         self.model = MPCModel.build(robot, settings)
         self.data = self.model.create_data()
+        self._legkin = LegKinematics(robot)  # the feet of a plan's end state (numba FK)
         self.reference = reference
         self._warm_up_kernels()
 
@@ -267,6 +268,7 @@ class HKDMPC:
                          (z((self.N, NU)), z((self.N, NU, NX)), z((n1, NX))), z((n1, NU)),
                          self.model.penalties, (hkd.par.copy(), hkd.rpar.copy()),
                          (z((n1, NX)), z((self.N, NU)), z((self.N, NU, NX)), z((n1, NU))))
+        self._legkin.fk_jac(z(12))
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Set the nodes' reference (flags, states, force reference, state weights) and
@@ -466,7 +468,8 @@ class HKDMPC:
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:
         R = rot_zyx(x[EUL])
         q = x[LEGS]
-        return x[POS] + (foot_positions(self.robot, q) - self.robot.com_offset) @ R.T
+        pos, _jac = self._legkin.fk_jac(q)
+        return x[POS] + (pos - self.robot.com_offset) @ R.T
 
     def _footholds(self, res: SolveResult, cflags: np.ndarray) -> np.ndarray:
         N, rad = self.N, self.robot.foot_radius
