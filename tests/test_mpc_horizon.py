@@ -233,3 +233,26 @@ def test_force_reference_accelerating_adds_the_reference_acceleration(request):
         assert np.abs(acc[rows]).max() > 0.5  # m/s^2: the check below has something to check
         np.testing.assert_allclose(fa[:-1, :, :2].sum(axis=1)[rows], mass * acc[rows], atol=1e-9)
         assert np.all(fa[:, :, :2][~c] == 0.0)
+
+
+
+def test_plan_footholds_cases():
+    """Each leg's foothold rule: the first touchdown before N, standing throughout (node 0),
+    swinging at N-1 (left to the caller's FK, also when the touchdown is at N)."""
+    from quadretarget.core.state import LEGS_0, NX
+    from quadretarget.mpc._horizon import plan_footholds
+
+    T, F = True, False
+    c = np.array([[T, T, F, T, T, T, T],   # leg 0: touchdown at node 3
+                  [T, T, T, T, T, T, T],   # leg 1: standing throughout
+                  [T, T, F, F, F, F, F],   # leg 2: swinging to the end
+                  [T, T, F, F, F, F, T]]).T  # leg 3: touchdown at node N = 6
+    n = c.shape[0] - 1
+    rng = np.random.default_rng(3)
+    xs_plus, xs = rng.standard_normal((n + 1, NX)), rng.standard_normal((n + 1, NX))
+    out = np.full((4, 3), np.nan)
+    fk = np.zeros(4, dtype=bool)
+    plan_footholds(c, xs_plus, xs, 0.02, out, fk)
+    assert np.array_equal(out[0], xs_plus[3, LEGS_0:LEGS_0 + 3])
+    assert np.array_equal(out[1], xs_plus[0, LEGS_0 + 3:LEGS_0 + 6])
+    assert fk.tolist() == [False, False, True, True]

@@ -165,3 +165,43 @@ def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
             xbar[k] = 0.0
             up[k] = ur[k]
     _shift_penalties(shift, keep, par, rpar, pen0)
+
+
+@njit(cache=True)
+def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
+    """The footholds of a plan (HKDMPC._footholds) that need no kinematics, into out (4, 3).
+
+    Per leg, from the nodes' flags cflags (N+1, 4): the state at its first touchdown node
+    if that is before N; its foot at node 0 if it stands through all N nodes; its foot in
+    the terminal state xs[N] if it stands at node N-1, at the height ``rad`` (the foot
+    radius). Otherwise from_fk[leg] is set: the caller puts the terminal state's FK foot
+    there, at the height rad.
+    """
+    n = xs.shape[0] - 1
+    for i in range(4):
+        c0 = LEGS_0 + 3 * i
+        from_fk[i] = False
+        td = -1
+        for k in range(1, n + 1):
+            if not cflags[k - 1, i] and cflags[k, i]:
+                td = k
+                break
+        if td >= 0 and td < n:
+            for a in range(3):
+                out[i, a] = xs_plus[td, c0 + a]
+            continue
+        standing = True
+        for k in range(n):
+            if not cflags[k, i]:
+                standing = False
+                break
+        if standing:
+            for a in range(3):
+                out[i, a] = xs_plus[0, c0 + a]
+            continue
+        if cflags[n - 1, i]:
+            out[i, 0] = xs[n, c0]
+            out[i, 1] = xs[n, c0 + 1]
+            out[i, 2] = rad
+        else:
+            from_fk[i] = True

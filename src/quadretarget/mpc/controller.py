@@ -44,6 +44,7 @@ from quadretarget.mpc._horizon import (
     W_FOOT0,
     W_JOINT0,
     fill_horizon,
+    plan_footholds,
     shift_warm_start,
 )
 from quadretarget.mpc.forces import acceleration_forces, static_vertical_forces
@@ -269,6 +270,7 @@ class HKDMPC:
                          self.model.penalties, (hkd.par.copy(), hkd.rpar.copy()),
                          (z((n1, NX)), z((self.N, NU)), z((self.N, NU, NX)), z((n1, NU))))
         self._legkin.fk_jac(z(12))
+        plan_footholds(cflags, z((n1, NX)), z((n1, NX)), 0.0, z((4, 3)), z(4, dtype=np.bool_))
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Set the nodes' reference (flags, states, force reference, state weights) and
@@ -472,23 +474,15 @@ class HKDMPC:
         return x[POS] + (pos - self.robot.com_offset) @ R.T
 
     def _footholds(self, res: SolveResult, cflags: np.ndarray) -> np.ndarray:
-        N, rad = self.N, self.robot.foot_radius
+        """Per leg: the planned foot at its first touchdown node before N, else its foot at
+        node 0 if it stands through the horizon, else its foot in the terminal state (from
+        the joints by FK if it swings at node N-1) at the foot radius' height
+        (:func:`quadretarget.mpc._horizon.plan_footholds`)."""
+        rad = self.robot.foot_radius
         out = np.zeros((4, 3))
-        feet_N = None
-        for i in range(4):
-            s = leg(i)
-            td = np.flatnonzero(~cflags[:N, i] & cflags[1:, i]) + 1
-            if len(td) and td[0] < N:
-                out[i] = res.xs_plus[td[0], s]
-                continue
-            if cflags[:N, i].all():
-                out[i] = res.xs_plus[0, s]
-                continue
-            if feet_N is None:
-                feet_N = self._feet_from_joints(res.xs[N])
-            if cflags[N - 1, i]:
-                out[i] = res.xs[N, s]
-            else:
-                out[i] = feet_N[i]
-            out[i, 2] = rad
-        return np.nan_to_num(out)
+        from_fk = np.zeros(4, dtype=np.bool_)
+        plan_footholds(cflags, res.xs_plus, res.xs, rad, out, from_fk)
+        if from_fk.any():
+            out[from_fk] = self._feet_from_joints(res.xs[self.N])[from_fk]
+            out[from_fk, 2] = rad
+        return out if np.isfinite(out).all() else np.nan_to_num(out)
