@@ -51,10 +51,11 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 
     ref = _reference(name, shared)
     robot = get_robot("mini_cheetah")
-    # as when the logs were recorded: no latency compensation, no load estimation (later)
+    # as when the logs were recorded: no latency compensation, no load estimation (later),
+    # the true state (no estimator)
     base = load_control_settings()
     settings = dataclasses.replace(
-        base, latency_compensation=False, plan_feedback=False,
+        base, latency_compensation=False, plan_feedback=False, state="true",
         load=dataclasses.replace(base.load, enabled=False),
         velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False))
     # the force reference as then: no horizontal part (force_reference came later)

@@ -129,6 +129,9 @@ class ControlSettings:
     # stance forces corrected at every tick by the plan's feedback gains on the body state
     # error (the MPC's local policy between replans, runtime.loop)
     plan_feedback: bool
+    # what the controller reads (runtime.estimator): "true", the simulator's state, or
+    # "estimated", the IMU, the encoders and the Kalman filter over the stance legs
+    state: str
     load: LoadSettings
     velocity_integral: VelocityIntegralSettings
     stand: StandSettings
@@ -141,6 +144,10 @@ class ControlSettings:
             raise ValueError("control_dt, replan_ticks and reference_mass must be positive")
         if self.friction_velocity <= 0:
             raise ValueError("friction_velocity must be positive")
+        if self.state is True:  # YAML's bare ``true``
+            object.__setattr__(self, "state", "true")
+        if self.state not in ("true", "estimated"):
+            raise ValueError(f"state must be true or estimated, got {self.state!r}")
 
 
 def load_control_settings(name: str = "control_default") -> ControlSettings:

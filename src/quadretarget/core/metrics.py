@@ -141,6 +141,8 @@ class RunLabels:
     latency_s: float | None
     payload_kg: float | None = None
     friction: float | None = None
+    state: str | None = None  # what the controller read: "true" or "estimated"
+    perturbations: str | None = None  # the others, core.perturb.Perturbations.label()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,6 +243,9 @@ class Metrics:
             out.update(target=self.run.target, sim=self.run.sim,
                        reference=self.run.reference, latency_s=self.run.latency_s,
                        payload_kg=self.run.payload_kg, friction=self.run.friction)
+            for key in ("state", "perturbations"):
+                if getattr(self.run, key) is not None:
+                    out[key] = getattr(self.run, key)
         if self.render_s is not None:
             out["render_s"] = self.render_s
         if self.case is not None:

@@ -8,7 +8,12 @@
 
 ``--payload KG`` and ``--friction MU`` perturb the simulated target only (a mass on the
 trunk, the ground's friction); ``metrics.json`` records them as ``payload_kg`` and
-``friction`` (null when not given), next to ``latency_s``.
+``friction`` (null when not given), next to ``latency_s``. The other perturbations
+(:class:`quadretarget.core.perturb.Perturbations`: ``--push T,DV,DIR``, ``--payload-offset``,
+``--extra-latency``, ``--motor-strength``, ``--joint-damping``, ``--imu-noise``,
+``--encoder-noise``, ``--noise-seed``, ``--terrain-rms``, ``--terrain-seed``) are recorded,
+when given, as the text ``perturbations``; ``--state true|estimated`` (default: the
+preset's) chooses what the controller reads, recorded as ``state``.
 
 Writes ``DIR/metrics.json``, ``DIR/log.npz``, ``DIR/tracking.png`` and, with ``--video``,
 ``DIR/video.mp4``. Everything is validated before ``DIR`` is created; files are written
@@ -22,7 +27,7 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from quadretarget.checks import input_path, number, out_dir
 from quadretarget.core.metrics import BaselineMetrics, Metrics, RunLabels
@@ -41,6 +46,7 @@ from quadretarget.fileio import staged_dir
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
     from quadretarget.core.log import ClosedLoopLog
+    from quadretarget.core.perturb import Perturbations
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
 
@@ -59,6 +65,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_run_arguments(parser)
     add_perturbation_arguments(parser)
+    add_more_perturbation_arguments(parser)
     parser.add_argument("--allow-long", action="store_true",
                         help="track a reference longer than the limit of one run"
                         " (eval.checks.LONG_RUN_S) in full")
@@ -84,6 +91,68 @@ def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
                         metavar="MU",
                         help="ground-foot friction coefficient of the simulator (0 < MU <= 3;"
                         " default: the robot preset's)")
+
+
+# the options of Perturbations that --payload/--friction do not cover: flag -> field
+PERTURBATION_FLAGS = {"extra_latency": "latency", "motor_strength": "motor_strength",
+                      "joint_damping": "joint_damping", "imu_noise": "imu_noise",
+                      "encoder_noise": "encoder_noise", "noise_seed": "noise_seed",
+                      "terrain_rms": "terrain_rms", "terrain_seed": "terrain_seed"}
+
+
+def add_more_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
+    """The perturbations beyond --payload/--friction, read by :func:`perturbations_from_args`."""
+    g = parser.add_argument_group("perturbations (default: none)")
+    g.add_argument("--push", action="append", default=None, metavar="T,DV[,DIR]",
+                   help="at reference time T s change the base velocity by DV m/s towards DIR"
+                   " degrees of the heading (0 forward, 90 left); repeatable")
+    g.add_argument("--payload-offset", default=None, metavar="X,Y,Z",
+                   help="the payload's offset from the trunk's CoM, base frame, m (MuJoCo)")
+    g.add_argument("--extra-latency", type=float, default=None, metavar="S",
+                   help="s added to every plan's lag")
+    g.add_argument("--motor-strength", type=float, default=None, metavar="SCALE",
+                   help="share of the commanded torque the motors deliver (0, 2]")
+    g.add_argument("--joint-damping", type=float, default=None, metavar="B",
+                   help="viscous damping added to every joint, N m s/rad")
+    g.add_argument("--imu-noise", type=float, default=None, metavar="K",
+                   help="IMU noise, multiple of the estimator preset's (default: 0 with the"
+                   " true state, the preset's default_noise when estimated)")
+    g.add_argument("--encoder-noise", type=float, default=None, metavar="K",
+                   help="joint encoder noise, multiple of the estimator preset's")
+    g.add_argument("--noise-seed", type=int, default=None, metavar="N", help="sensor noise seed")
+    g.add_argument("--terrain-rms", type=float, default=None, metavar="M",
+                   help="uneven ground: a height field of this RMS height, m (MuJoCo)")
+    g.add_argument("--terrain-seed", type=int, default=None, metavar="N", help="terrain seed")
+
+
+def _numbers(text: str, n: tuple[int, ...], flag: str) -> list[float]:
+    try:
+        v = [float(x) for x in str(text).split(",")]
+    except ValueError:
+        v = []
+    if len(v) not in n:
+        raise QuadretargetError(f"{flag} takes {' or '.join(map(str, n))} comma-separated"
+                                f" numbers, got {text!r}")
+    return v
+
+
+def perturbations_from_args(args: argparse.Namespace) -> Perturbations | None:
+    """The :class:`Perturbations` of the command line's options beyond --payload and
+    --friction; None when none is given."""
+    from quadretarget.core.perturb import perturbations_from_dict
+
+    data: dict[str, Any] = {}
+    for flag, field in PERTURBATION_FLAGS.items():
+        v = getattr(args, flag, None)
+        if v is not None:
+            data[field] = v
+    pushes = getattr(args, "push", None) or []
+    if pushes:
+        data["pushes"] = [dict(zip(("time", "dv", "direction"), _numbers(p, (2, 3), "--push")))
+                          for p in pushes]
+    if getattr(args, "payload_offset", None) is not None:
+        data["payload_offset"] = _numbers(args.payload_offset, (3,), "--payload-offset")
+    return perturbations_from_dict(data, "options") if data else None
 
 
 def check_perturbations(
@@ -115,6 +184,9 @@ def add_run_arguments(
     parser.add_argument("--video", action="store_true", help="also write DIR/video.mp4")
     parser.add_argument("--view", action="store_true",
                         help="watch the run live in MuJoCo's viewer (needs a display)")
+    parser.add_argument("--state", choices=("true", "estimated"), default=None,
+                        help="what the controller reads: the simulator's true state or the"
+                        " state estimator's (default: the preset's)")
 
 
 # --------------------------------------------------------------------------- input
@@ -187,11 +259,12 @@ def execute(
     payload: float | None = None,
     friction: float | None = None,
     view: bool = False,
+    perturbations: Perturbations | None = None,
 ) -> Metrics:
     """Run the closed loop and write the output files into ``out``; returns the metrics.
-    ``payload`` (kg on the simulated trunk) and ``friction`` (ground coefficient): see
-    :func:`quadretarget.runtime.experiment.run`; None: not given. ``view``: watch it in
-    MuJoCo's viewer (:mod:`quadretarget.eval.view`)."""
+    ``payload`` (kg on the simulated trunk), ``friction`` (ground coefficient) and the
+    other ``perturbations``: see :func:`quadretarget.runtime.experiment.run`; None: not
+    given. ``view``: watch it in MuJoCo's viewer (:mod:`quadretarget.eval.view`)."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
     from quadretarget.eval.view import ViewerObserver, check_view
@@ -218,13 +291,15 @@ def execute(
             observers = [o for o in (recorder, bar, viewer) if o is not None]
             log = run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
                       latency=latency, observers=observers, payload=payload,
-                      friction=friction)
+                      friction=friction, perturbations=perturbations)
             if recorder is not None:
                 recorder.close()
                 recorder = None
             labels = RunLabels(target=robot.name, sim=sim_kind,
                                reference=str(getattr(reference, "source", "")),
-                               latency_s=latency, payload_kg=payload, friction=friction)
+                               latency_s=latency, payload_kg=payload, friction=friction,
+                               state=settings.state, perturbations=None if perturbations is None
+                               else perturbations.label())
             metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
             write_metrics(tmp / "metrics.json", metrics)
             write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
@@ -246,11 +321,15 @@ def run(args: argparse.Namespace) -> int:
     robot = get_robot(args.target)
     check_latency(args.latency)
     payload, friction = check_perturbations(robot, args.payload, args.friction)
-    settings = load_control_settings(args.preset)
+    perturbations = perturbations_from_args(args)
+    if perturbations is not None and args.sim != "mujoco" and (
+            perturbations.terrain_rms > 0 or any(perturbations.payload_offset)):
+        raise QuadretargetError("--terrain-rms and --payload-offset need --sim mujoco")
+    settings = settings_with_state(load_control_settings(args.preset), args.state)
     check_view(args.view, args.sim)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
-                    friction=friction, view=args.view)
+                    friction=friction, view=args.view, perturbations=perturbations)
     if args.policy is not None:
         metrics = retarget_policy(args, robot, settings, run_opts)
     else:
@@ -307,6 +386,11 @@ def retarget_policy(
         ref.save_npz(stage / "reference.npz")
         metrics = execute(robot, reference, stage, **run_opts)
     return metrics
+
+
+def settings_with_state(settings: ControlSettings, state: str | None) -> ControlSettings:
+    """``settings`` with ``--state`` (None: the preset's)."""
+    return settings if state is None else dataclasses.replace(settings, state=state)
 
 
 def print_summary(m: Metrics, out: str | Path) -> None:

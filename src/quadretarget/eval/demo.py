@@ -30,7 +30,7 @@ import json
 from pathlib import Path
 
 from quadretarget.checks import out_dir
-from quadretarget.eval.commands import add_run_arguments, print_summary
+from quadretarget.eval.commands import add_run_arguments, print_summary, settings_with_state
 
 PRESET = "demo"
 DEMO_MAX_S = 600.0  # s, the longest --duration (as reproduce's)
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.eval.view import check_view
 
     demo = load_demo_settings()
-    settings = load_control_settings(args.preset)
+    settings = settings_with_state(load_control_settings(args.preset), args.state)
     check_out_dir(args.out)
     check_duration(args.duration, max_s=DEMO_MAX_S)
     check_latency(args.latency)

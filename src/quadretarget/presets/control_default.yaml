@@ -19,6 +19,11 @@ latency_compensation: true
 # forces corrected at every 2 ms tick by the solver's feedback gains on the body state's
 # error from the plan (f = f_k + K_k (x - x_k)), not only the plan's open-loop forces.
 plan_feedback: true
+# What the controller reads: true, the simulator's state (ground truth); estimated, a
+# simulated IMU (noise, bias), noisy encoders and a linear Kalman filter over the IMU's
+# acceleration and the stance legs' kinematics (runtime.estimator, preset
+# estimator_default). `retarget --state` overrides it.
+state: "true"
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance

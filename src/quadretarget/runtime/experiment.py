@@ -12,6 +12,7 @@ from quadretarget.runtime.loop import run_closed_loop
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
     from quadretarget.core.log import ClosedLoopLog
+    from quadretarget.core.perturb import Perturbations
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
     from quadretarget.runtime.observers import Observer
@@ -27,13 +28,16 @@ def run(
     observers: Sequence[Observer] = (),
     payload: float | None = None,
     friction: float | None = None,
+    perturbations: Perturbations | None = None,
 ) -> ClosedLoopLog:
     """HKD-MPC (preset ``settings.mpc_preset``) + the low level on ``robot`` in ``sim_kind``
     along ``reference`` for ``duration`` s (default: all of it); ``latency``: fixed policy
     lag, s (None: each solve's measured time). ``payload``: kg added to the simulated
     trunk at its CoM (None or 0: none); ``friction``: ground-foot friction coefficient of
     the simulator (None: the robot preset's). Both perturb the simulated robot only: the
-    MPC and the low level keep the nominal robot model. See
+    MPC and the low level keep the nominal robot model. ``perturbations``: all the others
+    (:class:`~quadretarget.core.perturb.Perturbations`; its payload and friction, when
+    given, replace ``payload`` and ``friction``). See
     :func:`~quadretarget.runtime.loop.run_closed_loop` and
     :func:`~quadretarget.sim.factory.make_simulator`."""
     from quadretarget.mpc import HKDMPC, load_mpc_settings
@@ -41,13 +45,17 @@ def run(
     from quadretarget.sim.params import check_friction, check_payload
 
     # before the MPC is built: a bad value costs nothing
+    if perturbations is not None:
+        payload = payload if perturbations.payload_kg is None else perturbations.payload_kg
+        friction = friction if perturbations.friction is None else perturbations.friction
     payload = check_payload(payload, robot.total_mass)
     friction = check_friction(friction)
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt, payload=payload,
-                         friction=friction)
+                         friction=friction, perturbations=perturbations)
     try:
         return run_closed_loop(robot, reference, sim, mpc, settings, duration=duration,
-                               latency=latency, observers=observers)
+                               latency=latency, observers=observers,
+                               perturbations=perturbations)
     finally:
         sim.close()

@@ -13,6 +13,13 @@ Contact timing has one source, the plan in use: the low level takes its swing wi
 from ``plan.schedule`` and the per-tick scheduled ``stance`` is ``plan.schedule`` at ``t``.
 
 Reference time ``t = 0`` is the first MPC tick; the stand-up runs at negative times.
+
+What the controller reads is :class:`~quadretarget.runtime.estimator.Sensing`'s state: the
+simulator's true state (preset ``state: true``) or the state estimator's (``state:
+estimated``); the fall check and the log always take the true state. A run's
+:class:`~quadretarget.core.perturb.Perturbations` act here with their pushes (a base
+velocity change at a reference time, in the heading then), extra latency (added to every
+plan's lag) and sensor noise; the simulator has the rest.
 """
 
 from __future__ import annotations
@@ -28,7 +35,9 @@ from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.perturb import Perturbations
 from quadretarget.core.state import EUL_0, NX, VEL_0, YAW
+from quadretarget.runtime.estimator import Sensing
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
     com_state,
@@ -97,6 +106,7 @@ class Runner:
         self, robot: Robot, reference: Reference, sim: Simulator, controller: Controller,
         settings: ControlSettings, latency: float | None = None,
         observers: Sequence[Observer] = (),
+        perturbations: Perturbations | None = None,
     ) -> None:
         self.dt = settings.control_dt
         if abs(sim.control_dt - self.dt) > 1e-12:
@@ -104,6 +114,8 @@ class Runner:
         self.robot, self.reference, self.sim = robot, reference, sim
         self.controller, self.settings = controller, settings
         self.latency = latency
+        self.perturbations = perturbations or Perturbations()
+        self.extra_lag = float(self.perturbations.latency)
         self.observers = tuple(observers)
         # the tick timer among the observers (bench loop), None: nothing is timed
         self.timer: TickTimer | None = next(
@@ -112,6 +124,7 @@ class Runner:
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
+        self.sensing: Sensing | None = None
         self.vbias = np.zeros(2)  # m/s, the velocity integral (forward, left)
         self.plan: Plan | None = None
         self.plan_t = 0.0
@@ -128,8 +141,8 @@ class Runner:
         if self.plan is None or not self.settings.latency_compensation:
             return 0.0
         if self.latency is not None:
-            return float(self.latency)
-        return float(self.solve_ms[-1]) * 1e-3 if self.solve_ms else 0.0
+            return float(self.latency) + self.extra_lag
+        return (float(self.solve_ms[-1]) * 1e-3 if self.solve_ms else 0.0) + self.extra_lag
 
     def _replan(self, t: float, state: SimState) -> str:
         """Request a plan at ``t``; returns a fall reason if the initial solve failed.
@@ -156,7 +169,7 @@ class Runner:
                 return "the initial MPC solve failed"
             self.plan, self.plan_t = new, t
         elif ok:
-            lag = ms * 1e-3 if self.latency is None else float(self.latency)
+            lag = (ms * 1e-3 if self.latency is None else float(self.latency)) + self.extra_lag
             self.pending = (t + lag, t, new)
         return ""
 
@@ -172,8 +185,10 @@ class Runner:
         self.vbias = np.array([min(max(b[0] + (c * e0 + s * e1) * k, -vi.max), vi.max),
                                min(max(b[1] + (-s * e0 + c * e1) * k, -vi.max), vi.max)])
 
-    def _track(self, i: int, state: SimState, rec: _Recorder) -> tuple[np.ndarray | None, str]:
-        """Tracking tick ``i``: (torque, fall reason); torque None if the run must stop."""
+    def _track(self, i: int, state: SimState, rec: _Recorder,
+               truth: SimState | None = None) -> tuple[np.ndarray | None, str]:
+        """Tracking tick ``i`` from the controller's ``state`` (``truth``: the simulator's,
+        when that differs): (torque, fall reason); torque None if the run must stop."""
         t = i * self.dt
         timer = self.timer
         if i % self.settings.replan_ticks == 0 and self.pending is None:
@@ -201,6 +216,9 @@ class Runner:
         ref_x = self.reference.state24_at(t)
         if self.settings.velocity_integral.enabled:
             self._integrate_velocity(ref_x, vel)
+        if truth is not None:
+            state = truth
+            com, vel = com_state(self.low.body, state)
         c0 = _time.perf_counter() if timer is not None else 0.0
         rec.add(
             time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
@@ -237,21 +255,27 @@ class Runner:
         timer = self.timer
         c0 = 0.0
         wall0 = _time.perf_counter()
+        self.sensing = sensing = Sensing(self.robot, settings.state, dt, self.perturbations)
+        pushes = sorted(self.perturbations.pushes, key=lambda p: p.time)
         for k in range(n_all):
+            if pushes and k >= self.n_stand:
+                pushes = self._push(k - self.n_stand, pushes)
             if timer is not None:
                 c0 = _time.perf_counter()
                 if k == 0:
                     timer.first_tick = c0
                 timer.begin()
             state = sim.state()
+            seen = sensing.read(state, self._scheduled_stance(k))
             if timer is not None:
                 timer.add(TickTimer.STATE, _time.perf_counter() - c0)
             if k < self.n_stand:
-                tau = self.low.stand_torque(k * dt, state, q_start)
+                tau = self.low.stand_torque(k * dt, seen, q_start)
                 reason = detect_fall(state, self.robot.nominal_height, settings.fall,
                                      check_height=False) or ""
             else:
-                tau_or_none, reason = self._track(k - self.n_stand, state, rec)
+                tau_or_none, reason = self._track(k - self.n_stand, seen, rec,
+                                                  None if seen is state else state)
                 if tau_or_none is None:
                     fell = True
                     break
@@ -277,6 +301,22 @@ class Runner:
         for obs in self.observers:
             obs.on_end(log)
         return log
+
+    def _scheduled_stance(self, k: int) -> np.ndarray:
+        """(4,) the contact the estimator assumes at tick ``k``: all feet in the stand-up,
+        then the plan in use's schedule."""
+        if k < self.n_stand or self.plan is None:
+            return np.ones(4, dtype=bool)
+        return np.asarray(self.plan.schedule.contact_at((k - self.n_stand) * self.dt), dtype=bool)
+
+    def _push(self, i: int, pushes: list[Any]) -> list[Any]:
+        """Apply the pushes due by tracking tick ``i``; returns those still to come."""
+        t = i * self.dt
+        while pushes and pushes[0].time <= t + 1e-12:
+            p = pushes.pop(0)
+            yaw = float(self.sim.state().eul[0]) + np.deg2rad(p.direction)
+            self.sim.push(p.dv * np.array([np.cos(yaw), np.sin(yaw), 0.0]))
+        return pushes
 
     def _log(self, rec: _Recorder, fell: bool, reason: str, total: float,
              wall: float) -> ClosedLoopLog:
@@ -304,7 +344,9 @@ def run_closed_loop(
     duration: float | None = None,
     latency: float | None = None,
     observers: Sequence[Observer] = (),
+    perturbations: Perturbations | None = None,
 ) -> ClosedLoopLog:
     """Stand up, then track ``reference`` for ``duration`` s (default: its length):
     :meth:`Runner.run` of a new :class:`Runner`."""
-    return Runner(robot, reference, sim, controller, settings, latency, observers).run(duration)
+    return Runner(robot, reference, sim, controller, settings, latency, observers,
+                  perturbations).run(duration)

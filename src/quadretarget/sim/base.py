@@ -30,6 +30,13 @@ friction=mu)``), change the simulated robot but not the robot model the controll
   grows by 2/5 P r^2 about every axis); the model's total mass is the robot's + P.
 - ``friction``: the Coulomb coefficient of every robot-floor contact (default: the robot
   preset's ``foot_friction``).
+
+The other perturbations of :class:`quadretarget.core.perturb.Perturbations` that act on the
+simulated robot: ``make_simulator(..., perturbations=p)`` builds MuJoCo's model with the
+payload at ``p.payload_offset`` and the height field of ``p.terrain_rms`` (MuJoCo only), and
+:meth:`Simulator.set_motor_strength` / :meth:`Simulator.add_joint_damping` change the
+motors and joints of a built one. :meth:`Simulator.push` changes the base's velocity (the
+closed loop's pushes).
 """
 
 from __future__ import annotations
@@ -202,6 +209,8 @@ class Simulator(abc.ABC):
         self._closed = False
         self._sign = np.ascontiguousarray(robot.joint_sign, dtype=float)
         self._zero = np.ascontiguousarray(robot.joint_zero, dtype=float)
+        self.motor_strength = 1.0
+        self.extra_damping = 0.0
 
     @property
     def time(self) -> float:
@@ -235,6 +244,9 @@ class Simulator(abc.ABC):
         if not _clip_torque(a, self.torque_limits, self._sign, clipped, tau_urdf):
             raise QuadretargetError("tau contains NaN or inf")
         self._tau = clipped
+        if self.motor_strength != 1.0:
+            clipped *= self.motor_strength
+            tau_urdf *= self.motor_strength
         self._step(tau_urdf)
         self._n_steps += 1
         problem = self._invalid_state()
@@ -268,6 +280,27 @@ class Simulator(abc.ABC):
             body_contact=bool(bc),
             tau=self._tau.copy(),
         )
+
+    def push(self, dv: np.ndarray) -> None:
+        """Add ``dv`` (3,) m/s, world frame, to the base's linear velocity now (a push)."""
+        self._check_open()
+        self._add_base_velocity(_vector(dv, 3, "push dv"))
+
+    def set_motor_strength(self, scale: float) -> None:
+        """Every motor delivers ``scale`` (0, 2] times the commanded torque after clipping
+        to ``robot.torque_limits`` (1: nominal)."""
+        if not (np.isfinite(scale) and 0.0 < scale <= 2.0):
+            raise QuadretargetError(f"motor strength must be in (0, 2], got {scale}")
+        self.motor_strength = float(scale)
+
+    def add_joint_damping(self, damping: float) -> None:
+        """Add ``damping`` N m s/rad of viscous damping to every joint (on top of the
+        registry's ``robot.joint_damping``)."""
+        if not (np.isfinite(damping) and damping >= 0.0):
+            raise QuadretargetError(f"joint damping must be >= 0, got {damping}")
+        self._check_open()
+        self.extra_damping += float(damping)
+        self._set_joint_damping(np.asarray(self.robot.joint_damping, float) + self.extra_damping)
 
     @abc.abstractmethod
     def total_mass(self) -> float:
@@ -311,6 +344,14 @@ class Simulator(abc.ABC):
     def _read(self) -> tuple:
         """(base_pos, base_quat wxyz, base_vel world, omega body, q_urdf, qd_urdf,
         foot_pos (4,3), foot_contact (4,), body_contact)."""
+
+    @abc.abstractmethod
+    def _add_base_velocity(self, dv: np.ndarray) -> None:
+        """Add ``dv`` (3,) world m/s to the base's linear velocity."""
+
+    @abc.abstractmethod
+    def _set_joint_damping(self, damping: np.ndarray) -> None:
+        """Viscous damping (12,) N m s/rad of the joints, project order."""
 
     @abc.abstractmethod
     def _invalid_state(self) -> str:

@@ -12,6 +12,7 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.sim.base import SIM_KINDS, Simulator
 
 if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.core.perturb import Perturbations
     from quadretarget.robots import Robot
 
 __all__ = ["make_simulator"]
@@ -24,6 +25,7 @@ def make_simulator(
     physics_dt: float | None = None,
     payload: float = 0.0,
     friction: float | None = None,
+    perturbations: Perturbations | None = None,
 ) -> Simulator:
     """Build a simulator of ``robot`` on flat ground.
 
@@ -38,20 +40,45 @@ def make_simulator(
         the robot's mass; 0: none). Only the simulated robot carries it.
       friction: robot-floor Coulomb friction coefficient (0 < mu <= 3); None keeps the
         robot preset's ``foot_friction``.
+      perturbations: the simulator's part of a
+        :class:`~quadretarget.core.perturb.Perturbations` (its payload and friction, when
+        given, replace ``payload`` and ``friction``): payload offset and terrain (MuJoCo
+        only), motor strength, extra joint damping.
     """
     # checked here too, so that a bad value fails before either engine is imported
     from quadretarget.sim.params import check_friction, check_payload
 
+    p = perturbations
+    if p is not None:
+        payload = payload if p.payload_kg is None else p.payload_kg
+        friction = friction if p.friction is None else p.friction
     check_payload(payload, robot.total_mass)
     check_friction(friction)
+    sim: Simulator
     if kind == "mujoco":
         from quadretarget.sim.mujoco_sim import MujocoSimulator
 
-        return MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
-                               payload=payload, friction=friction)
-    if kind == "pybullet":
+        terrain = None
+        if p is not None and p.terrain_rms > 0:
+            from quadretarget.sim.terrain import make_terrain
+
+            terrain = make_terrain(p.terrain_rms, p.terrain_seed)
+        offset = (0.0, 0.0, 0.0) if p is None else p.payload_offset
+        sim = MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
+                              payload=payload, friction=friction, payload_offset=offset,
+                              terrain=terrain)
+    elif kind == "pybullet":
         from quadretarget.sim.pybullet_sim import PybulletSimulator
 
-        return PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
-                                 payload=payload, friction=friction)
-    raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")
+        if p is not None and (p.terrain_rms > 0 or any(p.payload_offset)):
+            raise QuadretargetError("uneven terrain and an off-centre payload need --sim mujoco")
+        sim = PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
+                                payload=payload, friction=friction)
+    else:
+        raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")
+    if p is not None:
+        if p.motor_strength != 1.0:
+            sim.set_motor_strength(p.motor_strength)
+        if p.joint_damping > 0:
+            sim.add_joint_damping(p.joint_damping)
+    return sim

@@ -22,13 +22,17 @@ The URDF (from ``pybullet_data``) is parsed by MuJoCo's own URDF importer into a
   link axes unchanged). PyBullet gets the same tensor (its importer would zero it).
 - a trunk ``payload`` (kg, default 0: the model is not touched) is added to the base
   body's mass at its centre of mass, with the isotropic inertia of a solid sphere
-  (:func:`quadretarget.sim.physics.payload_inertia`) added to its inertia tensor.
+  (:func:`quadretarget.sim.physics.payload_inertia`) added to its inertia tensor; with a
+  ``payload_offset`` (base frame, m, from the base's CoM) it is a body of its own welded to
+  the base there (same mass and inertia, no geom);
+- ``terrain`` (a :class:`quadretarget.sim.terrain.Terrain`): the floor is that height
+  field instead of the plane (same name, friction and contact settings).
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -43,6 +47,7 @@ import mujoco  # noqa: E402
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
     from quadretarget.sim.params import SimParams
+    from quadretarget.sim.terrain import Terrain
 
 
 @dataclasses.dataclass(frozen=True)
@@ -72,10 +77,12 @@ FLOOR_NAME = "floor"
 
 
 def build_mujoco_model(
-    robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0
+    robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0,
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    terrain: Terrain | None = None,
 ) -> tuple[mujoco.MjModel, MujocoModelInfo]:
     """Compile the MuJoCo model of ``robot`` (see the module docstring); ``payload`` kg
-    on the base at its CoM."""
+    on the base at its CoM (+ ``payload_offset``); ``terrain``: a height-field floor."""
     try:
         spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
     except Exception as exc:  # mujoco raises ValueError with a multi-line text
@@ -107,7 +114,9 @@ def build_mujoco_model(
     if base is None:
         raise QuadretargetError(f"base link {robot.base_link!r} not in {robot.urdf_path.name}")
     base.add_freejoint(name="base_free")
-    if payload > 0:
+    if payload > 0 and any(payload_offset):
+        _add_payload_body(base, float(payload), payload_offset, robot)
+    elif payload > 0:
         _add_payload(base, float(payload), robot)
 
     mu = params.foot_friction
@@ -131,7 +140,7 @@ def build_mujoco_model(
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.ctrlrange = [-float(robot.torque_limits[i]), float(robot.torque_limits[i])]
 
-    _add_scene(spec, mu, params)
+    _add_scene(spec, mu, params, terrain)
     try:
         model = spec.compile()
     except Exception as exc:
@@ -158,7 +167,41 @@ def _add_payload(base: mujoco.MjsBody, payload: float, robot: Robot) -> None:
     base.mass = float(base.mass) + payload
 
 
-def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams) -> None:
+def _add_payload_body(base: mujoco.MjsBody, payload: float,
+                      offset: tuple[float, float, float], robot: Robot) -> None:
+    """``payload`` kg as a body welded to the base at its CoM + ``offset`` (base frame)."""
+    if not base.explicitinertial or base.mass <= 0:
+        raise QuadretargetError(
+            f"base link {robot.base_link!r} of {robot.name} has no inertial: cannot add a payload"
+        )
+    body = base.add_body(name="payload", pos=np.asarray(base.ipos, float) + np.asarray(offset))
+    body.explicitinertial = True
+    body.ipos = [0.0, 0.0, 0.0]
+    body.iquat = [1.0, 0.0, 0.0, 0.0]
+    body.mass = payload
+    body.inertia = [payload_inertia(payload)] * 3
+
+
+def _add_floor(spec: mujoco.MjSpec, terrain: Terrain | None, **contact: Any) -> None:
+    """The floor geom: the plane z = 0, or ``terrain``'s height field."""
+    if terrain is None:
+        spec.worldbody.add_geom(
+            name=FLOOR_NAME, type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0, 0, 0.05],  # infinite for contact; drawn as a large checker plane
+            **contact)
+        return
+    h = np.asarray(terrain.heights, dtype=float)
+    lo, hi = float(h.min()), float(h.max())
+    span = max(hi - lo, 1e-6)
+    spec.add_hfield(name="terrain", nrow=h.shape[0], ncol=h.shape[1],
+                    size=[terrain.half_size, terrain.half_size, span, terrain.depth],
+                    userdata=((h - lo) / span).ravel().tolist())
+    spec.worldbody.add_geom(name=FLOOR_NAME, type=mujoco.mjtGeom.mjGEOM_HFIELD,
+                            hfieldname="terrain", pos=[0.0, 0.0, lo], **contact)
+
+
+def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams,
+               terrain: Terrain | None = None) -> None:
     spec.add_texture(
         name="grid",
         type=mujoco.mjtTexture.mjTEXTURE_2D,
@@ -170,16 +213,9 @@ def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams) -> None:
     )
     mat = spec.add_material(name="grid", texrepeat=[2, 2], texuniform=True, reflectance=0.0)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "grid"
-    spec.worldbody.add_geom(
-        name=FLOOR_NAME,
-        type=mujoco.mjtGeom.mjGEOM_PLANE,
-        size=[0, 0, 0.05],  # infinite for contact; drawn as a large checker plane
-        material="grid",
-        contype=0,
-        conaffinity=1,
-        friction=[mu, params.torsional_friction, params.rolling_friction],
-        solref=[params.contact_timeconst, params.contact_dampratio],
-    )
+    _add_floor(spec, terrain, material="grid", contype=0, conaffinity=1,
+               friction=[mu, params.torsional_friction, params.rolling_friction],
+               solref=[params.contact_timeconst, params.contact_dampratio])
     spec.add_texture(
         name="sky",
         type=mujoco.mjtTexture.mjTEXTURE_SKYBOX,

@@ -28,6 +28,7 @@ import mujoco  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
+    from quadretarget.sim.terrain import Terrain
 
 # MuJoCo warnings that mean the simulation can no longer be trusted
 _BAD_WARNINGS = (
@@ -73,7 +74,9 @@ class MujocoSimulator(Simulator):
     ``robot_<name>.yaml`` preset; ``friction`` (not None) replaces its ``foot_friction``
     on the floor and every robot geom (MuJoCo takes the larger of a pair's two, so the
     contact's coefficient is ``friction``); ``payload`` kg is added to the base body
-    (:func:`quadretarget.sim.mjcf.build_mujoco_model`)."""
+    (:func:`quadretarget.sim.mjcf.build_mujoco_model`), at ``payload_offset`` (base frame, m,
+    from its CoM) when that is not zero; ``terrain``: a height field
+    (:class:`quadretarget.sim.terrain.Terrain`) instead of the flat floor."""
 
     kind = "mujoco"
 
@@ -85,6 +88,8 @@ class MujocoSimulator(Simulator):
         params: SimParams | None = None,
         payload: float = 0.0,
         friction: float | None = None,
+        payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+        terrain: Terrain | None = None,
     ) -> None:
         params = params if params is not None else sim_params(robot.name)
         self.params = with_friction(params, friction)
@@ -92,7 +97,9 @@ class MujocoSimulator(Simulator):
         super().__init__(robot, control_dt, dt, payload=payload)
         self.friction = self.params.foot_friction
         self.model, self.info = build_mujoco_model(robot, self.physics_dt, self.params,
-                                                   payload=self.payload)
+                                                   payload=self.payload,
+                                                   payload_offset=payload_offset,
+                                                   terrain=terrain)
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         self._camera: mujoco.MjvCamera | None = None
@@ -156,6 +163,12 @@ class MujocoSimulator(Simulator):
                          self.model.geom_bodyid, self._calf_bodies, np.asarray(feet, dtype=float),
                          FOOT_ZONE * self.robot.foot_radius, foot_contact)
         return foot_contact, bool(body)
+
+    def _add_base_velocity(self, dv: np.ndarray) -> None:
+        self.data.qvel[0:3] += dv  # the free joint's linear velocity is in the world frame
+
+    def _set_joint_damping(self, damping: np.ndarray) -> None:
+        self.model.dof_damping[self.info.dof_adr] = damping
 
     def total_mass(self) -> float:
         return float(self.model.body_mass.sum())

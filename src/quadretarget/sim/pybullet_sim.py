@@ -226,6 +226,16 @@ class PybulletSimulator(Simulator):
             c.setJointMotorControlArray(rid, self._joints, pybullet.TORQUE_CONTROL, forces=forces)
             c.stepSimulation()
 
+    def _add_base_velocity(self, dv: np.ndarray) -> None:
+        c, rid = self._client, self._robot_id
+        v, w = c.getBaseVelocity(rid)
+        c.resetBaseVelocity(rid, (np.asarray(v, float) + dv).tolist(), list(w))
+        self._raw = None
+
+    def _set_joint_damping(self, damping: np.ndarray) -> None:
+        for j, d in zip(self._joints, damping):
+            self._client.changeDynamics(self._robot_id, j, jointDamping=float(d))
+
     def _raw_state(self) -> tuple:
         """Base COM pose and velocity and joint states, read once per step (the
         validity check after a step and the next state read share it)."""

@@ -1,0 +1,245 @@
+"""What the controller reads: simulated sensors and the state estimator.
+
+With the control preset's ``state: true`` the controller reads the simulator's true state
+(noisy when a run's perturbations ask for sensor noise); with ``state: estimated``, the
+state of :class:`StateEstimator`:
+
+- orientation and angular velocity from a simulated IMU (:class:`Sensors`: white noise and a
+  constant bias per run, seeded), joint angles and velocities from noisy encoders;
+- base position and velocity from a linear Kalman filter over the IMU's acceleration and
+  the stance legs' kinematics, as Cheetah-Software's PositionVelocityEstimator (Bledt et
+  al., MIT Cheetah 3, IROS 2018): state [p, v, p_foot x 4] (18) in the world frame,
+  predicted by p += v dt, v += a dt with a = R a_imu + g, corrected by each foot's position
+  relative to the base (R fk(q)), the base velocity that foot gives if it stands still
+  (-R (omega x r + J qd)) and its height (the foot sphere on z = 0); the contact from the
+  schedule (the plan in use; all four feet in the stand-up), a swing foot distrusted;
+- the contact flags the controller sees are the schedule's.
+
+The IMU's acceleration is the true base-origin acceleration (the velocity's change over
+the last control tick) minus gravity, in the body frame, plus noise and bias.
+Settings: preset ``estimator_default.yaml``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from quadretarget.config import load_preset
+from quadretarget.constants import GRAVITY
+from quadretarget.robots.kinematics import foot_jacobian, foot_positions
+from quadretarget.spatial import quat_from_eul, rot_zyx, wrap_to_pi
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.core.perturb import Perturbations
+    from quadretarget.robots import Robot
+    from quadretarget.sim import SimState
+
+STATE_MODES = ("true", "estimated")
+# the filter's state [p, v, p_foot x 4] (18), world frame
+KF_POS, KF_VEL, KF_FEET = slice(0, 3), slice(3, 6), slice(6, 18)
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    orientation_std: float
+    orientation_bias: float
+    gyro_std: float
+    gyro_bias: float
+    accel_std: float
+    accel_bias: float
+
+
+@dataclass(frozen=True)
+class EncoderNoise:
+    q_std: float
+    qd_std: float
+
+
+@dataclass(frozen=True)
+class KalmanSettings:
+    process_position: float
+    process_velocity: float
+    process_foot: float
+    sensor_foot_position: float
+    sensor_foot_velocity: float
+    sensor_foot_height: float
+    swing_scale: float
+    trust_time: float
+
+
+@dataclass(frozen=True)
+class EstimatorSettings:
+    """Preset ``estimator_default.yaml``: sensor noise, its default multiple, the filter."""
+
+    imu: ImuNoise
+    encoder: EncoderNoise
+    default_noise: float
+    kalman: KalmanSettings
+
+    def __post_init__(self) -> None:
+        values = [*dataclasses.astuple(self.imu), *dataclasses.astuple(self.encoder),
+                  *dataclasses.astuple(self.kalman), self.default_noise]
+        if not all(np.isfinite(v) and v >= 0 for v in values):
+            raise ValueError("estimator: every noise and covariance must be finite and >= 0")
+
+
+def load_estimator_settings(name: str = "estimator_default") -> EstimatorSettings:
+    return load_preset(EstimatorSettings, name)
+
+
+class Sensors:
+    """The IMU and encoders: the true state with noise (``imu_scale`` and
+    ``encoder_scale`` times the preset's standard deviations; biases drawn once, from
+    ``seed``)."""
+
+    def __init__(self, settings: EstimatorSettings, imu_scale: float, encoder_scale: float,
+                 seed: int, dt: float) -> None:
+        self.s, self.ki, self.ke, self.dt = settings, float(imu_scale), float(encoder_scale), dt
+        self.rng = np.random.default_rng(seed)
+        imu = settings.imu
+        self.bias_eul = self.rng.normal(0.0, imu.orientation_bias * self.ki, 3)
+        self.bias_gyro = self.rng.normal(0.0, imu.gyro_bias * self.ki, 3)
+        self.bias_acc = self.rng.normal(0.0, imu.accel_bias * self.ki, 3)
+        self.v_prev: np.ndarray | None = None
+
+    @property
+    def noisy(self) -> bool:
+        return self.ki > 0 or self.ke > 0
+
+    def read(self, state: SimState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                             np.ndarray]:
+        """(eul, omega body, acceleration body without gravity, q, qd), each with noise."""
+        imu, enc, rng = self.s.imu, self.s.encoder, self.rng
+        v = np.asarray(state.base_vel, float)
+        a_world = np.zeros(3) if self.v_prev is None else (v - self.v_prev) / self.dt
+        self.v_prev = v
+        acc = state.R.T @ (a_world + np.array([0.0, 0.0, GRAVITY]))
+        eul = state.eul + self.bias_eul + rng.normal(0.0, imu.orientation_std * self.ki, 3)
+        eul[0] = wrap_to_pi(eul[0])
+        omega = state.omega + self.bias_gyro + rng.normal(0.0, imu.gyro_std * self.ki, 3)
+        acc = acc + self.bias_acc + rng.normal(0.0, imu.accel_std * self.ki, 3)
+        q = state.q + rng.normal(0.0, enc.q_std * self.ke, 12)
+        qd = state.qd + rng.normal(0.0, enc.qd_std * self.ke, 12)
+        return eul, omega, acc, q, qd
+
+    def noisy_state(self, state: SimState) -> SimState:
+        """The true state with the sensors' noise on orientation, rates and joints."""
+        eul, omega, _, q, qd = self.read(state)
+        return dataclasses.replace(state, eul=eul, R=rot_zyx(eul), base_quat=quat_from_eul(eul),
+                                   omega=omega, q=q, qd=qd)
+
+
+class StateEstimator:
+    """The Kalman filter of the module docstring over :class:`Sensors` readings."""
+
+    def __init__(self, robot: Robot, settings: EstimatorSettings, sensors: Sensors,
+                 dt: float) -> None:
+        self.robot, self.k, self.sensors, self.dt = robot, settings.kalman, sensors, dt
+        n = 18
+        self.A = np.eye(n)
+        self.A[0:3, 3:6] = dt * np.eye(3)
+        self.B = np.zeros((n, 3))
+        self.B[3:6] = dt * np.eye(3)
+        C = np.zeros((28, n))
+        for i in range(4):
+            C[3 * i:3 * i + 3, 0:3] = np.eye(3)
+            C[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = -np.eye(3)
+            C[12 + 3 * i:15 + 3 * i, 3:6] = np.eye(3)
+            C[24 + i, 8 + 3 * i] = 1.0
+        self.C = C
+        self.xhat = np.zeros(n)
+        self.P = np.eye(n) * 1e-4
+        self.started = False
+        self.since = np.zeros(4)  # s in scheduled stance, per leg
+
+    def reset(self, state: SimState) -> None:
+        """Start from the true base position (the robot knows where it is put down)."""
+        self.xhat[:] = 0.0
+        self.xhat[KF_POS] = state.base_pos
+        self.xhat[KF_VEL] = state.base_vel
+        self.xhat[KF_FEET] = np.asarray(state.foot_pos, float).ravel()
+        self.since = np.full(4, self.k.trust_time)
+        self.P = np.eye(18) * 1e-4
+        self.started = True
+
+    def update(self, state: SimState, stance: np.ndarray) -> SimState:
+        """The estimated :class:`SimState` for this tick, from the sensors read from the
+        true ``state`` and the scheduled ``stance`` (4,) bool."""
+        if not self.started:
+            self.reset(state)
+        eul, omega, acc, q, qd = self.sensors.read(state)
+        R = rot_zyx(eul)
+        k, dt = self.k, self.dt
+        a = R @ acc - np.array([0.0, 0.0, GRAVITY])
+        Q = np.zeros(18)
+        Q[0:3] = dt / 20.0 * k.process_position
+        Q[3:6] = dt * 9.8 / 20.0 * k.process_velocity
+        Rm = np.zeros(28)
+        feet_b = foot_positions(self.robot, q)
+        y = np.zeros(28)
+        v_now = self.xhat[KF_VEL]
+        radius = float(self.robot.foot_radius)
+        self.since = np.where(stance, self.since + dt, 0.0)
+        trust = np.clip(self.since / k.trust_time, 0.0, 1.0) if k.trust_time > 0 else (
+            np.asarray(stance, float))
+        for i in range(4):
+            swing = 1.0 + (1.0 - trust[i]) * k.swing_scale
+            Q[6 + 3 * i:9 + 3 * i] = dt * k.process_foot * swing
+            Rm[3 * i:3 * i + 3] = k.sensor_foot_position
+            Rm[12 + 3 * i:15 + 3 * i] = k.sensor_foot_velocity * swing
+            Rm[24 + i] = k.sensor_foot_height * swing
+            r_w = R @ feet_b[i]
+            dr = R @ (np.cross(omega, feet_b[i])
+                      + foot_jacobian(self.robot, i, q[3 * i:3 * i + 3]) @ qd[3 * i:3 * i + 3])
+            y[3 * i:3 * i + 3] = -r_w
+            y[12 + 3 * i:15 + 3 * i] = (1.0 - trust[i]) * v_now - trust[i] * dr
+            y[24 + i] = (1.0 - trust[i]) * self.xhat[KF_FEET][3 * i + 2] + trust[i] * radius
+        x = self.A @ self.xhat + self.B @ a
+        P = self.A @ self.P @ self.A.T + np.diag(Q)
+        S = self.C @ P @ self.C.T + np.diag(Rm)
+        K = np.linalg.solve(S, self.C @ P).T
+        self.xhat = x + K @ (y - self.C @ x)
+        self.P = (np.eye(18) - K @ self.C) @ P
+        self.P = 0.5 * (self.P + self.P.T)
+        p, v = self.xhat[KF_POS].copy(), self.xhat[KF_VEL].copy()
+        feet_w = p + feet_b @ R.T
+        return dataclasses.replace(
+            state, base_pos=p, base_vel=v, eul=eul, R=R, base_quat=quat_from_eul(eul),
+            omega=omega, q=q, qd=qd, foot_pos=feet_w,
+            foot_contact=np.asarray(stance, dtype=bool).copy())
+
+
+class Sensing:
+    """The state the controller reads each tick, by the preset's ``state`` mode and the
+    run's sensor-noise perturbations (see the module docstring). ``read`` returns the true
+    state itself (the same object) when the mode is ``true`` and there is no noise."""
+
+    def __init__(self, robot: Robot, mode: str, dt: float,
+                 perturbations: Perturbations | None = None) -> None:
+        if mode not in STATE_MODES:
+            raise ValueError(f"state must be one of {STATE_MODES}, got {mode!r}")
+        self.mode = mode
+        self.estimator: StateEstimator | None = None
+        self.sensors: Sensors | None = None
+        imu = None if perturbations is None else perturbations.imu_noise
+        enc = None if perturbations is None else perturbations.encoder_noise
+        seed = 0 if perturbations is None else perturbations.noise_seed
+        if mode == "true" and not imu and not enc:
+            return
+        settings = load_estimator_settings()
+        default = settings.default_noise if mode == "estimated" else 0.0
+        self.sensors = Sensors(settings, default if imu is None else imu,
+                               default if enc is None else enc, seed, dt)
+        if mode == "estimated":
+            self.estimator = StateEstimator(robot, settings, self.sensors, dt)
+
+    def read(self, state: SimState, stance: np.ndarray) -> SimState:
+        if self.estimator is not None:
+            return self.estimator.update(state, stance)
+        if self.sensors is not None:
+            return self.sensors.noisy_state(state)
+        return state
