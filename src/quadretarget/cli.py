@@ -51,6 +51,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     ),
     "reproduce": ("quadretarget.eval.reproduce", "reproduce the paper's simulation results"),
     "matrix": ("quadretarget.eval.matrix", "every source policy onto every target robot"),
+    "sweep": ("quadretarget.eval.sweep", "many closed-loop runs (axes x perturbations) on Ray"),
     "bench": ("quadretarget.eval.bench", "benchmarks (bench solver, bench loop)"),
 }
 

@@ -114,6 +114,12 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
                               lambda tmp: Path(tmp).write_text(text, encoding="utf-8"))
 
 
+def write_atomic(path: str | Path, suffix: str, write: Callable[[str], Any]) -> Path:
+    """``write(tmp)`` writes the file at the temporary path ``tmp`` (ending in ``suffix``,
+    in ``path``'s folder), which is then renamed to ``path``."""
+    return _replace_from_temp(Path(path), suffix, write)
+
+
 def _publish(tmp: Path, out: Path) -> None:
     """Move the staged folder's entries onto ``out``: one rename where ``out`` is new,
     else entry by entry (a sub-folder replaces the one of the same name)."""

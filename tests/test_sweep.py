@@ -1,0 +1,106 @@
+"""``quadretarget sweep``: specs checked on load, cases run (in this process, and once on
+a local Ray instance), a raising case recorded, ``--resume`` skipping what is done, the
+results, summary and figures written.
+
+Cases are 0.6 s of the built-in trot (plus the 1.3 s stand-up), 3 ms fixed lag.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from quadretarget.cli import main
+from quadretarget.errors import QuadretargetError
+from quadretarget.eval.sweep import RESULTS, SUMMARY, run_sweep
+from quadretarget.eval.sweep_spec import load_spec, parse_spec
+
+TINY = {
+    "name": "tiny", "duration": 0.6, "latency": 0.003,
+    "axes": {"reference": ["trot"],
+             "perturbation": ["none", {"push": {"time": 0.3, "dv": 0.3, "direction": [0, 90]}},
+                              {"payload_kg": 100.0, "name": "too heavy"}]},
+}
+
+
+def _spec(tmp_path: Path, data: dict) -> Path:
+    p = tmp_path / "spec.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+@pytest.mark.parametrize("change, word", [
+    ({"duration": -1}, "duration"),
+    ({"bogus": 1}, "unknown key"),
+    ({"axes": {"colour": ["red"]}}, "unknown axis"),
+    ({"axes": {"target": ["dog"]}}, "unknown target"),
+    ({"axes": {"sim": ["gazebo"]}}, "unknown simulator"),
+    ({"axes": {"reference": ["nowhere.npz"]}}, "neither a built-in gait"),
+    ({"axes": {"perturbation": [{"friction": -1}]}}, "friction"),
+    ({"axes": {"perturbation": [{"terrain_rms": 0.01}]}, "extra": 1}, "unknown key"),
+    ({"axes": {"state": ["maybe"]}}, "state"),
+    ({"mode": "list"}, "cases"),
+])
+def test_bad_specs_are_one_line_errors(tmp_path, capsys, change, word) -> None:
+    data = {**TINY, **change}
+    rc = main(["sweep", str(_spec(tmp_path, data)), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and word in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()
+
+
+def test_product_list_and_expansion(tmp_path) -> None:
+    s = parse_spec(TINY, "tiny", tmp_path)
+    assert [c.perturbation.name for c in s.cases] == [
+        "none", "pushes=0.3m/s@0deg,t=0.3", "pushes=0.3m/s@90deg,t=0.3", "too heavy"]
+    assert len({c.case_id for c in s.cases}) == 4
+    assert parse_spec(TINY, "tiny", tmp_path).cases == s.cases  # ids are stable
+    listed = parse_spec({"duration": 1.0, "mode": "list", "cases": [
+        {"reference": "pace:0.3"}, {"perturbation": {"motor_strength": 0.9}}]}, "l", tmp_path)
+    assert [(c.reference, c.perturbation.name) for c in listed.cases] == [
+        ("pace:0.3", "none"), ("trot", "motor_strength=0.9")]
+    stress = load_spec("stress")
+    assert len(stress.cases) >= 50 and {c.state for c in stress.cases} == {"estimated"}
+
+
+@pytest.mark.slow
+def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
+    import pandas as pd
+
+    spec = parse_spec(TINY, "tiny", tmp_path)
+    out = tmp_path / "out"
+    part = parse_spec({**TINY, "axes": {**TINY["axes"], "perturbation": ["none", TINY["axes"][
+        "perturbation"][2]]}}, "tiny", tmp_path)
+    df = run_sweep(part, out, executor="local", progress=False)
+    assert len(df) == 2
+    bad = df[df["perturbation"] == "too heavy"].iloc[0]
+    assert "payload" in bad["error"] and pd.isna(bad["fell"])
+    good = df[df["perturbation"] == "none"].iloc[0]
+    assert good["error"] == "" and not good["fell"] and good["survived_s"] == pytest.approx(0.6)
+    assert {"rms.vx", "solve_ms.median", "realtime_factor", "wall_s"} <= set(df.columns)
+    with pytest.raises(QuadretargetError, match="--resume"):
+        run_sweep(spec, out, executor="local", progress=False)
+    before = pd.read_parquet(out / RESULTS)
+    df2 = run_sweep(spec, out, executor="local", progress=False, resume=True)
+    assert len(df2) == 4
+    # the two done cases were not run again: their rows (and wall times) are unchanged
+    kept = df2.set_index("case_id").loc[before["case_id"], "wall_s"].to_numpy()
+    assert list(kept) == list(before["wall_s"])
+    text = (out / SUMMARY).read_text()
+    assert "too heavy" in text and "Survival by group" in text
+    assert (out / "survival.png").stat().st_size > 0 and (out / "rms.png").stat().st_size > 0
+
+
+@pytest.mark.slow
+def test_ray_sweep_of_four_cases_with_one_failing(tmp_path, capsys) -> None:
+    out = tmp_path / "ray"
+    rc = main(["sweep", str(_spec(tmp_path, TINY)), "--workers", "2", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    import pandas as pd
+
+    df = pd.read_parquet(out / RESULTS)
+    assert len(df) == 4 and (df["error"] != "").sum() == 1
+    assert (~df.loc[df["error"] == "", "fell"].astype(bool)).all()
+    assert "4 cases: 3 survived, 0 fell, 1 raised" in capsys.readouterr().out
