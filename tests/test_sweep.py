@@ -104,3 +104,35 @@ def test_ray_sweep_of_four_cases_with_one_failing(tmp_path, capsys) -> None:
     assert len(df) == 4 and (df["error"] != "").sum() == 1
     assert (~df.loc[df["error"] == "", "fell"].astype(bool)).all()
     assert "4 cases: 3 survived, 0 fell, 1 raised" in capsys.readouterr().out
+
+
+def test_an_interrupted_sweep_leaves_complete_results(tmp_path, monkeypatch) -> None:
+    """Ctrl-C after the first case: results.parquet holds that case, whole; --resume runs
+    the rest. (The cases here are stand-ins that return at once: this checks the files.)"""
+    import pandas as pd
+
+    import quadretarget.eval.sweep as sweep
+
+    calls = []
+    stop = [True]
+
+    def fake(case):
+        calls.append(case.case_id)
+        if len(calls) == 2 and stop[0]:
+            raise KeyboardInterrupt
+        return {**case.axes(), "fell": False, "fall_reason": "", "survived_s": 0.6,
+                "duration_s": 0.6, "rms.vx": 0.01, "error": "", "wall_s": 0.1}
+
+    monkeypatch.setattr(sweep, "run_case", fake)
+    spec = parse_spec(TINY, "tiny", tmp_path)
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, executor="local", progress=False)
+    df = pd.read_parquet(out / RESULTS)
+    assert list(df["case_id"]) == [spec.cases[0].case_id]
+    assert not list(out.glob(".*")) and not list(out.glob("tmp*"))
+    assert "1 of 4 cases finished" in (out / SUMMARY).read_text()
+    calls.clear()
+    stop[0] = False
+    df = run_sweep(spec, out, executor="local", progress=False, resume=True)
+    assert len(df) == 4 and spec.cases[0].case_id not in calls

@@ -30,7 +30,6 @@ import numpy as np
 
 from quadretarget.config import load_preset
 from quadretarget.constants import GRAVITY
-from quadretarget.robots.kinematics import foot_jacobian, foot_positions
 from quadretarget.spatial import quat_from_eul, rot_zyx, wrap_to_pi
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -138,7 +137,10 @@ class StateEstimator:
 
     def __init__(self, robot: Robot, settings: EstimatorSettings, sensors: Sensors,
                  dt: float) -> None:
+        from quadretarget.control.legkin import LegKinematics
+
         self.robot, self.k, self.sensors, self.dt = robot, settings.kalman, sensors, dt
+        self.kin = LegKinematics(robot)
         n = 18
         self.A = np.eye(n)
         self.A[0:3, 3:6] = dt * np.eye(3)
@@ -175,36 +177,33 @@ class StateEstimator:
         R = rot_zyx(eul)
         k, dt = self.k, self.dt
         a = R @ acc - np.array([0.0, 0.0, GRAVITY])
-        Q = np.zeros(18)
-        Q[0:3] = dt / 20.0 * k.process_position
-        Q[3:6] = dt * 9.8 / 20.0 * k.process_velocity
-        Rm = np.zeros(28)
-        feet_b = foot_positions(self.robot, q)
-        y = np.zeros(28)
-        v_now = self.xhat[KF_VEL]
-        radius = float(self.robot.foot_radius)
+        stance = np.asarray(stance, dtype=bool)
         self.since = np.where(stance, self.since + dt, 0.0)
         trust = np.clip(self.since / k.trust_time, 0.0, 1.0) if k.trust_time > 0 else (
-            np.asarray(stance, float))
-        for i in range(4):
-            swing = 1.0 + (1.0 - trust[i]) * k.swing_scale
-            Q[6 + 3 * i:9 + 3 * i] = dt * k.process_foot * swing
-            Rm[3 * i:3 * i + 3] = k.sensor_foot_position
-            Rm[12 + 3 * i:15 + 3 * i] = k.sensor_foot_velocity * swing
-            Rm[24 + i] = k.sensor_foot_height * swing
-            r_w = R @ feet_b[i]
-            dr = R @ (np.cross(omega, feet_b[i])
-                      + foot_jacobian(self.robot, i, q[3 * i:3 * i + 3]) @ qd[3 * i:3 * i + 3])
-            y[3 * i:3 * i + 3] = -r_w
-            y[12 + 3 * i:15 + 3 * i] = (1.0 - trust[i]) * v_now - trust[i] * dr
-            y[24 + i] = (1.0 - trust[i]) * self.xhat[KF_FEET][3 * i + 2] + trust[i] * radius
+            stance.astype(float))
+        distrust = 1.0 + (1.0 - trust) * k.swing_scale  # (4,)
+        feet_b, jac = self.kin.fk_jac(q)
+        dr = (np.cross(omega, feet_b) + np.einsum("lij,lj->li", jac, qd.reshape(4, 3))) @ R.T
+        v_now = self.xhat[KF_VEL]
+        z_now = self.xhat[KF_FEET].reshape(4, 3)[:, 2]
+        tr = trust[:, None]
+        y = np.concatenate([(-(feet_b @ R.T)).ravel(),
+                            ((1.0 - tr) * v_now - tr * dr).ravel(),
+                            (1.0 - trust) * z_now + trust * float(self.robot.foot_radius)])
+        d3 = np.repeat(distrust, 3)
+        Q = np.concatenate([np.full(3, dt / 20.0 * k.process_position),
+                            np.full(3, dt * 9.8 / 20.0 * k.process_velocity),
+                            dt * k.process_foot * d3])
+        Rm = np.concatenate([np.full(12, k.sensor_foot_position), k.sensor_foot_velocity * d3,
+                             k.sensor_foot_height * distrust])
         x = self.A @ self.xhat + self.B @ a
         P = self.A @ self.P @ self.A.T + np.diag(Q)
-        S = self.C @ P @ self.C.T + np.diag(Rm)
-        K = np.linalg.solve(S, self.C @ P).T
+        CP = self.C @ P
+        S = CP @ self.C.T + np.diag(Rm)
+        K = np.linalg.solve(S, CP).T
         self.xhat = x + K @ (y - self.C @ x)
-        self.P = (np.eye(18) - K @ self.C) @ P
-        self.P = 0.5 * (self.P + self.P.T)
+        P = P - K @ CP
+        self.P = 0.5 * (P + P.T)
         p, v = self.xhat[KF_POS].copy(), self.xhat[KF_VEL].copy()
         feet_w = p + feet_b @ R.T
         return dataclasses.replace(
