@@ -271,13 +271,16 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None,
             results.write()
         if executor == "local":
             run_local(todo, on_row)
-        else:
+        elif todo:
             run_ray(todo, on_row, workers=workers, address=address)
     finally:
         bar.close()
         if results.rows:
             results.write()
-            write_summary(results.frame(), spec, out)
+            order = {c.case_id: i for i, c in enumerate(spec.cases)}
+            df = results.frame()
+            df = df.iloc[sorted(range(len(df)), key=lambda i: order[df["case_id"].iloc[i]])]
+            write_summary(df.reset_index(drop=True), spec, out)
     return results.frame()
 
 
@@ -312,6 +315,33 @@ def _pivot(df: pd.DataFrame, index: str, columns: str) -> str:
     return "\n".join(lines)
 
 
+def _push_table(ok: pd.DataFrame) -> str:
+    """Survival of the single-push cases of ``ok``, dv x direction."""
+    import json
+
+    rows = []
+    for r in ok.itertuples():
+        spec = json.loads(r.perturbation_spec)
+        p = spec.get("push") or (spec.get("pushes") or [None])[0]
+        if isinstance(p, dict) and len(spec) == 1:
+            rows.append((float(p["dv"]), float(p.get("direction", 0.0)), not bool(r.fell)))
+    if not rows:
+        return ""
+    dvs = sorted({a for a, _, _ in rows})
+    dirs = sorted({b for _, b, _ in rows})
+    lines = ["| dv m/s | " + " | ".join(f"{d:g}" for d in dirs) + " | all |",
+             "|---|" + "---:|" * (len(dirs) + 1)]
+    for dv in dvs:
+        cells = []
+        for d in dirs:
+            hit = [s for a, b, s in rows if a == dv and b == d]
+            cells.append(f"{sum(hit)}/{len(hit)}" if hit else "-")
+        allv = [s for a, _, s in rows if a == dv]
+        cells.append(f"{100.0 * sum(allv) / len(allv):.0f} %")
+        lines.append(f"| {dv:g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def write_summary(df: pd.DataFrame, spec: SweepSpec, out: Path) -> None:
     """``summary.md`` and the figures from the results (atomically, like the results)."""
     from quadretarget.fileio import write_text_atomic
@@ -328,6 +358,12 @@ def write_summary(df: pd.DataFrame, spec: SweepSpec, out: Path) -> None:
         for axis in ("reference", "target", "sim", "preset", "state", "seed", "group"):
             if ok[axis].nunique() > 1 or axis == "group":
                 parts += [f"## Survival by {axis}", "", _rate_table(df, axis), ""]
+        for ref, part in ok.groupby("reference", sort=False):
+            pushes = _push_table(part)
+            if pushes:
+                parts += [f"## Pushes on {ref}: survival by velocity change (rows) and"
+                          " direction (columns, degrees from the heading, 90 = left)", "",
+                          pushes, ""]
         parts += ["## Survival by perturbation and reference", "",
                   _pivot(df, "perturbation", "reference"), ""]
         parts += ["Figures: survival.png (survival rate, perturbation x reference),"
