@@ -346,6 +346,8 @@ def write_summary(df: pd.DataFrame, spec: SweepSpec, out: Path) -> None:
     """``summary.md`` and the figures from the results (atomically, like the results)."""
     from quadretarget.fileio import write_text_atomic
 
+    # references by their file or folder name in the tables (the results keep the paths)
+    df = df.assign(reference=[Path(str(r)).name or str(r) for r in df["reference"]])
     n, n_err = len(df), int((df["error"] != "").sum())
     ok = df[df["error"] == ""]
     lat = "measured" if spec.latency is None else f"{1e3 * spec.latency:g} ms"
@@ -389,7 +391,7 @@ def _figures(df: pd.DataFrame, out: Path) -> None:
     ok["survived"] = ~ok["fell"].astype(bool)
     tab = ok.pivot_table(index="perturbation", columns="reference", values="survived",
                          aggfunc="mean", sort=False)
-    fig, ax = plt.subplots(figsize=(3 + 1.6 * tab.shape[1], 1.5 + 0.28 * tab.shape[0]))
+    fig, ax = plt.subplots(figsize=(4 + 1.6 * tab.shape[1], 1.5 + 0.28 * tab.shape[0]))
     im = ax.imshow(tab.to_numpy(float), vmin=0, vmax=1, cmap="RdYlGn", aspect="auto")
     ax.set_xticks(range(tab.shape[1]), [Path(str(c)).name for c in tab.columns], fontsize=8)
     ax.set_yticks(range(tab.shape[0]), [str(i) for i in tab.index], fontsize=7)
