@@ -3,10 +3,10 @@ against the simulator's ground truth on a recorded run of the built-in trot, and
 loop gives it.
 
 Measured (MuJoCo, 3 ms lag, seed 0, the preset's IMU and encoder noise): the 20 s demo
-trot holds with it; base velocity RMS error 0.022 / 0.001 / 0.030 m/s (x, y, z), 0.037
-m/s in all; position drift 0.59 m forward in 20 s (the filter sees no absolute position:
-a foot sphere rolling under its leg moves its centre, read as the base moving slower),
-0.01 m sideways, 3 mm in height (the feet's heights are measured).
+trot holds with it; base velocity RMS error 0.010 / 0.001 / 0.029 m/s (x, y, z), 0.031
+m/s in all; position drift 0.18 m forward in 20 s (the filter sees no absolute position),
+7 mm sideways, 3 mm in height (the feet's heights are measured). Without the rolling-foot
+term (preset kalman.rolling_feet) the forward error was 0.022 m/s and the drift 0.59 m.
 """
 
 from __future__ import annotations
@@ -74,6 +74,6 @@ def test_estimate_tracks_the_truth_on_a_trot() -> None:
     assert not log.fell
     v, p = np.array(obs.v), np.array(obs.p)
     rms = np.sqrt((v ** 2).mean(axis=0))
-    # measured 0.018 / 0.001 / 0.026 m/s over 4 s; drift -0.09 / 0.002 / 0.001 m
+    # measured 0.0095 / 0.0012 / 0.026 m/s over 4 s; drift -0.03 / -0.001 / 0.001 m
     assert np.sqrt((v ** 2).sum(axis=1).mean()) < 0.05, rms
-    assert abs(p[-1, 0]) < 0.15 and abs(p[-1, 1]) < 0.03 and np.abs(p[:, 2]).max() < 0.01
+    assert abs(p[-1, 0]) < 0.08 and abs(p[-1, 1]) < 0.03 and np.abs(p[:, 2]).max() < 0.01

@@ -22,10 +22,10 @@ plan_feedback: true
 # What the controller reads: true, the simulator's state (ground truth); estimated, a
 # simulated IMU (noise, bias), noisy encoders and a linear Kalman filter over the IMU's
 # acceleration and the stance legs' kinematics (runtime.estimator, preset
-# estimator_default). `retarget --state true` keeps the ground truth. MuJoCo, 20 s, 3 ms
-# lag, true -> estimated: demo trot holds (velocity error RMS 0.037 m/s); A1 trot roll-out
-# holds, RMS vx 0.063 -> 0.096, vy 0.091 -> 0.094; A1 left turn holds, vx 0.091 -> 0.096,
-# vy 0.106 -> 0.107; Laikago pace holds, vx 0.071 -> 0.084, vy 0.080 -> 0.096.
+# estimator_default). `retarget --state true` keeps the ground truth. MuJoCo, 20 s roll-outs
+# retargeted, 3 ms lag, true -> estimated: A1 trot holds, RMS vx 0.036 -> 0.038, vy 0.070 ->
+# 0.069; A1 left turn holds, vx 0.052 -> 0.053, vy 0.093 -> 0.097; Laikago pace holds, vx
+# 0.037 -> 0.037, vy 0.087 -> 0.096; the demo trot holds (velocity error RMS 0.031 m/s).
 state: estimated
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window

@@ -29,3 +29,5 @@ kalman:
   sensor_foot_height: 0.001    # R of a stance foot's height
   swing_scale: 100.0           # Q and R factor of a foot in swing (1 + (1 - trust) x this)
   trust_time: 0.02             # s: a foot's trust ramps from 0 to 1 over its first stance
+  # a stance foot sphere rolls: its centre moves at w_calf x r (contact point at rest)
+  rolling_feet: true

@@ -68,6 +68,7 @@ class KalmanSettings:
     sensor_foot_height: float
     swing_scale: float
     trust_time: float
+    rolling_feet: bool
 
 
 @dataclass(frozen=True)
@@ -158,6 +159,18 @@ class StateEstimator:
         self.started = False
         self.since = np.zeros(4)  # s in scheduled stance, per leg
 
+    def _rolling(self, omega: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """(4, 3) body frame: the velocity of each foot sphere's centre when it rolls on the
+        ground (contact point at rest): w_calf x (0, 0, r), w_calf the calf's angular
+        velocity (canonical axes: abad about +x, hip and knee about -y turned by the abad
+        angle), ``r`` the foot radius."""
+        q3, qd3 = q.reshape(4, 3), qd.reshape(4, 3)
+        c, s = np.cos(q3[:, 0]), np.sin(q3[:, 0])
+        pitch_axis = np.stack([np.zeros(4), -c, -s], axis=1)  # Rx(abad) (0, -1, 0)
+        w = (omega[None, :] + np.outer(qd3[:, 0], [1.0, 0.0, 0.0])
+             + pitch_axis * (qd3[:, 1] + qd3[:, 2])[:, None])
+        return np.cross(w, np.array([0.0, 0.0, float(self.robot.foot_radius)]))
+
     def reset(self, state: SimState) -> None:
         """Start from the true base position (the robot knows where it is put down)."""
         self.xhat[:] = 0.0
@@ -184,6 +197,8 @@ class StateEstimator:
         distrust = 1.0 + (1.0 - trust) * k.swing_scale  # (4,)
         feet_b, jac = self.kin.fk_jac(q)
         dr = (np.cross(omega, feet_b) + np.einsum("lij,lj->li", jac, qd.reshape(4, 3))) @ R.T
+        if k.rolling_feet:
+            dr = dr - self._rolling(omega, q, qd) @ R.T
         v_now = self.xhat[KF_VEL]
         z_now = self.xhat[KF_FEET].reshape(4, 3)[:, 2]
         tr = trust[:, None]
