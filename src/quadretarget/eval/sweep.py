@@ -149,7 +149,8 @@ def run_ray(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
                               "configure_logging": False}
         if address:
             kw["address"] = address
-        else:
+        else:  # a new local instance, even where `ray start` left a cluster to join
+            kw["address"] = "local"
             kw["num_cpus"] = workers or os.cpu_count() or 1
             # workers import quadretarget as this process does (e.g. PYTHONPATH=src)
             kw["runtime_env"] = {"env_vars": {"PYTHONPATH": os.pathsep.join(
