@@ -66,13 +66,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def _reference(case: Case, robot: Any, settings: Any) -> Any:
     from quadretarget.eval.commands import load_reference, validate_reference
-    from quadretarget.eval.demo import DEMO_TAIL
+    from quadretarget.eval.demo import load_demo_settings
     from quadretarget.eval.sweep_spec import builtin_gait
     from quadretarget.reference.gait import make_gait
 
     gait = builtin_gait(case.reference)
     if gait is not None:
-        ref = make_gait(robot, gait[0], speed=gait[1], duration=case.duration + DEMO_TAIL)
+        # one tail of gait past the tracked end, as the demo's (presets/demo.yaml)
+        tail = load_demo_settings().gait.tail
+        ref = make_gait(robot, gait[0], speed=gait[1], duration=case.duration + tail)
         validate_reference(ref, robot, settings, f"built-in {case.reference}")
         return ref
     return load_reference(Path(case.base_dir) / case.reference, robot, settings)
