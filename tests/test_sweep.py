@@ -79,7 +79,7 @@ def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
     assert "payload" in bad["error"] and pd.isna(bad["fell"])
     good = df[df["perturbation"] == "none"].iloc[0]
     assert good["error"] == "" and not good["fell"] and good["survived_s"] == pytest.approx(0.6)
-    assert {"rms.vx", "solve_ms.median", "realtime_factor", "wall_s"} <= set(df.columns)
+    assert {"rms.vx", "solve_ms.median", "realtime_factor", "cot", "wall_s"} <= set(df.columns)
     with pytest.raises(QuadretargetError, match="--resume"):
         run_sweep(spec, out, executor="local", progress=False)
     before = pd.read_parquet(out / RESULTS)
