@@ -26,7 +26,12 @@ plan_feedback: true
 # retargeted, 3 ms lag, true -> estimated: A1 trot holds, RMS vx 0.036 -> 0.038, vy 0.070 ->
 # 0.069; A1 left turn holds, vx 0.052 -> 0.053, vy 0.093 -> 0.097; Laikago pace holds, vx
 # 0.037 -> 0.037, vy 0.087 -> 0.096; the demo trot holds (velocity error RMS 0.031 m/s).
-state: estimated
+# Default true: on ground friction 0.5 the estimator's stance-foot velocities see the feet
+# slip and the robot falls (whole references, measured lag: A1 trot at 18.1 s, Laikago
+# pace at 2.5 s, A1 left turn at 13.4 s; with true state all three hold); gating a foot
+# whose velocity disagrees with the IMU prediction by > 0.2 m/s saves the Laikago pace
+# but not the left turn (falls at 14.7 s), so it is not in.
+state: true
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance
