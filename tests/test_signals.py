@@ -51,9 +51,18 @@ def _check(parent: Path, out: Path, code: int, err: str, want: int) -> None:
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("sig", "want"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
-def test_retarget_interrupted_leaves_nothing(tmp_path, trot_npz, sig, want):
+def test_retarget_interrupted_leaves_nothing(tmp_path, sig, want):
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    # a reference long enough to be still running after the settle on any machine (the
+    # 2 s trot fixture ended within it once the loop ran at 5x real time)
+    ref_dir = tmp_path / "ref"
+    ref_dir.mkdir()
+    ref_path = ref_dir / "trot60.npz"
+    make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=60.0).save_npz(ref_path)
     out = tmp_path / "run"
-    code, err = _interrupt(["retarget", "--reference", str(trot_npz), "--latency", "0.003",
+    code, err = _interrupt(["retarget", "--reference", str(ref_path), "--latency", "0.003",
                             "--out", str(out)], tmp_path, sig, settle=3.0)
     _check(tmp_path, out, code, err, want)
 
