@@ -50,8 +50,8 @@ from quadretarget.core.metrics import (
     path_length,
 )
 from quadretarget.errors import QuadretargetError
-from quadretarget.eval.catalogue import Case, Inputs, load_inputs, resolve_data_dir
-from quadretarget.eval.checks import check_duration, check_latency, check_out_dir, json_safe
+from quadretarget.eval.catalogue import Case, Inputs
+from quadretarget.eval.checks import json_safe
 from quadretarget.eval.commands import write_metrics, write_run_files
 from quadretarget.eval.report import fmt
 from quadretarget.fileio import staged_dir
@@ -546,7 +546,7 @@ def matrix(
     """Run every (source, target) pair and write the matrix; returns ``matrix.json``'s
     dictionary. ``sources``: ``reproduce`` case names; ``targets``: registry robots
     (None: the preset's); ``duration``: s of source motion; ``latency``: fixed lag, s."""
-    from quadretarget.eval.reproduce import CATALOGUE, REPRODUCE_MAX_S, _rollout_steps
+    from quadretarget.eval.reproduce import CATALOGUE, _rollout_steps, checked_run_inputs
     from quadretarget.reference.from_rollout import reference_options
     from quadretarget.robots import robot_names
     from quadretarget.source.env import env_config
@@ -555,13 +555,8 @@ def matrix(
     t0 = _time.perf_counter()
     srcs = parse_names(sources, source_names(), "source(s)", SETTINGS.sources)
     tgts = parse_names(targets, robot_names(), "target(s)", SETTINGS.targets)
-    out = check_out_dir(out)
-    dur = check_duration(SETTINGS.duration if duration is None else duration,
-                         max_s=REPRODUCE_MAX_S)
-    assert dur is not None
-    latency = check_latency(latency)
-    data_dir = resolve_data_dir(data)
-    inputs = load_inputs(CATALOGUE, data_dir, srcs)
+    out, dur, latency, data_dir, inputs = checked_run_inputs(
+        out, SETTINGS.duration if duration is None else duration, latency, data, srcs)
     nat = SETTINGS.native
     for key in ("source", "retargeted"):
         parse_names([getattr(nat, key)], source_names(), f"matrix.yaml native {key}", ())

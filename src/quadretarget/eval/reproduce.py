@@ -536,6 +536,22 @@ def run_baseline_case(
 # --------------------------------------------------------------------------- command
 
 
+def checked_run_inputs(
+    out: str | Path, duration: float, latency: float | None, data: str | Path | None,
+    names: list[str],
+) -> tuple[Path, float, float | None, Path, dict[str, Inputs]]:
+    """What ``reproduce`` and ``matrix`` check before any work: ``--out`` (creatable),
+    ``duration`` (s of source motion, at most ``REPRODUCE_MAX_S``), ``latency``, the data
+    folder, and the catalogue cases ``names``' policy and motion files loaded from it.
+    Returns them checked: (out, duration, latency, data folder, inputs by case name)."""
+    out = check_out_dir(out)
+    dur = check_duration(duration, max_s=REPRODUCE_MAX_S)
+    assert dur is not None
+    lag = check_latency(latency)
+    data_dir = resolve_data_dir(data)
+    return out, dur, lag, data_dir, load_inputs(CATALOGUE, data_dir, names)
+
+
 def reproduce(
     out: str | Path,
     data: str | Path | None = None,
@@ -555,13 +571,8 @@ def reproduce(
     t0 = _time.perf_counter()
     names = list(cases) if cases is not None else list(cat.names)
     cat.parse_cases(",".join(names))
-    out = check_out_dir(out)
-    duration = check_duration(cat.duration if duration is None else duration,
-                              max_s=REPRODUCE_MAX_S)
-    assert duration is not None
-    latency = check_latency(latency)
-    data_dir = resolve_data_dir(data)
-    inputs = load_inputs(cat, data_dir, names)
+    out, duration, latency, data_dir, inputs = checked_run_inputs(
+        out, cat.duration if duration is None else duration, latency, data, names)
     prog = Progress(quiet, len(names))
     with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
         metrics: dict[str, Metrics | BaselineMetrics] = {}
