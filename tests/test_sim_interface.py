@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -37,6 +41,14 @@ def _roll_out(sim, robot, n: int, seed: int = 0, scale: float = 1.0) -> list:
         sim.step(60.0 * (q0 - s.q) - 1.0 * s.qd + noise)
     states.append(sim.state())
     return states
+
+
+def _run_without_gl_env(code: str) -> str:
+    """stdout of ``python -c code`` in a fresh process with MUJOCO_GL and DISPLAY unset."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
+    ).stdout
 
 
 def _same(a, b) -> bool:
@@ -215,10 +227,6 @@ def test_render_rgb(kind: str, cheetah) -> None:
 def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
     """MUJOCO_GL is chosen before anything imports mujoco, even when the PyBullet simulator
     (whose module uses mujoco's helpers) is made first; fresh process, MUJOCO_GL unset."""
-    import os
-    import subprocess
-    import sys
-
     code = (
         "import numpy as np\n"
         "from quadretarget.robots import get_robot\n"
@@ -233,10 +241,7 @@ def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
         "except QuadretargetError as exc:\n"
         "    print('ERR', exc)\n"
     )
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
-    ).stdout
+    out = _run_without_gl_env(code)
     if "ERR" in out and "platform library has not been loaded" not in out:
         pytest.skip(f"no OpenGL back end on this machine: {out.strip()}")
     assert out.startswith("std") and float(out.split()[1]) > 5.0, out
@@ -245,10 +250,6 @@ def test_mujoco_renders_after_a_pybullet_simulator_was_made() -> None:
 def test_importing_sim_and_pybullet_back_end_loads_no_mujoco_and_sets_no_env() -> None:
     """Importing the package (and the PyBullet back end) neither imports mujoco nor writes
     MUJOCO_GL; making a MuJoCo simulator chooses it (fresh process, MUJOCO_GL unset)."""
-    import os
-    import subprocess
-    import sys
-
     code = (
         "import os, sys\n"
         "import quadretarget.sim, quadretarget.sim.factory, quadretarget.sim.pybullet_sim\n"
@@ -257,10 +258,7 @@ def test_importing_sim_and_pybullet_back_end_loads_no_mujoco_and_sets_no_env() -
         "quadretarget.sim.make_simulator('mujoco', get_robot('mini_cheetah')).close()\n"
         "print('after', os.environ.get('MUJOCO_GL', ''))\n"
     )
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY")}
-    out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120
-    ).stdout
+    out = _run_without_gl_env(code)
     assert "before False False" in out, out
     assert any(line in ("after egl", "after osmesa") for line in out.splitlines()), out
 
