@@ -196,7 +196,7 @@ def test_compiled_batch_matches_casadi(sym):
     d = prob.derivs  # the problem data's own buffers, zero at creation: the C code writes
     # only the structural non-zeros of A, B, luu, lux
     traj = Trajectory(xs, xs.copy(), us)
-    assert prob.derivatives(traj)
+    assert np.isfinite(prob.derivatives(traj))
     for k in range(n):
         o = sym.node_full(xs[k], us[k], prob.par[k])
         np.testing.assert_allclose(d.A[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
@@ -205,12 +205,18 @@ def test_compiled_batch_matches_casadi(sym):
         np.testing.assert_allclose(d.luu[k], np.array(o[7]), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lux[k], np.array(o[8]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lu[k], np.array(o[5]).ravel(), rtol=1e-12, atol=1e-12)
+    # the declared sparsity covers every non-zero the code wrote
+    sp = d.sparsity
+    for name in ("A", "B", "luu", "lux"):
+        written = np.flatnonzero(np.any(getattr(d, name) != 0.0, axis=0))
+        assert np.isin(written, getattr(sp, name)).all(), name
+    assert sp.A.size < 24 * 24 and sp.B.size < 24 * 24
     # a non-finite entry anywhere (running node, reset node, terminal) is reported
     for k in (1, 2, n):
         bad = xs.copy()
         bad[k, 1] = np.inf if k == 2 else np.nan
-        assert not prob.derivatives(Trajectory(bad, bad.copy(), us))
-    assert prob.derivatives(traj)
+        assert np.isinf(prob.derivatives(Trajectory(bad, bad.copy(), us)))
+    assert np.isfinite(prob.derivatives(traj))
     for k in (2, 3):
         o = sym.reset_full(xs[k], prob.rpar[k])
         np.testing.assert_allclose(d.P[k], np.array(o[1]).T, rtol=1e-12, atol=1e-12)
@@ -232,16 +238,19 @@ def test_compiled_batch_matches_casadi(sym):
         x, Jc = np.array(o[0]).ravel(), Jc + float(o[1])
     np.testing.assert_allclose(xm[n], x, rtol=1e-12, atol=1e-12)
     assert J == pytest.approx(Jc, rel=1e-12)
+    # the derivative evaluation returns the same cost for the rolled-out trajectory
+    assert prob.derivatives(out) == pytest.approx(J, rel=1e-12)
     # a second data of the same model owns its own buffers: evaluating it elsewhere
     # leaves this one's derivatives as they were
-    before = {k: v.copy() for k, v in vars(d).items()}
+    arrays = {k: v for k, v in vars(d).items() if isinstance(v, np.ndarray)}
+    before = {k: v.copy() for k, v in arrays.items()}
     other = HKDProblem(prob.model)
     other.par[:] = prob.par
     other.rpar[:] = prob.rpar
     other.jump[:] = prob.jump
     moved = xs + 0.05 * rng.standard_normal(xs.shape)
-    assert other.derivatives(Trajectory(moved, moved.copy(), us))
+    assert np.isfinite(other.derivatives(Trajectory(moved, moved.copy(), us)))
     assert not np.array_equal(other.derivs.A, d.A)
-    for k, v in vars(d).items():
+    for k, v in arrays.items():
         np.testing.assert_array_equal(v, before[k], err_msg=k)
         assert not np.shares_memory(v, getattr(other.derivs, k)), k

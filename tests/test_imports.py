@@ -20,7 +20,7 @@ import pytest
 PKG_ROOT = Path(__file__).resolve().parents[1] / "src" / "quadretarget"
 PKG = "quadretarget"
 # shared one-file utilities (README "Layout"): any stage may import them
-UTILITIES = {"errors", "fileio", "checks", "constants", "config", "spatial", "quat"}
+UTILITIES = {"errors", "fileio", "checks", "constants", "config", "spatial", "quat", "native"}
 
 
 def module_names(root: Path, package: str) -> dict[str, Path]:

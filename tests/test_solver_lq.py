@@ -16,6 +16,7 @@ from quadretarget.solver import (
     Derivatives,
     Gains,
     SolveStatus,
+    Sparsity,
     Trajectory,
     feedback_gains,
     solve,
@@ -88,7 +89,7 @@ class LQProblem:
             xs[k + 1] = self.A[k] @ xp[k] + self.B[k] @ us[k] + self.c[k]
         return self.cost_of(xs, xp, us)
 
-    def derivatives(self, traj: Trajectory) -> bool:
+    def derivatives(self, traj: Trajectory) -> float:
         xs, xp, us, d = traj.xs, traj.xs_plus, traj.us, self.derivs
         d.A[:] = self.A
         d.B[:] = self.B
@@ -103,7 +104,7 @@ class LQProblem:
         d.P[:] = self.P
         d.phix[:] = np.einsum("kij,kj->ki", self.Phi, xs) + self.phiv
         d.phixx[:] = self.Phi
-        return True
+        return self.cost_of(xs, xp, us)
 
     def update_penalties(self, traj: Trajectory) -> bool:
         return True
@@ -221,12 +222,12 @@ class _StructuralLQProblem(LQProblem):
     """Writes only the non-zeros of A, B and luu (as the generated HKD code does) and
     relies on the rest of its own derivative buffers staying zero."""
 
-    def derivatives(self, traj: Trajectory) -> bool:
+    def derivatives(self, traj: Trajectory) -> float:
         d = self.derivs
         full = Derivatives.allocate(self.N, self.nx, self.nu)
         self.derivs = full
         try:
-            super().derivatives(traj)
+            J = super().derivatives(traj)
         finally:
             self.derivs = d
         for name in ("A", "B", "luu"):
@@ -235,7 +236,7 @@ class _StructuralLQProblem(LQProblem):
             dst[nz] = src[nz]
         for name in ("lx", "lu", "lxx", "lux", "lxN", "lxxN", "jump", "P", "phix", "phixx"):
             getattr(d, name)[...] = getattr(full, name)
-        return True
+        return J
 
 
 def test_problems_of_one_size_share_no_buffers():
@@ -252,6 +253,36 @@ def test_problems_of_one_size_share_no_buffers():
     res = run(sparse, x0, *z, s=settings(1, 1))
     np.testing.assert_allclose(res.us, sparse.kkt_solution(x0), rtol=1e-7, atol=1e-8)
     assert not np.shares_memory(dense.derivs.A, sparse.derivs.A)
+
+
+def test_declared_sparsity_gives_the_dense_gains():
+    """A problem that declares its structural non-zeros (a superset: the union over
+    nodes, plus entries that are zero at some nodes) gets the gains of the dense pass."""
+    rng = np.random.default_rng(10)
+    dense = LQProblem(rng)
+    declared = LQProblem(np.random.default_rng(10))
+    for p in (dense, declared):  # entries zero at every node: outside the pattern
+        p.A[:, 0, 2:] = 0.0
+        p.A[:, 4, :3] = 0.0
+    d = declared.derivs
+    pattern = {name: np.flatnonzero(np.any(getattr(declared, src) != 0.0, axis=0))
+               for name, src in (("A", "A"), ("B", "B"), ("luu", "R"))}
+    assert pattern["A"].size < declared.nx ** 2 and pattern["B"].size < declared.nx * declared.nu
+    d.sparsity = Sparsity(declared.nx, declared.nu, pattern["A"], pattern["B"],
+                          pattern["luu"], np.zeros(0, int))
+    x0 = rng.standard_normal(dense.nx)
+    z = (np.zeros((dense.N + 1, dense.nx)), np.zeros((dense.N, dense.nu)))
+    a = run(dense, x0, *z, s=settings(1, 1))
+    b = run(declared, x0, *z, s=settings(1, 1))
+    np.testing.assert_allclose(b.K, a.K, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(b.us, a.us, rtol=1e-12, atol=1e-14)
+
+
+def test_sparsity_positions_are_checked():
+    with pytest.raises(ValueError, match="positions outside"):
+        Sparsity(2, 1, np.array([0, 4]), np.arange(2), np.arange(1), np.arange(2))
+    sp = Sparsity(2, 1, np.array([3, 0, 3]), np.arange(2), np.arange(1), np.arange(2))
+    assert sp.A.tolist() == [0, 3] and sp.A.dtype == np.int32
 
 
 def test_solver_data_must_fit_the_problem():

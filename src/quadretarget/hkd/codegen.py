@@ -1,14 +1,14 @@
 """Generate C for the HKD functions, compile it once per robot and cache the library.
 
 The cache key is a hash of the model parameters (every number the symbolic model reads
-from the robot), the CasADi version, the compiler flags and :data:`CODE_VERSION` (bump
-it whenever the symbolic model or the wrapper below changes). Libraries live in
-``$QUADRETARGET_CACHE`` or ``$XDG_CACHE_HOME/quadretarget`` (default
-``~/.cache/quadretarget``); each is compiled into a temporary file and renamed into
-place atomically, so parallel processes are safe.
+from the robot), the CasADi version and :data:`CODE_VERSION` (bump it whenever the
+symbolic model or the wrapper below changes); :func:`quadretarget.native.compiled_library`
+adds the compiler flags and the CPU, and caches the build.
 
 Besides the CasADi functions the library holds two batch loops (``hkd_derivs``,
-``hkd_rollout``) so that one ctypes call covers a whole horizon.
+``hkd_rollout``) so that one ctypes call covers a whole horizon, and ``hkd_sparsity``,
+the structural non-zeros of the derivative blocks (the solver's
+:class:`~quadretarget.solver.problem.Sparsity`).
 """
 
 from __future__ import annotations
@@ -16,35 +16,17 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import platform
-import subprocess
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from quadretarget.errors import QuadretargetError
-from quadretarget.fileio import user_cache_dir
 from quadretarget.hkd import layout as L
+from quadretarget.native import compiled_library
 from quadretarget.robots.model import Robot
 
-CODE_VERSION = "hkd-6"  # 6: heading-frame horizontal tracking
-CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
-
-
-def cache_dir() -> Path:
-    """Where the compiled libraries live (:func:`quadretarget.fileio.user_cache_dir`)."""
-    return user_cache_dir()
-
-
-def _cpu_tag() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name") or line.startswith("flags"):
-                return hashlib.sha1(line.encode()).hexdigest()[:8] + platform.machine()
-    except OSError:
-        pass
-    return platform.machine()
+# 6: heading-frame horizontal tracking; 7: hkd_derivs returns the cost, hkd_sparsity
+CODE_VERSION = "hkd-7"
 
 
 def model_key(robot: Robot) -> str:
@@ -55,8 +37,8 @@ def model_key(robot: Robot) -> str:
         return np.round(np.asarray(a, dtype=float), 12).ravel().tolist()
 
     data = {
-        "version": CODE_VERSION, "casadi": casadi.CasadiMeta.version(), "cflags": CFLAGS,
-        "cpu": _cpu_tag(), "mass": robot.total_mass, "inertia": arr(robot.lumped_inertia),
+        "version": CODE_VERSION, "casadi": casadi.CasadiMeta.version(),
+        "mass": robot.total_mass, "inertia": arr(robot.lumped_inertia),
         "com": arr(robot.com_offset), "radius": robot.foot_radius,
         "sign": arr(robot.joint_sign), "zero": arr(robot.joint_zero),
         "legs": [[arr(c.rot), arr(c.trans), arr(c.axis), arr(c.foot)] for c in robot.legs],
@@ -95,10 +77,27 @@ static void scatter(casadi_real* dst, const casadi_real* src, const int* idx, in
   for (int i = 0; i < n; ++i) dst[idx[i]] = src[i];
 }}
 
-/* Derivatives along a trajectory; returns 1 if everything is finite, else 0.
+/* Structural non-zeros of A (which 0), B (1), luu (2), lux (3): their row-major
+   positions into out (if not NULL); returns their number, -1 for an unknown block. */
+int hkd_sparsity(int which, int* out) {{
+  const int* idx;
+  int n;
+  switch (which) {{
+    case 0: idx = IDX_A; n = NNZ_A; break;
+    case 1: idx = IDX_B; n = NNZ_B; break;
+    case 2: idx = IDX_UU; n = NNZ_UU; break;
+    case 3: idx = IDX_UX; n = NNZ_UX; break;
+    default: return -1;
+  }}
+  if (out) memcpy(out, idx, sizeof(int) * n);
+  return n;
+}}
+
+/* Derivatives along a trajectory; returns the trajectory's total cost (as hkd_rollout
+   sums it) if everything is finite, else +inf.
    A, B, luu, lux: only their structural non-zeros are written (the caller zeroes the
    buffers once); P, phix, phixx: written at jump nodes only (read there only). */
-int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi_real* us,
+double hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi_real* us,
                const casadi_real* par, const casadi_real* rpar, const signed char* jump,
                casadi_real* A, casadi_real* B, casadi_real* lx, casadi_real* lu,
                casadi_real* lxx, casadi_real* luu, casadi_real* lux, casadi_real* gmin,
@@ -107,6 +106,7 @@ int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi
   casadi_real w[WSZ];
   casadi_int iw[IWSZ + 1];
   casadi_real xn[NX], l, phi, xr[NX], lN;
+  double J = 0.0;
   casadi_real sA[NNZ_A + 1], sB[NNZ_B + 1], sUU[NNZ_UU + 1], sUX[NNZ_UX + 1];
   const casadi_real* arg[4];
   casadi_real* res[10];
@@ -117,6 +117,7 @@ int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi
     res[4] = lx + k * NX; res[5] = lu + k * NU; res[6] = lxx + k * NX * NX;
     res[7] = sUU; res[8] = sUX; res[9] = gmin + 2 * k;
     hkd_node_full(arg, res, iw, w, 0);
+    J += l;
     ok &= all_finite(sA, NNZ_A) & all_finite(sB, NNZ_B) & all_finite(sUU, NNZ_UU)
           & all_finite(sUX, NNZ_UX) & all_finite(lx + k * NX, NX)
           & all_finite(lu + k * NU, NU) & all_finite(lxx + k * NX * NX, NX * NX);
@@ -131,6 +132,7 @@ int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi
       res[0] = xr; res[1] = P + k * NX * NX; res[2] = &phi; res[3] = phix + k * NX;
       res[4] = phixx + k * NX * NX; res[5] = h + 4 * k;
       hkd_reset_full(arg, res, iw, w, 0);
+      J += phi;
       ok &= all_finite(P + k * NX * NX, NX * NX) & all_finite(phix + k * NX, NX)
             & all_finite(phixx + k * NX * NX, NX * NX);
     }}
@@ -138,8 +140,9 @@ int hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const casadi
   arg[0] = xm + N * NX; arg[1] = par + N * NP; arg[2] = rpar + N * NR;
   res[0] = &lN; res[1] = lxN; res[2] = lxxN; res[3] = hN;
   hkd_term_full(arg, res, iw, w, 0);
+  J += lN;
   ok &= all_finite(lxN, NX) & all_finite(lxxN, NX * NX);
-  return ok;
+  return (ok && isfinite(J)) ? J : INFINITY;
 }}
 
 /* Roll out u_k = ubar_k + alpha kff_k + K_k (x_k^+ - xbar_k^+); returns the cost or +inf. */
@@ -234,32 +237,7 @@ def _scatter_tables(node_full) -> str:
     return "\n".join(lines)
 
 
-def build_library(robot: Robot, force: bool = False) -> Path:
+def build_library(robot: Robot) -> Path:
     """Path of the compiled library for ``robot`` (generated and compiled if missing)."""
-    key = model_key(robot)
-    out_dir = cache_dir()
-    lib = out_dir / f"hkd_{robot.name}_{key}.so"
-    if lib.exists() and not force:
-        return lib
-    out_dir.mkdir(parents=True, exist_ok=True)
-    src = generate_source(robot)
-    fd, c_path = tempfile.mkstemp(suffix=".c", prefix=f"hkd_{robot.name}_", dir=out_dir)
-    os.close(fd)
-    so_tmp = c_path[:-2] + ".so.tmp"
-    try:
-        Path(c_path).write_text(src)
-        cmd = ["gcc", *CFLAGS, "-o", so_tmp, c_path, "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise QuadretargetError(
-                f"compiling the HKD model failed (gcc exit {proc.returncode}): "
-                f"{proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else ''}"
-            )
-        os.replace(so_tmp, lib)
-    except FileNotFoundError:
-        raise QuadretargetError("gcc not found: it is needed to compile the HKD model") from None
-    finally:
-        for p in (c_path, so_tmp):
-            if os.path.exists(p):
-                os.remove(p)
-    return lib
+    return compiled_library(f"hkd_{robot.name}", lambda: generate_source(robot),
+                            model_key(robot))

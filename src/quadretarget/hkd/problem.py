@@ -35,7 +35,7 @@ from numba import njit
 
 from quadretarget.core.state import FORCES, VEL
 from quadretarget.hkd import layout as L
-from quadretarget.solver.problem import Derivatives, Gains, Trajectory
+from quadretarget.solver.problem import Derivatives, Gains, Sparsity, Trajectory
 
 _dp = ctypes.c_void_p
 _CP0 = L.R_CPREV.start
@@ -120,10 +120,23 @@ class HKDLibrary:
         self.lib = ctypes.CDLL(str(path))
         self.derivs = self.lib.hkd_derivs
         self.derivs.argtypes = [ctypes.c_int] + [_dp] * 21
-        self.derivs.restype = ctypes.c_int
+        self.derivs.restype = ctypes.c_double
         self.rollout = self.lib.hkd_rollout
         self.rollout.argtypes = [ctypes.c_int] + [_dp] * 5 + [ctypes.c_double] + [_dp] * 9
         self.rollout.restype = ctypes.c_double
+        self.sparsity = self._sparsity()
+
+    def _sparsity(self) -> Sparsity:
+        """The structural non-zeros the generated code writes (``hkd_sparsity``)."""
+        fn = self.lib.hkd_sparsity
+        fn.argtypes = [ctypes.c_int, _dp]
+        fn.restype = ctypes.c_int
+        blocks = []
+        for which in range(4):
+            pos = np.zeros(max(fn(which, None), 0), dtype=np.int32)
+            fn(which, pos.ctypes.data if pos.size else None)
+            blocks.append(pos)
+        return Sparsity(L.NX, L.NU, *blocks)
 
 
 def _address(a: np.ndarray) -> int:
@@ -167,9 +180,10 @@ class HKDModel:
             *out.addresses, p[3], p[4], p[5],
         ))
 
-    def derivatives(self, data: HKDData, traj: Trajectory) -> bool:
-        """Fill ``data.derivs`` along ``traj``; False if any entry is non-finite."""
-        return bool(self.library.derivs(self.N, *traj.addresses, *data._derivs_ptrs))
+    def derivatives(self, data: HKDData, traj: Trajectory) -> float:
+        """Fill ``data.derivs`` along ``traj``; return its total cost (inf if anything is
+        non-finite)."""
+        return float(self.library.derivs(self.N, *traj.addresses, *data._derivs_ptrs))
 
     def update_penalties(self, data: HKDData) -> bool:
         """One outer-loop update from the constraint values of the last roll-out (the
@@ -202,6 +216,7 @@ class HKDData:
         self._hN_d = np.zeros(4)
         d = Derivatives.allocate(n, L.NX, L.NU)
         d.jump = self.jump  # the reset nodes are this horizon's
+        d.sparsity = model.library.sparsity
         self.derivs = d
         a = _address
         # the C functions' own-buffer arguments: roll-out par, rpar, jump | gmin, h, hN
@@ -305,7 +320,7 @@ class HKDProblem:
                 out: Trajectory) -> float:
         return self.model.rollout(self.data, x0, guess, gains, alpha, out)
 
-    def derivatives(self, traj: Trajectory) -> bool:
+    def derivatives(self, traj: Trajectory) -> float:
         return self.model.derivatives(self.data, traj)
 
     def update_penalties(self, traj: Trajectory) -> bool:

@@ -6,10 +6,10 @@ returns a :class:`~quadretarget.solver.result.SolveResult`.
 """
 
 from quadretarget.solver.ddp import DDPData, DDPSettings, feedback_gains, solve
-from quadretarget.solver.problem import Derivatives, Gains, Problem, Trajectory
+from quadretarget.solver.problem import Derivatives, Gains, Problem, Sparsity, Trajectory
 from quadretarget.solver.result import SolveResult, SolveStatus
 
 __all__ = [
     "DDPData", "DDPSettings", "Derivatives", "Gains", "Problem", "SolveResult", "SolveStatus",
-    "Trajectory", "feedback_gains", "solve",
+    "Sparsity", "Trajectory", "feedback_gains", "solve",
 ]

@@ -11,6 +11,8 @@ Regularization schedule: on a failed Cholesky ``mu = max(mu_increase * mu, mu_fa
 after an accepted step ``mu /= mu_decrease`` and ``mu = 0`` below ``mu_zero_below``.
 Line search: step ``alpha`` from ``alphas`` is accepted when
 ``J_new <= J + armijo * alpha * (1 - alpha / 2) * dv`` with ``dv = sum k^T Q_u`` (< 0).
+The cost ``J`` of the iterate is the one its derivative evaluation returns, so a penalty
+update needs no new roll-out (the iterate does not change, only its cost).
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import dataclasses
 
 import numpy as np
 
-from quadretarget.solver._backward import backward_pass
+from quadretarget.solver._backward import BoundBackward
 from quadretarget.solver.problem import Derivatives, Gains, Problem, Trajectory
 from quadretarget.solver.result import SolveResult, SolveStatus
 
@@ -67,6 +69,15 @@ class DDPData:
         self.traj = (Trajectory.zeros(n, nx, nu), Trajectory.zeros(n, nx, nu))
         self.gains = Gains.zeros(n, nx, nu)
         self.zero = Gains.zeros(n, nx, nu)
+        self._backward: tuple[Derivatives, BoundBackward] | None = None
+
+    def backward(self, problem: Problem) -> BoundBackward:
+        """The backward pass of ``problem``'s derivatives into :attr:`gains` (bound once
+        per derivative buffers)."""
+        d = problem.derivs
+        if self._backward is None or self._backward[0] is not d:
+            self._backward = (d, BoundBackward(d, self.gains))
+        return self._backward[1]
 
     @classmethod
     def for_problem(cls, problem: Problem) -> DDPData:
@@ -92,14 +103,11 @@ def _result(status: SolveStatus, traj: Trajectory, gains: Gains, cost: float, it
 
 
 def _regularized_backward(
-    d: Derivatives, mu: float, s: DDPSettings, gains: Gains
+    backward: BoundBackward, mu: float, s: DDPSettings
 ) -> tuple[bool, float, float]:
-    """Backward pass into ``gains``, raising mu on failure; returns (ok, mu, dv1)."""
+    """Backward pass, raising mu on failure; returns (ok, mu, dv1)."""
     while True:
-        ok, dv1, _dv2 = backward_pass(
-            d.A, d.B, d.lx, d.lu, d.lxx, d.luu, d.lux, d.lxN, d.lxxN, d.jump, d.P,
-            d.phix, d.phixx, mu, gains.K, gains.kff,
-        )
+        ok, dv1, _dv2 = backward(mu)
         if ok and np.isfinite(dv1):
             return True, mu, float(dv1)
         mu = max(mu * s.mu_increase, s.mu_fail_min)
@@ -146,10 +154,10 @@ def feedback_gains(
     traj = Trajectory(np.ascontiguousarray(xs, dtype=float),
                       np.ascontiguousarray(xs_plus, dtype=float),
                       np.ascontiguousarray(us, dtype=float))
-    if not problem.derivatives(traj):
+    if not np.isfinite(problem.derivatives(traj)):
         return None
     gains = Gains.zeros(n, nx, nu)
-    ok, _mu, _dv1 = _regularized_backward(problem.derivs, s.mu_init, s, gains)
+    ok, _mu, _dv1 = _regularized_backward(BoundBackward(problem.derivs, gains), s.mu_init, s)
     return gains.K if ok else None
 
 
@@ -173,7 +181,7 @@ def solve(
     s = settings
     data.check(problem)
     ws = data
-    d = problem.derivs
+    backward = ws.backward(problem)
     cur, nxt = 0, 1
     guess = Trajectory.guess(xbar, ubar)
     warm = ws.zero if K is None else Gains(np.ascontiguousarray(K, dtype=float), ws.zero.kff)
@@ -197,10 +205,11 @@ def solve(
         converged = False
         moved = False
         for _inner in range(s.max_inner):
-            if not problem.derivatives(ws.traj[cur]):
+            J = problem.derivatives(ws.traj[cur])
+            if not np.isfinite(J):
                 status, stop = SolveStatus.NONFINITE, True
                 break
-            ok, mu, dv1 = _regularized_backward(d, mu, s, ws.gains)
+            ok, mu, dv1 = _regularized_backward(backward, mu, s)
             if not ok:
                 status, stop = SolveStatus.REGULARIZATION_FAILED, True
                 break
@@ -235,8 +244,5 @@ def solve(
         if converged and satisfied:
             status = SolveStatus.CONVERGED
             break
-        if _outer == s.max_outer - 1:
-            break  # the cost is reported with the parameters it was computed with
-        J = _rerun(problem, x0, ws, cur, nxt)
-        cur, nxt = nxt, cur
+        # the next derivative evaluation gives the iterate's cost with the new penalties
     return _result(status, ws.traj[cur], ws.gains, J, iters, outer_done, dv1)

@@ -29,6 +29,40 @@ from typing import Protocol
 import numpy as np
 
 
+@dataclasses.dataclass(frozen=True, eq=False)
+class Sparsity:
+    """Structural non-zeros of the derivative blocks a problem writes, the same at every
+    node: row-major flat positions (int32, ascending) into ``A`` (nx, nx), ``B`` (nx, nu),
+    ``luu`` (nu, nu) and ``lux`` (nu, nx). Entries outside them are zero at every node (the
+    diagonal of ``A`` is always read). The backward pass visits only these positions and
+    skips those that are numerically zero at a node, so a pattern may be a superset (e.g.
+    the union over contact modes); :meth:`dense` (every position) is always correct.
+    The reset map ``P`` is scanned per jump node (few nodes)."""
+
+    nx: int
+    nu: int
+    A: np.ndarray
+    B: np.ndarray
+    luu: np.ndarray
+    lux: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name, size in (("A", self.nx * self.nx), ("B", self.nx * self.nu),
+                           ("luu", self.nu * self.nu), ("lux", self.nu * self.nx)):
+            pos = np.unique(np.asarray(getattr(self, name), dtype=np.int64))
+            if pos.size and (pos[0] < 0 or pos[-1] >= size):
+                raise ValueError(f"Sparsity.{name}: positions outside [0, {size})")
+            pos = pos.astype(np.int32)
+            pos.flags.writeable = False
+            object.__setattr__(self, name, pos)
+
+    @classmethod
+    def dense(cls, nx: int, nu: int) -> Sparsity:
+        """Every position (no structure assumed)."""
+        return cls(nx, nu, np.arange(nx * nx), np.arange(nx * nu), np.arange(nu * nu),
+                   np.arange(nu * nx))
+
+
 @dataclasses.dataclass
 class Derivatives:
     """Derivative buffers of one problem, pre-sized once and owned by it (filled by
@@ -43,6 +77,8 @@ class Derivatives:
       dP/dx at ``x_k^-``; phix (N+1, nx), phixx (N+1, nx, nx): phase-terminal cost at
       ``x_k^-`` (P, phix, phixx are read at jump nodes only; other rows may hold
       anything).
+    sparsity: the structural non-zeros of A, B, luu, lux (:class:`Sparsity`; dense unless
+      the problem declares less).
     """
 
     A: np.ndarray
@@ -58,6 +94,7 @@ class Derivatives:
     P: np.ndarray
     phix: np.ndarray
     phixx: np.ndarray
+    sparsity: Sparsity
 
     @classmethod
     def allocate(cls, n: int, nx: int, nu: int) -> Derivatives:
@@ -67,6 +104,7 @@ class Derivatives:
             lxx=z((n, nx, nx)), luu=z((n, nu, nu)), lux=z((n, nu, nx)),
             lxN=z(nx), lxxN=z((nx, nx)), jump=np.zeros(n + 1, dtype=np.int8),
             P=z((n + 1, nx, nx)), phix=z((n + 1, nx)), phixx=z((n + 1, nx, nx)),
+            sparsity=Sparsity.dense(nx, nu),
         )
 
 
@@ -146,9 +184,10 @@ class Problem(Protocol):
         if anything became non-finite)."""
         ...
 
-    def derivatives(self, traj: Trajectory) -> bool:
-        """Fill the problem's :attr:`derivs` along ``traj``; return False if any entry is
-        non-finite."""
+    def derivatives(self, traj: Trajectory) -> float:
+        """Fill the problem's :attr:`derivs` along ``traj``; return the total cost of
+        ``traj`` with the current penalty parameters (what :meth:`rollout` of the same
+        trajectory returns), ``inf`` if it or any derivative is non-finite."""
         ...
 
     @property
