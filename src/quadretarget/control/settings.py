@@ -86,6 +86,21 @@ class LoadSettings:
 
 
 @dataclass(frozen=True)
+class LogSettings:
+    """The closed loop's per-tick log (:class:`quadretarget.core.log.LogWriter`): a run
+    of up to ``in_memory_s`` s of tracking keeps it in memory; a longer one streams it to
+    temporary files ``chunk_s`` s of ticks at a time, so its memory does not grow with
+    its length."""
+
+    in_memory_s: float  # s of tracking logged in memory
+    chunk_s: float  # s of ticks per chunk streamed to disk
+
+    def __post_init__(self) -> None:
+        if self.in_memory_s < 0 or self.chunk_s <= 0:
+            raise ValueError("log: in_memory_s >= 0 and chunk_s > 0")
+
+
+@dataclass(frozen=True)
 class VelocityIntegralSettings:
     """Integral action on the CoM velocity error (runtime.loop): the stride-scale error,
     forward and left in the reference's heading, integrated into a bias on the velocity
@@ -138,6 +153,7 @@ class ControlSettings:
     swing: SwingSettings
     stance: StanceSettings
     fall: FallSettings
+    log: LogSettings
 
     def __post_init__(self) -> None:
         if self.control_dt <= 0 or self.replan_ticks < 1 or self.reference_mass <= 0:

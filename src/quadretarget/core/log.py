@@ -1,11 +1,104 @@
-"""The log of one closed-loop run (:class:`ClosedLoopLog`) and its ``log.npz`` writer."""
+"""The log of one closed-loop run (:class:`ClosedLoopLog`), its per-tick recorder
+(:class:`LogWriter`) and its ``log.npz`` writer.
+
+A run's per-tick arrays (:data:`TICK_FIELDS`, float64 and bool) take 624 bytes a tick,
+312 kB per simulated second at 500 Hz (187 MB for 10 minutes). :class:`LogWriter` keeps
+them in memory, pre-sized, for a short run; for a long one it holds one chunk of ticks at
+a time and streams each full chunk to a temporary file per field, and the log's arrays
+are then read-only memory maps of those files (the files are unnamed: they go when the
+last array using them does). Memory stays flat however long the run; the arrays, the log
+and its ``log.npz`` are the same either way (``tests/test_log_writer.py``).
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import math
+import tempfile
+from typing import IO, Any
 
 import numpy as np
+
+from quadretarget.core.state import NX
+
+# per-tick fields of the log: name -> (shape of one tick's entry, dtype)
+TICK_FIELDS: dict[str, tuple[tuple[int, ...], type]] = {
+    "time": ((), float), "com": ((3,), float), "com_vel": ((3,), float),
+    "eul": ((3,), float), "omega": ((3,), float), "base_pos": ((3,), float),
+    "q": ((12,), float), "qd": ((12,), float), "tau": ((12,), float),
+    "foot_contact": ((4,), bool), "stance": ((4,), bool),
+    "ref_state": ((NX,), float), "plan_age": ((), float),
+}
+
+
+class LogWriter:
+    """The per-tick arrays of a run of at most ``n`` ticks (:data:`TICK_FIELDS`).
+
+    ``chunk`` None: all in memory, pre-sized to ``n`` ticks. Else ticks are gathered
+    ``chunk`` at a time and each full chunk is appended to a temporary file per field (in
+    ``spill_dir``, default the system's temporary folder); :meth:`arrays` gives read-only
+    memory maps of those files. :meth:`add` takes one tick's values by field name.
+    """
+
+    def __init__(self, n: int, chunk: int | None = None,
+                 spill_dir: str | None = None) -> None:
+        if chunk is not None and chunk < 1:
+            raise ValueError("chunk must be at least one tick")
+        self.n = 0  # ticks added
+        self.capacity = int(n)
+        rows = self.capacity if chunk is None else min(int(chunk), self.capacity)
+        self._i = 0  # rows of the buffer in use
+        self._buf: dict[str, np.ndarray] = {
+            k: np.zeros((rows, *shape), dtype) for k, (shape, dtype) in TICK_FIELDS.items()}
+        self._files: dict[str, IO[bytes]] | None = None
+        if chunk is not None:
+            self._files = {k: tempfile.TemporaryFile(prefix=f"quadretarget-log-{k}-",
+                                                     dir=spill_dir) for k in TICK_FIELDS}
+
+    @property
+    def streamed(self) -> bool:
+        """Whether the ticks go to temporary files (``chunk`` given)."""
+        return self._files is not None
+
+    def add(self, **values: Any) -> None:
+        """One tick: a value for every field (broadcast into its row)."""
+        i = self._i
+        for k, v in values.items():
+            self._buf[k][i] = v
+        self._i = i + 1
+        self.n += 1
+        if self._files is not None and self._i == len(self._buf["time"]):
+            self._flush()
+
+    def _flush(self) -> None:
+        assert self._files is not None
+        i = self._i
+        for k, fh in self._files.items():
+            fh.write(self._buf[k][:i].data.cast("B"))
+        self._i = 0
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The ticks recorded. In memory: the arrays themselves when the run filled them
+        (no copy of a long run's log), else copies of their first ``n`` rows. Streamed:
+        read-only arrays mapped from the files (the buffer is released)."""
+        if self._files is None:
+            if self.n == self.capacity:
+                return dict(self._buf)
+            return {k: v[: self.n].copy() for k, v in self._buf.items()}
+        if self._i:
+            self._flush()
+        out: dict[str, np.ndarray] = {}
+        for k, (shape, dtype) in TICK_FIELDS.items():
+            fh = self._files[k]
+            fh.flush()
+            if self.n == 0:
+                out[k] = np.zeros((0, *shape), dtype)
+            else:
+                mm = np.memmap(fh, dtype=dtype, mode="r", shape=(self.n, *shape))
+                out[k] = mm.view(np.ndarray)  # a plain array; the map keeps the file
+            fh.close()
+        self._buf = {k: v[:0] for k, v in self._buf.items()}
+        return out
 
 
 @dataclasses.dataclass(frozen=True)

@@ -88,7 +88,7 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     cpu = timer.cpu_ms[timer.n_stand: timer.n]
 
     def parts(rows: np.ndarray) -> dict[str, float]:
-        mean = rows.mean(axis=0) if len(rows) else np.full(len(TICK_PARTS), np.nan)
+        mean = rows.mean(axis=0, dtype=float) if len(rows) else np.full(len(TICK_PARTS), np.nan)
         return {p: round(float(v), 4) for p, v in zip(TICK_PARTS, mean, strict=True)}
 
     first, last = parts(track[:tenth]), parts(track[-tenth:])
@@ -106,9 +106,9 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
         "ms_per_tick": parts(ms),
         "first_tenth_ms": first["total"], "last_tenth_ms": last["total"],
         "first_tenth": first, "last_tenth": last,
-        "cpu_ms_per_tick": round(float(timer.cpu_ms[: timer.n].mean()), 4),
-        "first_tenth_cpu_ms": round(float(cpu[:tenth].mean()), 4),
-        "last_tenth_cpu_ms": round(float(cpu[-tenth:].mean()), 4),
+        "cpu_ms_per_tick": round(float(timer.cpu_ms[: timer.n].mean(dtype=float)), 4),
+        "first_tenth_cpu_ms": round(float(cpu[:tenth].mean(dtype=float)), 4),
+        "last_tenth_cpu_ms": round(float(cpu[-tenth:].mean(dtype=float)), 4),
         "solve_ms_median": round(float(np.median(log.solve_ms)), 3),
         "peak_rss_mb": round(peak_rss_mb(), 1),
         "first_tick_s": round(first_tick_s, 3),

@@ -85,3 +85,10 @@ fall:
   max_tilt_deg: 40.0
   min_height_ratio: 0.5
   body_contact: true
+# The per-tick log (core.log.LogWriter, 624 bytes a tick: 187 MB for 10 minutes): kept in
+# memory for a run of up to in_memory_s of tracking; a longer run streams it to temporary
+# files chunk_s of ticks at a time and its log reads them back memory-mapped, so memory
+# stays flat (log.npz the same either way).
+log:
+  in_memory_s: 60.0   # s (18.7 MB)
+  chunk_s: 10.0       # s of ticks per chunk (3.1 MB)

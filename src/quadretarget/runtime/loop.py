@@ -34,9 +34,9 @@ import numpy as np
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
-from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.log import ClosedLoopLog, LogWriter
 from quadretarget.core.perturb import Perturbations
-from quadretarget.core.state import EUL_0, NX, VEL_0, YAW
+from quadretarget.core.state import EUL_0, VEL_0, YAW
 from quadretarget.runtime.estimator import Sensing
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
@@ -65,32 +65,6 @@ def plan_ok(plan: Plan) -> bool:
     if str(getattr(plan, "status", "")).lower() == "nonfinite":
         return False
     return bool(np.all(np.isfinite(plan.forces)) and np.all(np.isfinite(plan.footholds)))
-
-
-class _Recorder:
-    """Per-tick arrays of the tracking part, pre-sized to ``n`` ticks."""
-
-    def __init__(self, n: int) -> None:
-        self.n = 0
-        self.a = {
-            "time": np.zeros(n), "com": np.zeros((n, 3)), "com_vel": np.zeros((n, 3)),
-            "eul": np.zeros((n, 3)), "omega": np.zeros((n, 3)), "base_pos": np.zeros((n, 3)),
-            "q": np.zeros((n, 12)), "qd": np.zeros((n, 12)), "tau": np.zeros((n, 12)),
-            "foot_contact": np.zeros((n, 4), bool), "stance": np.zeros((n, 4), bool),
-            "ref_state": np.zeros((n, NX)), "plan_age": np.zeros(n),
-        }
-
-    def add(self, **values: Any) -> None:
-        for k, v in values.items():
-            self.a[k][self.n] = v
-        self.n += 1
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The ticks recorded: the arrays themselves when the run filled them (no copy
-        of a long run's log), else copies of their first ``n`` rows."""
-        if self.n == len(self.a["time"]):
-            return dict(self.a)
-        return {k: v[: self.n].copy() for k, v in self.a.items()}
 
 
 class Runner:
@@ -185,7 +159,7 @@ class Runner:
         self.vbias = np.array([min(max(b[0] + (c * e0 + s * e1) * k, -vi.max), vi.max),
                                min(max(b[1] + (-s * e0 + c * e1) * k, -vi.max), vi.max)])
 
-    def _track(self, i: int, state: SimState, rec: _Recorder,
+    def _track(self, i: int, state: SimState, rec: LogWriter,
                truth: SimState | None = None) -> tuple[np.ndarray | None, str]:
         """Tracking tick ``i`` from the controller's ``state`` (``truth``: the simulator's,
         when that differs): (torque, fall reason); torque None if the run must stop."""
@@ -247,7 +221,7 @@ class Runner:
         self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
                      if settings.load.enabled else None)
         self.replan_t, self.solve_ms, self.solve_ok = [], [], []
-        rec = _Recorder(n_track)
+        rec = self._log_writer(n_track)
         for obs in self.observers:
             obs.on_start(sim, self.n_stand, n_all)
         fell, reason = False, ""
@@ -302,6 +276,15 @@ class Runner:
             obs.on_end(log)
         return log
 
+    def _log_writer(self, n_track: int) -> LogWriter:
+        """The per-tick log of ``n_track`` ticks: in memory up to the preset's
+        ``log.in_memory_s`` of tracking, else streamed to temporary files in chunks of
+        ``log.chunk_s`` (:class:`~quadretarget.core.log.LogWriter`)."""
+        log = self.settings.log
+        if n_track * self.dt <= log.in_memory_s + 1e-9:
+            return LogWriter(n_track)
+        return LogWriter(n_track, chunk=max(1, int(round(log.chunk_s / self.dt))))
+
     def _scheduled_stance(self, k: int) -> np.ndarray:
         """(4,) the contact the estimator assumes at tick ``k``: all feet in the stand-up,
         then the plan in use's schedule."""
@@ -318,7 +301,7 @@ class Runner:
             self.sim.push(p.dv * np.array([np.cos(yaw), np.sin(yaw), 0.0]))
         return pushes
 
-    def _log(self, rec: _Recorder, fell: bool, reason: str, total: float,
+    def _log(self, rec: LogWriter, fell: bool, reason: str, total: float,
              wall: float) -> ClosedLoopLog:
         arrays = rec.arrays()
         dt = self.dt

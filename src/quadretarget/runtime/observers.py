@@ -84,14 +84,15 @@ class TickTimer(Observer):
     ``total`` the whole tick. ``first_tick`` is ``time.perf_counter()`` at the start of
     the first tick; ``n`` the ticks timed. ``cpu_ms`` (n_ticks,): each tick's CPU time
     of this thread (``time.thread_time``), ms: on a loaded machine wall time also counts
-    the other processes' turns, CPU time much less.
+    the other processes' turns, CPU time much less. Both are float32 (a µs of a 2 ms
+    tick to 1e-7 relative), 28 bytes a tick: 8.4 MB for a 10-minute run.
     """
 
     SIM, STATE, LOWLEVEL, MPC, LOG, TOTAL = range(len(TICK_PARTS))
 
     def __init__(self) -> None:
-        self.ms = np.zeros((0, len(TICK_PARTS)))
-        self.cpu_ms = np.zeros(0)
+        self.ms = np.zeros((0, len(TICK_PARTS)), np.float32)
+        self.cpu_ms = np.zeros(0, np.float32)
         self.row = np.zeros(len(TICK_PARTS))  # the tick being timed, s
         self._cpu0 = 0.0
         self.n = 0
@@ -99,8 +100,8 @@ class TickTimer(Observer):
         self.first_tick = float("nan")
 
     def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
-        self.ms = np.zeros((n_ticks, len(TICK_PARTS)))
-        self.cpu_ms = np.zeros(n_ticks)
+        self.ms = np.zeros((n_ticks, len(TICK_PARTS)), np.float32)
+        self.cpu_ms = np.zeros(n_ticks, np.float32)
         self.n, self.n_stand = 0, n_stand
         self.first_tick = float("nan")
 
