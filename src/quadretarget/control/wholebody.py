@@ -25,7 +25,8 @@ measured CoM above.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+import functools
+from typing import TYPE_CHECKING, Any
 
 import numba
 import numpy as np
@@ -157,25 +158,21 @@ class WholeBody:
 
     Pinocchio's model (``model``, ``data``; ``iq``/``iv`` the joints' configuration and
     velocity indices, ``continuous`` the joints that hold (cos, sin)) is what the kernels'
-    numbers are read from and what the tests check them against.
+    numbers are read from and what the tests check them against. The numbers are cached
+    on disk (:mod:`quadretarget.robots.pincache`), so a run builds no Pinocchio model:
+    ``model``, ``data`` and :meth:`configuration` build it (and import Pinocchio) on first
+    use.
     """
 
     def __init__(self, robot: Robot) -> None:
-        import pinocchio as pin
+        import sys
 
-        self._pin = pin
+        from quadretarget.robots import pincache
+
         self.robot = robot
-        self.model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
-        self.data = self.model.createData()
-        ids = [self.model.getJointId(n) for n in robot.joint_names]
-        if self.model.njoints != 2 + len(ids) or sorted(ids) != list(range(2, self.model.njoints)):
-            raise QuadretargetError(
-                f"{robot.name}: the whole-body model needs exactly the free-flyer base and the"
-                f" 12 leg joints (Pinocchio has {self.model.njoints - 1} joints)")
-        self.iq = np.array([self.model.idx_qs[j] for j in ids])
-        self.iv = np.array([self.model.idx_vs[j] for j in ids])
-        # continuous joints hold (cos, sin) in q
-        self.continuous = np.array([self.model.nqs[j] == 2 for j in ids])
+        nums = pincache.cached("wholebody", robot.urdf_path, list(robot.joint_names),
+                               (sys.modules[__name__],), lambda: _pinocchio_numbers(robot))
+        self.iq, self.iv, self.continuous = nums["iq"], nums["iv"], nums["continuous"]
         self.sign = np.asarray(robot.joint_sign, dtype=float)
         self.armature = np.ascontiguousarray(robot.armature, dtype=float)
         # the kernels' numbers: the leg chains (robot.legs: this model's joint
@@ -184,21 +181,31 @@ class WholeBody:
         c = np.ascontiguousarray
         self._rot = c(np.stack([leg.rot for leg in robot.legs]), float)
         self._trans = c(np.stack([leg.trans for leg in robot.legs]), float)
-        # the axes exactly as Pinocchio turns the joints: the angular part of each joint's
-        # motion subspace (robot.legs holds them by finite differences, to ~1e-10)
-        pin.forwardKinematics(self.model, self.data, pin.neutral(self.model))
-        self._axis = c([np.asarray(self.data.joints[j].S).reshape(6)[3:6] for j in ids],
-                       float).reshape(4, 3, 3)
+        self._axis = c(nums["axis"], float)
         self._zero = c(robot.joint_zero, float)
-        inert = [self.model.inertias[j] for j in ids]
-        self._mass = c([i.mass for i in inert], float)
-        self._lever = c([i.lever for i in inert], float)
-        self._inertia = c([i.inertia for i in inert], float)
-        base = self.model.inertias[1]
-        self._base_mass = float(base.mass)
-        self._base_lever = c(base.lever, float)
-        self.gravity = np.array(self.model.gravity.linear, dtype=float)  # world, m/s^2
+        self._mass = c(nums["mass"], float)
+        self._lever = c(nums["lever"], float)
+        self._inertia = c(nums["inertia"], float)
+        self._base_mass = float(nums["base_mass"])
+        self._base_lever = c(nums["base_lever"], float)
+        self.gravity = c(nums["gravity"], float)  # world, m/s^2
         self._c = np.empty((2, 3))
+
+    @functools.cached_property
+    def _pin(self) -> Any:
+        import pinocchio as pin
+
+        return pin
+
+    @functools.cached_property
+    def model(self) -> Any:
+        """Pinocchio's model of the robot (free-flyer base), built on first use."""
+        return _pinocchio_model(self.robot)
+
+    @functools.cached_property
+    def data(self) -> Any:
+        """Pinocchio's data for :attr:`model`."""
+        return self.model.createData()
 
     def configuration(
         self, R: np.ndarray, q12: np.ndarray, base_pos: np.ndarray | None = None
@@ -262,3 +269,45 @@ class WholeBody:
         v[1] += w[2] * c[0] - w[0] * c[2] + out[1, 1]
         v[2] += w[0] * c[1] - w[1] * c[0] + out[1, 2]
         return np.asarray(base_pos, dtype=float) + Rm @ c, Rm @ v
+
+
+def _pinocchio_model(robot: Robot) -> Any:
+    """Pinocchio's model of ``robot`` with a free-flyer base; one-line error where it has
+    more than the base and the 12 leg joints."""
+    import pinocchio as pin
+
+    model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    ids = [model.getJointId(n) for n in robot.joint_names]
+    if model.njoints != 2 + len(ids) or sorted(ids) != list(range(2, model.njoints)):
+        raise QuadretargetError(
+            f"{robot.name}: the whole-body model needs exactly the free-flyer base and the"
+            f" 12 leg joints (Pinocchio has {model.njoints - 1} joints)")
+    return model
+
+
+def _pinocchio_numbers(robot: Robot) -> dict[str, Any]:
+    """What :class:`WholeBody` reads from Pinocchio's model of ``robot`` (cached)."""
+    import pinocchio as pin
+
+    model = _pinocchio_model(robot)
+    data = model.createData()
+    ids = [model.getJointId(n) for n in robot.joint_names]
+    # the axes exactly as Pinocchio turns the joints: the angular part of each joint's
+    # motion subspace (robot.legs holds them by finite differences, to ~1e-10)
+    pin.forwardKinematics(model, data, pin.neutral(model))
+    inert = [model.inertias[j] for j in ids]
+    base = model.inertias[1]
+    return {
+        "iq": np.array([model.idx_qs[j] for j in ids]),
+        "iv": np.array([model.idx_vs[j] for j in ids]),
+        # continuous joints hold (cos, sin) in q
+        "continuous": np.array([model.nqs[j] == 2 for j in ids]),
+        "axis": np.array([np.asarray(data.joints[j].S).reshape(6)[3:6] for j in ids],
+                         dtype=float).reshape(4, 3, 3),
+        "mass": np.array([i.mass for i in inert], dtype=float),
+        "lever": np.array([i.lever for i in inert], dtype=float),
+        "inertia": np.array([i.inertia for i in inert], dtype=float),
+        "base_mass": float(base.mass),
+        "base_lever": np.array(base.lever, dtype=float),
+        "gravity": np.array(model.gravity.linear, dtype=float),
+    }

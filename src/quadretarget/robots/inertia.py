@@ -1,4 +1,5 @@
-"""Rotational inertias of a robot's floating base, from the URDF (Pinocchio)."""
+"""Rotational inertias of a robot's floating base, from the URDF (Pinocchio; cached on disk
+by :mod:`quadretarget.robots.pincache`)."""
 
 from __future__ import annotations
 
@@ -22,12 +23,25 @@ def articulated_inertia(
     roll inertia is 0.125 kg m^2, this one 0.021 (0.032 with the rotors; the original
     controller used 0.027), and in MuJoCo the body rolls with this one.
     """
+    import sys
+
+    from quadretarget.robots import pincache
+
+    angles = robot.to_urdf(robot.nominal_q if q12 is None else np.asarray(q12, dtype=float))
+    armature = np.asarray(robot.armature, dtype=float)
+    inputs = [list(robot.joint_names), np.asarray(angles, dtype=float), armature, bool(rotors)]
+    return pincache.cached("articulated", robot.urdf_path, inputs, (sys.modules[__name__],),
+                           lambda: _articulated(robot, angles, armature, rotors))
+
+
+def _articulated(robot: Robot, angles: np.ndarray, armature: np.ndarray,
+                 rotors: bool) -> np.ndarray:
+    """:func:`articulated_inertia` at URDF joint angles ``angles`` (12,), with Pinocchio."""
     import pinocchio as pin
 
     model = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
     data = model.createData()
     q = pin.neutral(model)
-    angles = robot.to_urdf(robot.nominal_q if q12 is None else np.asarray(q12, dtype=float))
     iv = []
     for name, angle in zip(robot.joint_names, angles):
         j = model.joints[model.getJointId(name)]
@@ -39,6 +53,6 @@ def articulated_inertia(
     mass = pin.crba(model, data, q)
     mass = np.triu(mass) + np.triu(mass, 1).T
     if rotors:
-        mass[iv, iv] += np.asarray(robot.armature, dtype=float)  # reflected rotor inertia
+        mass[iv, iv] += armature  # reflected rotor inertia
     inertia = np.linalg.inv(np.linalg.inv(mass)[3:6, 3:6])
     return 0.5 * (inertia + inertia.T)

@@ -3,7 +3,8 @@
 The URDF is loaded with Pinocchio; everything physical (masses, inertias, joint placements
 and axes, limits) is read from it. ``presets/robots.yaml`` names the URDF and its foot links
 and supplies, with citations, what a URDF lacks (standing pose, rotor inertia, missing
-torque limits).
+torque limits). The description is cached on disk (:mod:`quadretarget.robots.pincache`):
+a run whose URDF, preset and this code are unchanged reads it without Pinocchio.
 """
 
 from __future__ import annotations
@@ -72,7 +73,27 @@ def get_robot(name: str) -> Robot:
     urdf = urdf_root() / preset.urdf
     if not urdf.is_file():
         raise QuadretargetError(f"URDF of robot {name!r} not found: {urdf}")
-    return _read_only(_build(name, urdf, preset))
+    return _read_only(_cached_build(name, urdf, preset))
+
+
+def _cached_build(name: str, urdf: Path, preset: RobotPreset) -> Robot:
+    """:func:`_build`, through the disk cache of Pinocchio's numbers."""
+    import sys
+
+    from quadretarget import spatial
+    from quadretarget.robots import kinematics, model, pincache
+
+    def compute() -> dict:
+        robot = _build(name, urdf, preset)
+        data = {f.name: getattr(robot, f.name) for f in dataclasses.fields(robot)}
+        data["legs"] = tuple({f.name: getattr(leg, f.name) for f in dataclasses.fields(leg)}
+                             for leg in robot.legs)
+        return data
+
+    data = pincache.cached("robot", urdf, [name, str(urdf), dataclasses.asdict(preset)],
+                           (sys.modules[__name__], model, kinematics, spatial), compute)
+    data["legs"] = tuple(LegChain(**leg) for leg in data["legs"])
+    return Robot(**data)
 
 
 def _read_only(robot: Robot) -> Robot:

@@ -27,11 +27,28 @@ The URDF (from ``pybullet_data``) is parsed by MuJoCo's own URDF importer into a
   the base there (same mass and inertia, no geom);
 - ``terrain`` (a :class:`quadretarget.sim.terrain.Terrain`): the floor is that height
   field instead of the plane (same name, friction and contact settings).
+
+Compiling takes ~0.15 s and ~60 MB of memory at its peak (the URDF's meshes: the Mini
+Cheetah's 32 000 vertices); :func:`cached_mujoco_model` keeps the compiled model as
+MuJoCo's own binary file (``mj_saveModel``, an exact copy of every number) in
+``mujoco/<robot>-<key>.mjb`` under :func:`quadretarget.fileio.user_cache_dir` and loads
+it in ~10 ms. ``key`` hashes every input of :func:`build_mujoco_model`: the URDF's bytes,
+its mesh files (path, size, time), the robot's numbers it reads, the physics step, the
+sim parameters, the payload, MuJoCo's version and the source of this module and of
+:mod:`quadretarget.sim.physics`. Runs on a height field are compiled every time (a
+terrain is seldom run twice); at most :data:`MAX_CACHED_MODELS` models are kept (the
+oldest go). A cache that cannot be read or written costs the compilation only.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
+import os
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -74,6 +91,91 @@ class MujocoModelInfo:
 
 
 FLOOR_NAME = "floor"
+CACHE_SUBDIR = "mujoco"
+MAX_CACHED_MODELS = 16  # compiled models kept in the cache (~12 MB each)
+
+
+def _mesh_files(urdf: Path) -> list[list[Any]]:
+    """(path, size, time) of every mesh file the URDF names, relative to its folder."""
+    out: list[list[Any]] = []
+    try:
+        names = sorted({el.get("filename", "") for el in ET.parse(urdf).getroot().iter("mesh")})
+    except (ET.ParseError, OSError):
+        return out  # the compilation reports it
+    for name in names:
+        path = urdf.parent / name
+        try:
+            st = os.stat(path)
+            out.append([name, st.st_size, st.st_mtime_ns])
+        except OSError:
+            out.append([name, None, None])
+    return out
+
+
+def model_key(robot: Robot, physics_dt: float, params: SimParams, payload: float,
+              payload_offset: tuple[float, float, float]) -> str:
+    """The cache key (hex) of a compiled model without terrain: see the module docstring.
+    Raises OSError where a source cannot be read."""
+    from quadretarget.sim import physics
+
+    def arr(a: Any) -> list:
+        return np.asarray(a, dtype=float).ravel().tolist()
+
+    h = hashlib.sha256()
+    h.update(Path(robot.urdf_path).read_bytes())
+    for module in (sys.modules[__name__], physics):
+        h.update(Path(str(module.__file__)).read_bytes())
+    parts = {
+        "mujoco": mujoco.__version__, "meshes": _mesh_files(Path(robot.urdf_path)),
+        "robot": [robot.name, robot.base_link, list(robot.joint_names),
+                  list(robot.foot_links), arr(robot.armature), arr(robot.joint_damping),
+                  arr(robot.joint_friction), arr(robot.torque_limits)],
+        "physics_dt": float(physics_dt), "params": dataclasses.asdict(params),
+        "payload": float(payload), "payload_offset": arr(payload_offset),
+    }
+    h.update(json.dumps(parts, sort_keys=True).encode())
+    return h.hexdigest()[:32]
+
+
+def cached_mujoco_model(
+    robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0,
+    payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    terrain: Terrain | None = None,
+) -> tuple[mujoco.MjModel, MujocoModelInfo]:
+    """:func:`build_mujoco_model`, from the cache of compiled models where it holds this
+    one (module docstring)."""
+    from quadretarget.fileio import user_cache_dir, write_atomic, write_text_atomic
+
+    if terrain is not None:
+        return build_mujoco_model(robot, physics_dt, params, payload, payload_offset, terrain)
+    try:
+        key = model_key(robot, physics_dt, params, payload, payload_offset)
+    except OSError:
+        return build_mujoco_model(robot, physics_dt, params, payload, payload_offset)
+    folder = user_cache_dir() / CACHE_SUBDIR
+    mjb, side = folder / f"{robot.name}-{key}.mjb", folder / f"{robot.name}-{key}.json"
+    try:
+        fixed = json.loads(side.read_text())["fixed_inertia"]
+        model = mujoco.MjModel.from_binary_path(str(mjb))
+        return model, _model_info(model, robot, [str(f) for f in fixed])
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # not cached yet (or damaged): compiled and stored
+    model, info = build_mujoco_model(robot, physics_dt, params, payload, payload_offset)
+    try:
+        write_atomic(mjb, ".mjb", lambda tmp: mujoco.mj_saveModel(model, tmp, None))
+        write_text_atomic(side, json.dumps({"fixed_inertia": list(info.fixed_inertia)}))
+        _prune(folder)
+    except (OSError, ValueError, RuntimeError, QuadretargetError):
+        pass  # a cache that cannot be written costs the next run the compilation
+    return model, info
+
+
+def _prune(folder: Path) -> None:
+    """Keep the :data:`MAX_CACHED_MODELS` newest compiled models of ``folder``."""
+    models = sorted(folder.glob("*.mjb"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
+    for old in models[MAX_CACHED_MODELS:]:
+        for path in (old, old.with_suffix(".json")):
+            path.unlink(missing_ok=True)
 
 
 def build_mujoco_model(

@@ -18,7 +18,7 @@ import numpy as np
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim._gl import choose_gl_backend
 from quadretarget.sim.base import Simulator
-from quadretarget.sim.mjcf import build_mujoco_model
+from quadretarget.sim.mjcf import cached_mujoco_model
 from quadretarget.sim.params import SimParams, sim_params, with_friction
 from quadretarget.sim.physics import FOOT_ZONE
 
@@ -74,7 +74,8 @@ class MujocoSimulator(Simulator):
     ``robot_<name>.yaml`` preset; ``friction`` (not None) replaces its ``foot_friction``
     on the floor and every robot geom (MuJoCo takes the larger of a pair's two, so the
     contact's coefficient is ``friction``); ``payload`` kg is added to the base body
-    (:func:`quadretarget.sim.mjcf.build_mujoco_model`), at ``payload_offset`` (base frame, m,
+    (:func:`quadretarget.sim.mjcf.build_mujoco_model`, compiled once and then read from
+    the cache: :func:`~quadretarget.sim.mjcf.cached_mujoco_model`), at ``payload_offset`` (base frame, m,
     from its CoM) when that is not zero; ``terrain``: a height field
     (:class:`quadretarget.sim.terrain.Terrain`) instead of the flat floor."""
 
@@ -96,7 +97,7 @@ class MujocoSimulator(Simulator):
         dt = self.params.mujoco_dt if physics_dt is None else float(physics_dt)
         super().__init__(robot, control_dt, dt, payload=payload)
         self.friction = self.params.foot_friction
-        self.model, self.info = build_mujoco_model(robot, self.physics_dt, self.params,
+        self.model, self.info = cached_mujoco_model(robot, self.physics_dt, self.params,
                                                    payload=self.payload,
                                                    payload_offset=payload_offset,
                                                    terrain=terrain)

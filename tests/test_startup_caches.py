@@ -1,0 +1,147 @@
+"""The start-up caches hold exactly what they replace: the robot registry's Pinocchio
+numbers (:mod:`quadretarget.robots.pincache`) and the compiled MuJoCo model
+(:func:`quadretarget.sim.mjcf.cached_mujoco_model`), each written on a first call and read
+back on the second, equal to the computed ones in every number."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from quadretarget.robots import get_robot, pincache, registry
+
+
+@pytest.fixture()
+def cache(tmp_path, monkeypatch):
+    monkeypatch.setenv("QUADRETARGET_CACHE", str(tmp_path))
+    return tmp_path
+
+
+def _same(a, b, where: str) -> None:
+    if dataclasses.is_dataclass(a):
+        for f in dataclasses.fields(a):
+            _same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, tuple):
+        assert isinstance(b, tuple) and len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    else:
+        assert type(a) is type(b) and a == b, where
+
+
+@pytest.mark.parametrize("name", registry.robot_names())
+def test_cached_robot_is_the_built_one(cache, name):
+    preset = registry._presets()[name]
+    urdf = registry.urdf_root() / preset.urdf
+    built = registry._build(name, urdf, preset)
+    first = registry._cached_build(name, urdf, preset)  # computed and written
+    assert len(list((cache / pincache.CACHE_SUBDIR).glob("robot-*.json"))) == 1
+    again = registry._cached_build(name, urdf, preset)  # read back
+    _same(built, first, name)
+    _same(built, again, name)
+
+
+def test_cache_key_follows_urdf_inputs_and_code(tmp_path):
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text("<robot name='r'/>")
+    key = pincache.cache_key("robot", urdf, [1.0], (pincache,))
+    assert pincache.cache_key("robot", urdf, [1.0], (pincache,)) == key
+    assert pincache.cache_key("robot", urdf, [1.0 + 1e-15], (pincache,)) != key
+    assert pincache.cache_key("robot", urdf, [1.0], (pincache, registry)) != key
+    urdf.write_text("<robot name='s'/>")
+    assert pincache.cache_key("robot", urdf, [1.0], (pincache,)) != key
+
+
+def test_damaged_entry_is_computed_again(cache, tmp_path):
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text("<robot name='r'/>")
+    calls = []
+
+    def compute():
+        calls.append(1)
+        return {"a": np.arange(3.0), "t": ("x", 2), "inf": np.array([np.inf])}
+
+    v1 = pincache.cached("thing", urdf, [], (pincache,), compute)
+    v2 = pincache.cached("thing", urdf, [], (pincache,), compute)
+    assert len(calls) == 1
+    np.testing.assert_array_equal(v1["a"], v2["a"])
+    assert v2["t"] == ("x", 2) and np.isinf(v2["inf"][0])
+    (entry,) = (cache / pincache.CACHE_SUBDIR).glob("thing-*.json")
+    entry.write_text("{not json")
+    v3 = pincache.cached("thing", urdf, [], (pincache,), compute)
+    assert len(calls) == 2
+    np.testing.assert_array_equal(v3["a"], v1["a"])
+
+
+def test_wholebody_numbers_from_the_cache_are_pinocchios(cache):
+    from quadretarget.control.wholebody import WholeBody, _pinocchio_numbers
+
+    robot = get_robot("mini_cheetah")
+    want = _pinocchio_numbers(robot)
+    for _ in range(2):  # computed, then read back
+        body = WholeBody(robot)
+        for k in ("iq", "iv", "continuous"):
+            np.testing.assert_array_equal(getattr(body, k), want[k])
+        np.testing.assert_array_equal(body._axis, want["axis"])
+        np.testing.assert_array_equal(body._inertia, want["inertia"])
+        np.testing.assert_array_equal(body._lever, want["lever"])
+        assert body._base_mass == want["base_mass"]
+    assert body.model.nv == 18  # Pinocchio's model, built on first use
+
+
+def test_articulated_inertia_from_the_cache_is_pinocchios(cache):
+    from quadretarget.robots.inertia import _articulated, articulated_inertia
+
+    robot = get_robot("a1")
+    angles = robot.to_urdf(robot.nominal_q)
+    for rotors in (False, True):
+        want = _articulated(robot, angles, np.asarray(robot.armature, float), rotors)
+        for _ in range(2):
+            np.testing.assert_array_equal(articulated_inertia(robot, rotors=rotors), want)
+
+
+def _model_arrays(model) -> dict[str, np.ndarray]:
+    out = {}
+    for name in dir(model):
+        if name.startswith("_"):
+            continue
+        value = getattr(model, name)
+        if isinstance(value, np.ndarray):
+            out[name] = value
+    return out
+
+
+def test_cached_mujoco_model_is_the_compiled_one(cache):
+    import mujoco
+
+    from quadretarget.sim.mjcf import build_mujoco_model, cached_mujoco_model
+    from quadretarget.sim.params import sim_params
+
+    robot = get_robot("mini_cheetah")
+    params = sim_params(robot.name)
+    compiled, info = build_mujoco_model(robot, 0.001, params, payload=1.5)
+    cached_mujoco_model(robot, 0.001, params, payload=1.5)  # compiled and written
+    assert len(list((cache / "mujoco").glob("*.mjb"))) == 1
+    loaded, info2 = cached_mujoco_model(robot, 0.001, params, payload=1.5)  # read back
+    _same(info, info2, "info")
+    want, got = _model_arrays(compiled), _model_arrays(loaded)
+    assert set(want) == set(got) and len(want) > 100
+    for k, a in want.items():
+        np.testing.assert_array_equal(got[k], a, err_msg=k)
+    assert loaded.opt.timestep == compiled.opt.timestep
+    assert loaded.opt.cone == compiled.opt.cone and loaded.opt.integrator == compiled.opt.integrator
+    # another payload is another model
+    other, _ = cached_mujoco_model(robot, 0.001, params, payload=0.0)
+    assert len(list((cache / "mujoco").glob("*.mjb"))) == 2
+    assert other.body_mass.sum() == pytest.approx(compiled.body_mass.sum() - 1.5)
+    # both step alike
+    d1, d2 = mujoco.MjData(compiled), mujoco.MjData(loaded)
+    for d in (d1, d2):
+        d.qpos[2] = 0.4
+        mujoco.mj_step(compiled if d is d1 else loaded, d, nstep=50)
+    np.testing.assert_array_equal(d1.qpos, d2.qpos)
