@@ -145,3 +145,49 @@ def test_cached_mujoco_model_is_the_compiled_one(cache):
         d.qpos[2] = 0.4
         mujoco.mj_step(compiled if d is d1 else loaded, d, nstep=50)
     np.testing.assert_array_equal(d1.qpos, d2.qpos)
+
+
+_FRESH = r"""
+import sys
+import numpy as np
+import numba
+from quadretarget.core import jit
+from quadretarget.core.reftable import interp_row  # loads a kernel: numba's target set up
+
+interp_row(0.5, 0.0, 1.0, np.arange(6.0).reshape(3, 2), np.empty(2))
+assert "numba.np.arraymath" in sys.modules
+assert all(f"scipy.linalg.{m}" in sys.modules for m in jit.MODULES)
+assert "scipy.linalg" not in sys.modules
+
+
+@numba.njit
+def solve(a, b):
+    return np.linalg.solve(a, b), a @ b
+
+
+a = np.array([[4.0, 1.0, 0.5], [1.0, 3.0, 0.2], [0.5, 0.2, 2.0]])
+b = np.array([1.0, -2.0, 0.5])
+x, ab = solve(a, b)
+np.testing.assert_allclose(x, np.linalg.solve(a, b), rtol=1e-14)
+np.testing.assert_allclose(ab, a @ b, rtol=1e-14)
+assert "scipy.linalg" not in sys.modules  # numba's BLAS and LAPACK calls did not need it
+import scipy.linalg  # a later import of the package as usual, with its submodules
+assert scipy.linalg.cython_blas is sys.modules["scipy.linalg.cython_blas"]
+assert scipy.linalg.cython_lapack is sys.modules["scipy.linalg.cython_lapack"]
+np.testing.assert_allclose(scipy.linalg.solve(a, b), x, rtol=1e-14)
+from scipy.spatial import ConvexHull
+assert ConvexHull(np.eye(3).tolist() + [[0.0, 0.0, 0.0]]).volume > 0
+print("ok")
+"""
+
+
+def test_numba_starts_without_scipy_linalg_and_scipy_still_imports():
+    """In a fresh process: numba's target set up and its BLAS/LAPACK calls work with the
+    two Cython modules that :mod:`quadretarget.core.jit` preloads, scipy.linalg unimported;
+    importing it afterwards gives the usual package (its submodules as attributes)."""
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-c", _FRESH], capture_output=True, text=True,
+                          timeout=120)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

@@ -20,6 +20,9 @@ from quadretarget.errors import QuadretargetError
 
 PRESET_DIR = Path(__file__).resolve().parent / "presets"
 T = TypeVar("T")
+# libyaml's parser where PyYAML has it (10x faster, the same safe constructor: the same
+# data; a run reads six presets before its first tick)
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
 
 
 def preset_path(name: str | Path) -> Path:
@@ -37,7 +40,7 @@ def preset_path(name: str | Path) -> Path:
 def read_yaml(path: str | Path) -> dict[str, Any]:
     try:
         with open(path, encoding="utf-8") as f:
-            data = yaml.safe_load(f)
+            data = yaml.load(f, Loader=_LOADER)  # a safe loader either way
     except FileNotFoundError:
         raise QuadretargetError(f"preset file not found: {path}") from None
     except yaml.YAMLError as exc:

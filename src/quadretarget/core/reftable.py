@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+import quadretarget.core.jit  # noqa: F401 - before the first kernel loads: see its docstring
 from quadretarget.core.state import LEGS_0, N_LEGS, POS_0, pack
 
 TABLE_JOINT0 = LEGS_0
