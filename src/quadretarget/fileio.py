@@ -14,7 +14,8 @@ dtype, size against the limit and against the bytes stored) before any is read; 
 checked for size and nesting depth before it is parsed; every failure is one
 ``QuadretargetError`` naming the file and what is wrong.
 
-Caching: :func:`user_cache_dir` (the compiled HKD and DDP libraries, the demo's roll-outs).
+Caching: :func:`user_cache_dir` (the compiled HKD and DDP libraries, the demo's roll-outs,
+the robots' Pinocchio numbers, the compiled MuJoCo models).
 """
 
 from __future__ import annotations
@@ -51,8 +52,9 @@ STAGE_PREFIX = ".quadretarget-"  # temporary siblings of outputs
 def user_cache_dir() -> Path:
     """The user's cache folder for quadretarget: ``$QUADRETARGET_CACHE``, else
     ``$XDG_CACHE_HOME/quadretarget`` (default ``~/.cache/quadretarget``); not created here.
-    It holds the compiled libraries (:mod:`quadretarget.native`) and the demo's policy
-    roll-outs."""
+    It holds the compiled libraries (:mod:`quadretarget.native`), the demo's policy
+    roll-outs, the robots' Pinocchio numbers (``robots/``) and the compiled MuJoCo models
+    (``mujoco/``)."""
     env = os.environ.get("QUADRETARGET_CACHE")
     if env:
         return Path(env)
