@@ -127,8 +127,10 @@ def test_hull_urdf_copy_keeps_everything_but_collision_meshes(tmp_path, monkeypa
 
         assert spheres(copy) == spheres(orig) and len(spheres(copy)) == 4
         for coll in copy.iter("collision"):
-            for mesh in coll.iter("mesh"):
-                assert Path(mesh.get("filename")).parent == tmp
+            for mesh in coll.iter("mesh"):  # beside the copy, named relative to it
+                assert not Path(mesh.get("filename")).is_absolute()
+                assert (path.parent / mesh.get("filename")).is_file()
+                assert (path.parent / mesh.get("filename")).parent == tmp
         for vis in copy.iter("visual"):
             for mesh in vis.iter("mesh"):
                 assert Path(mesh.get("filename")).is_file()

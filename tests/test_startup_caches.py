@@ -191,3 +191,32 @@ def test_numba_starts_without_scipy_linalg_and_scipy_still_imports():
     proc = subprocess.run([sys.executable, "-c", _FRESH], capture_output=True, text=True,
                           timeout=120)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]
+
+
+def test_cached_hull_copy_is_a_fresh_one(cache, monkeypatch):
+    """The PyBullet hull copy in the cache folder: written once, then found; its URDF and
+    hull files are those of a fresh temporary copy, byte for byte."""
+    import shutil
+
+    from quadretarget.sim import collision
+
+    urdf = get_robot("mini_cheetah").urdf_path
+    first = collision.cached_hull_urdf(urdf)
+    assert first is not None and first.is_file()
+    assert cache / collision.HULL_CACHE_SUBDIR in first.parents
+
+    def no_hulls(*args, **kwargs):
+        raise AssertionError("computed again")
+
+    monkeypatch.setattr(collision, "hull_urdf", no_hulls)
+    assert collision.cached_hull_urdf(urdf) == first
+    monkeypatch.undo()
+    fresh, tmp = collision.hull_urdf(urdf)
+    try:
+        assert fresh.read_bytes() == first.read_bytes()
+        names = sorted(p.name for p in tmp.iterdir())
+        assert names == sorted(p.name for p in first.parent.iterdir()) and len(names) > 1
+        for name in names:
+            assert (tmp / name).read_bytes() == (first.parent / name).read_bytes(), name
+    finally:
+        shutil.rmtree(tmp)

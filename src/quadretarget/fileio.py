@@ -15,7 +15,8 @@ checked for size and nesting depth before it is parsed; every failure is one
 ``QuadretargetError`` naming the file and what is wrong.
 
 Caching: :func:`user_cache_dir` (the compiled HKD and DDP libraries, the demo's roll-outs,
-the robots' Pinocchio numbers, the compiled MuJoCo models).
+the robots' Pinocchio numbers, the compiled MuJoCo models, PyBullet's hull copies of the
+URDFs).
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ def user_cache_dir() -> Path:
     """The user's cache folder for quadretarget: ``$QUADRETARGET_CACHE``, else
     ``$XDG_CACHE_HOME/quadretarget`` (default ``~/.cache/quadretarget``); not created here.
     It holds the compiled libraries (:mod:`quadretarget.native`), the demo's policy
-    roll-outs, the robots' Pinocchio numbers (``robots/``) and the compiled MuJoCo models
-    (``mujoco/``)."""
+    roll-outs, the robots' Pinocchio numbers (``robots/``), the compiled MuJoCo models
+    (``mujoco/``) and PyBullet's hull copies of the URDFs (``hulls/``)."""
     env = os.environ.get("QUADRETARGET_CACHE")
     if env:
         return Path(env)

@@ -22,23 +22,37 @@ function. The exact hull therefore leaves every link-floor contact test unchange
 fall detector's ``body_contact`` included); the reduced hull is an inner approximation
 whose support function differs by at most :func:`hull_error` (reported by the function,
 checked in the tests to be a few millimetres, well below the links' sizes).
+
+:func:`cached_hull_urdf` keeps that copy in ``hulls/<urdf>-<key>/`` under
+:func:`quadretarget.fileio.user_cache_dir` (``key``: the URDF's bytes, its collision
+meshes' path, size and time, ``max_vertices`` and this module's source), so a run neither
+imports ``scipy.spatial`` (~0.3 s) nor computes the hulls (~0.1 s) once it is there. The
+copy names its hull files relative to its own folder, so the folder can be moved into
+place whole.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import shutil
 import struct
+import sys
 import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from quadretarget.errors import QuadretargetError
 
+if TYPE_CHECKING:  # pragma: no cover
+    from scipy.spatial import ConvexHull
+
 MAX_HULL_VERTICES = 96  # per collision mesh; the Mini Cheetah's exact hulls have 294-672
+HULL_CACHE_SUBDIR = "hulls"
 
 
 def read_mesh_vertices(path: str | os.PathLike) -> np.ndarray:
@@ -96,6 +110,8 @@ def reduced_hull(verts: np.ndarray, max_vertices: int = MAX_HULL_VERTICES) -> Co
     """Convex hull of ``verts`` (N, 3); when it has more than ``max_vertices`` vertices,
     the hull of the extreme vertices along evenly spread directions instead (an inner
     approximation with at most ``max_vertices`` vertices)."""
+    from scipy.spatial import ConvexHull, QhullError
+
     try:
         hull = ConvexHull(verts)
         pts = verts[hull.vertices]
@@ -138,11 +154,13 @@ def write_hull_obj(hull: ConvexHull, path: Path) -> None:
 
 
 def hull_urdf(
-    urdf_path: str | os.PathLike, max_vertices: int = MAX_HULL_VERTICES
+    urdf_path: str | os.PathLike, max_vertices: int = MAX_HULL_VERTICES,
+    parent: str | os.PathLike | None = None,
 ) -> tuple[Path, Path]:
     """Write the hull copy of ``urdf_path`` (see the module docstring) into a new temporary
-    directory; returns (urdf copy, that directory). The caller removes the directory
-    (:func:`shutil.rmtree`) once the URDF is loaded: PyBullet reads every file at load."""
+    directory (in ``parent``, default the system's temporary folder); returns (urdf copy,
+    that directory). The caller removes the directory (:func:`shutil.rmtree`) once the URDF
+    is loaded: PyBullet reads every file at load."""
     urdf_path = Path(urdf_path)
     try:
         tree = ET.parse(urdf_path)
@@ -150,7 +168,7 @@ def hull_urdf(
         raise QuadretargetError(f"cannot read URDF {urdf_path}: {exc}") from None
     root = tree.getroot()
     base = urdf_path.parent
-    tmp = Path(tempfile.mkdtemp(prefix="quadretarget-urdf-"))
+    tmp = Path(tempfile.mkdtemp(prefix="quadretarget-urdf-", dir=parent))
     try:
         hulls: dict[str, str] = {}
         for link in root.iter("link"):
@@ -165,7 +183,7 @@ def hull_urdf(
                             verts = read_mesh_vertices(src)
                             out = tmp / f"hull{len(hulls):02d}_{src.stem}.obj"
                             write_hull_obj(reduced_hull(verts, max_vertices), out)
-                            hulls[str(src)] = str(out)
+                            hulls[str(src)] = out.name  # beside the copy
                         mesh.set("filename", hulls[str(src)])
         out_urdf = tmp / urdf_path.name
         tree.write(out_urdf, encoding="utf-8", xml_declaration=True)
@@ -173,6 +191,56 @@ def hull_urdf(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return out_urdf, tmp
+
+
+def _hull_key(urdf_path: Path, max_vertices: int) -> str | None:
+    """The cache key (hex) of the hull copy of ``urdf_path``; None where the URDF, a
+    collision mesh or this module cannot be read (:func:`hull_urdf` then reports it)."""
+    try:
+        data = urdf_path.read_bytes()
+        root = ET.fromstring(data)
+        meshes = []
+        for coll in root.iter("collision"):
+            for mesh in coll.iter("mesh"):
+                src = _resolve(urdf_path.parent, mesh.get("filename", ""))
+                st = os.stat(src)
+                meshes.append([str(src), st.st_size, st.st_mtime_ns])
+        code = Path(str(sys.modules[__name__].__file__)).read_bytes()
+    except (OSError, ET.ParseError):
+        return None
+    h = hashlib.sha256(data)
+    h.update(code)
+    h.update(json.dumps([meshes, int(max_vertices)]).encode())
+    return h.hexdigest()[:32]
+
+
+def cached_hull_urdf(
+    urdf_path: str | os.PathLike, max_vertices: int = MAX_HULL_VERTICES
+) -> Path | None:
+    """The hull copy of ``urdf_path`` kept in the cache folder (module docstring), written
+    there by :func:`hull_urdf` on first use; None where the cache cannot hold it (then the
+    caller makes a temporary copy)."""
+    from quadretarget.fileio import user_cache_dir
+
+    urdf_path = Path(urdf_path)
+    key = _hull_key(urdf_path, max_vertices)
+    if key is None:
+        return None
+    root = user_cache_dir() / HULL_CACHE_SUBDIR
+    folder = root / f"{urdf_path.stem}-{key}"
+    out = folder / urdf_path.name
+    if out.is_file():
+        return out
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        _, tmp = hull_urdf(urdf_path, max_vertices, parent=root)
+    except OSError:
+        return None
+    try:
+        os.rename(tmp, folder)  # whole, or not at all
+    except OSError:  # another process put it there first, or the cache is read-only
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out if out.is_file() else None
 
 
 def _resolve(base: Path, filename: str) -> Path:

@@ -44,7 +44,7 @@ from quadretarget.constants import GRAVITY
 from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator
-from quadretarget.sim.collision import hull_urdf
+from quadretarget.sim.collision import cached_hull_urdf, hull_urdf
 from quadretarget.sim.params import SimParams, sim_params, with_friction
 from quadretarget.sim.physics import FOOT_ZONE, payload_inertia, physical_inertia
 from quadretarget.spatial import quat_from_rot, rot_from_quat
@@ -120,7 +120,11 @@ class PybulletSimulator(Simulator):
         tmp = None
         load_path: str | Path
         if self.hull_collision:
-            load_path, tmp = hull_urdf(path)
+            cached = cached_hull_urdf(path)  # the copy in the cache folder, else a fresh one
+            if cached is not None:
+                load_path = cached
+            else:
+                load_path, tmp = hull_urdf(path)
         else:
             load_path = path
         try:
