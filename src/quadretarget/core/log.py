@@ -105,6 +105,9 @@ class LogWriter:
 class ClosedLoopLog:
     """Per control tick (K ticks of the tracking part, reference time >= 0) and per replan.
 
+    The per-tick arrays come from :class:`LogWriter`: for a long run read-only memory maps
+    of temporary files (copy one to change it), else ordinary arrays.
+
     Attributes:
       time: (K,) reference time, s.
       com: (K, 3) CoM position, world, m.  com_vel: (K, 3) CoM velocity, world, m/s.
