@@ -57,7 +57,8 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     settings = dataclasses.replace(
         base, latency_compensation=False, plan_feedback=False, state="true",
         load=dataclasses.replace(base.load, enabled=False),
-        velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False))
+        velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False),
+        attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False))
     # the force reference as then: no horizontal part (force_reference came later)
     mpc = HKDMPC(robot, ref, dataclasses.replace(load_mpc_settings(settings.mpc_preset),
                                                  force_reference="static"))

@@ -169,6 +169,32 @@ def test_force_reference_equals_static_split(mpc, source, request):
         assert seen_many  # the built-in gait stands on four feet first (the KKT path)
 
 
+def test_attitude_bias_shifts_the_tracked_pitch_and_roll():
+    """set_attitude_bias((pitch, roll)): every node's reference pitch and roll move by the
+    bias, in the returned states and the nodes' parameters; nothing else changes."""
+    from quadretarget.core.state import EUL_0, PITCH, ROLL
+    from quadretarget.errors import QuadretargetError
+
+    robot = get_robot("mini_cheetah")
+    m = HKDMPC(robot, make_gait(robot, "trot", speed=0.5, duration=4.0))
+    _, xr0 = m._fill_parameters(2.0)
+    par0 = m.problem.data.par.copy()
+    m.set_attitude_bias(np.array([0.03, -0.02]))
+    _, xr1 = m._fill_parameters(2.0)
+    par1 = m.problem.data.par
+    d = np.zeros(24)
+    d[EUL_0 + PITCH], d[EUL_0 + ROLL] = 0.03, -0.02
+    np.testing.assert_allclose(xr1 - xr0, np.broadcast_to(d, xr0.shape), atol=1e-12)
+    xr = slice(L.P_XR.start, L.P_XR.stop)
+    np.testing.assert_allclose(par1[:, xr] - par0[:, xr], np.broadcast_to(d, xr0.shape),
+                               atol=1e-12)
+    others = np.ones(par0.shape[1], dtype=bool)
+    others[xr] = False
+    np.testing.assert_array_equal(par1[:, others], par0[:, others])
+    with pytest.raises(QuadretargetError):
+        m.set_attitude_bias(np.array([0.0, np.inf]))
+
+
 def test_velocity_bias_shifts_the_tracked_velocity_in_the_heading_frame():
     """set_velocity_bias((forward, left)): every node's reference velocity moves by the
     bias turned into the world by that node's reference yaw; nothing else changes."""

@@ -126,3 +126,25 @@ def test_velocity_integral_takes_out_a_steady_speed_deficit():
         last = log.time > 3.0
         errs.append(abs(float(np.mean(log.ref_state[last, S.VEL.start] - log.com_vel[last, 0]))))
     assert errs[0] < errs[1]
+
+
+@pytest.mark.slow
+def test_attitude_integral_takes_out_a_steady_pitch_offset():
+    """A trot whose reference leans 0.06 rad nose-down (a learned motion's own pitch): the
+    single rigid body stays short of it by a steady offset; with the integral on the mean
+    pitch error over the last second is smaller than with it off."""
+    robot = get_robot("mini_cheetah")
+    base = make_gait(robot, "trot", speed=0.5, duration=5.0)
+    ref = dataclasses.replace(base, eul=base.eul + np.array([0.0, 0.06, 0.0]))
+    on = dataclasses.replace(load_control_settings(), state="true")
+    assert on.attitude_integral.enabled
+    off = dataclasses.replace(on, attitude_integral=dataclasses.replace(
+        on.attitude_integral, enabled=False))
+    errs = []
+    for settings in (on, off):
+        log = run(robot, ref, settings, duration=4.0, latency=0.003)
+        assert not log.fell
+        last = log.time > 3.0
+        errs.append(abs(float(np.mean(log.ref_state[last, S.EUL_0 + S.PITCH]
+                                      - log.eul[last, S.PITCH]))))
+    assert errs[0] < 0.5 * errs[1]

@@ -101,18 +101,19 @@ class LogSettings:
 
 
 @dataclass(frozen=True)
-class VelocityIntegralSettings:
-    """Integral action on the CoM velocity error (runtime.loop): the stride-scale error,
-    forward and left in the reference's heading, integrated into a bias on the velocity
-    the MPC tracks."""
+class IntegralSettings:
+    """Integral action of the runner (runtime.loop) on a tracking error, integrated into a
+    bias on what the MPC tracks: ``velocity_integral`` the CoM velocity error, forward and
+    left in the reference's heading (m/s); ``attitude_integral`` the pitch and roll error
+    (rad)."""
 
     enabled: bool
     time: float  # s, integral time: bias += error dt / time
-    max: float  # m/s, bound on each component of the bias
+    max: float  # bound on each component of the bias (m/s or rad)
 
     def __post_init__(self) -> None:
         if self.time <= 0 or self.max < 0:
-            raise ValueError("velocity_integral: time > 0 and max >= 0")
+            raise ValueError("integral: time > 0 and max >= 0")
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,8 @@ class ControlSettings:
     # "estimated", the IMU, the encoders and the Kalman filter over the stance legs
     state: str
     load: LoadSettings
-    velocity_integral: VelocityIntegralSettings
+    velocity_integral: IntegralSettings
+    attitude_integral: IntegralSettings
     stand: StandSettings
     swing: SwingSettings
     stance: StanceSettings

@@ -38,3 +38,8 @@ class Controller(Protocol):
         """Track the reference velocity plus ``bias`` (2,) m/s, forward and left in the
         reference's heading, from the next solve on."""
         ...
+
+    def set_attitude_bias(self, bias: np.ndarray) -> None:
+        """Track the reference pitch and roll plus ``bias`` (2,) rad (pitch, roll), from
+        the next solve on."""
+        ...

@@ -33,7 +33,7 @@ from typing import ClassVar
 import numpy as np
 from numba import njit
 
-from quadretarget.core.state import FORCES, VEL
+from quadretarget.core.state import EUL_0, FORCES, PITCH, ROLL, VEL
 from quadretarget.hkd import layout as L
 from quadretarget.solver.problem import Derivatives, Gains, Sparsity, Trajectory
 
@@ -261,6 +261,11 @@ class HKDData:
     def shift_reference_velocity(self, dv: np.ndarray) -> None:
         """Add ``dv`` (N+1, 3) m/s world to every node's reference CoM velocity."""
         self.par[:, L.P_XR.start + VEL.start : L.P_XR.start + VEL.stop] += dv
+
+    def shift_reference_attitude(self, d: np.ndarray) -> None:
+        """Add ``d`` (2,) rad (pitch, roll) to every node's reference attitude."""
+        self.par[:, L.P_XR.start + EUL_0 + PITCH] += d[0]
+        self.par[:, L.P_XR.start + EUL_0 + ROLL] += d[1]
 
     def set_previous_controls(self, up: np.ndarray) -> None:
         """Smoothness target ``up`` (N+1, 24): the previous solution's controls."""

@@ -25,7 +25,9 @@ from quadretarget.core.state import (
     LEGS,
     NU,
     NX,
+    PITCH,
     POS,
+    ROLL,
     VEL,
     YAW,
     leg,
@@ -164,6 +166,8 @@ class MPCData:
         # m/s, (forward, left) in each node's reference heading: added to the reference
         # velocity the horizon tracks (set_velocity_bias)
         self.velocity_bias = np.zeros(2)
+        # rad, (pitch, roll): added to every node's reference attitude (set_attitude_bias)
+        self.attitude_bias = np.zeros(2)
 
 
 class HKDMPC:
@@ -296,6 +300,11 @@ class HKDMPC:
             dv[:, 1] = np.sin(yaw) * b[0] + np.cos(yaw) * b[1]
             xr[:, VEL] += dv
             hkd.shift_reference_velocity(dv)
+        a = self.data.attitude_bias
+        if a.any():
+            xr[:, EUL_0 + PITCH] += a[0]
+            xr[:, EUL_0 + ROLL] += a[1]
+            hkd.shift_reference_attitude(a)
         return cflags, xr
 
     def set_velocity_bias(self, bias: np.ndarray) -> None:
@@ -306,6 +315,14 @@ class HKDMPC:
         if not np.all(np.isfinite(b)):
             raise QuadretargetError("velocity bias must be finite")
         self.data.velocity_bias = b
+
+    def set_attitude_bias(self, bias: np.ndarray) -> None:
+        """Track the reference pitch and roll plus ``bias`` (2,) rad (pitch, roll) at every
+        node, from the next solve on (the runner's integral action on attitude)."""
+        b = np.asarray(bias, dtype=float).reshape(2)
+        if not np.all(np.isfinite(b)):
+            raise QuadretargetError("attitude bias must be finite")
+        self.data.attitude_bias = b
 
     def _reset_penalties(self, nodes: slice) -> None:
         pen = self.model.penalties

@@ -45,6 +45,15 @@ velocity_integral:
   enabled: true
   time: 0.5          # s
   max: 0.3           # m/s per component
+# Integral action on attitude: the pitch and roll errors integrate into a bias on the
+# attitude the MPC tracks. The single rigid body misses the target's own attitude by a
+# steady offset (learned references, measured: pitch 0.029-0.032 rad below the reference
+# on average for the A1 trot and the left turn), which the MPC's proportional weights
+# leave in place.
+attitude_integral:
+  enabled: true
+  time: 1.0          # s
+  max: 0.1           # rad per component
 load:
   enabled: true
   window: 0.25       # s

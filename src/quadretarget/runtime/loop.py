@@ -36,7 +36,7 @@ from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.log import ClosedLoopLog, LogWriter
 from quadretarget.core.perturb import Perturbations
-from quadretarget.core.state import EUL_0, VEL_0, YAW
+from quadretarget.core.state import EUL_0, PITCH, ROLL, VEL_0, YAW
 from quadretarget.runtime.estimator import Sensing
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
@@ -100,6 +100,7 @@ class Runner:
         self.load: LoadEstimator | None = None
         self.sensing: Sensing | None = None
         self.vbias = np.zeros(2)  # m/s, the velocity integral (forward, left)
+        self.abias = np.zeros(2)  # rad, the attitude integral (pitch, roll)
         self.plan: Plan | None = None
         self.plan_t = 0.0
         self.pending: tuple[float, float, Plan] | None = None  # (apply_from, requested_at, plan)
@@ -126,6 +127,8 @@ class Runner:
         ts = t + self._expected_lag()
         if self.settings.velocity_integral.enabled:
             self.controller.set_velocity_bias(self.vbias)
+        if self.settings.attitude_integral.enabled:
+            self.controller.set_attitude_bias(self.abias)
         x = controller_state(self.controller, self.low.body, state, ts, self.plan)
         if ts > t and self.plan is not None:
             x = predicted_state(x, self.plan, t, ts)
@@ -159,6 +162,17 @@ class Runner:
         self.vbias = np.array([min(max(b[0] + (c * e0 + s * e1) * k, -vi.max), vi.max),
                                min(max(b[1] + (-s * e0 + c * e1) * k, -vi.max), vi.max)])
 
+    def _integrate_attitude(self, ref_x: np.ndarray, eul: np.ndarray) -> None:
+        """bias += (reference - measured) dt / time for pitch and roll."""
+        ai = self.settings.attitude_integral
+        k = self.dt / ai.time
+        b = self.abias
+        self.abias = np.array([
+            min(max(b[0] + (float(ref_x[EUL_0 + PITCH]) - float(eul[PITCH])) * k, -ai.max),
+                ai.max),
+            min(max(b[1] + (float(ref_x[EUL_0 + ROLL]) - float(eul[ROLL])) * k, -ai.max),
+                ai.max)])
+
     def _track(self, i: int, state: SimState, rec: LogWriter,
                truth: SimState | None = None) -> tuple[np.ndarray | None, str]:
         """Tracking tick ``i`` from the controller's ``state`` (``truth``: the simulator's,
@@ -190,6 +204,8 @@ class Runner:
         ref_x = self.reference.state24_at(t)
         if self.settings.velocity_integral.enabled:
             self._integrate_velocity(ref_x, vel)
+        if self.settings.attitude_integral.enabled:
+            self._integrate_attitude(ref_x, state.eul)
         if truth is not None:
             state = truth
             com, vel = com_state(self.low.body, state)
@@ -217,6 +233,7 @@ class Runner:
         sim.reset(base_pos, eul, q_start)
         self.plan, self.plan_t, self.pending = None, 0.0, None
         self.vbias = np.zeros(2)
+        self.abias = np.zeros(2)
         self.low.data.force_scale = 1.0
         self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
                      if settings.load.enabled else None)
