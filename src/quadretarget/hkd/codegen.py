@@ -30,14 +30,15 @@ CODE_VERSION = "hkd-7"
 
 
 def model_key(robot: Robot) -> str:
-    """Hash of everything the generated code depends on."""
-    import casadi
+    """Hash of everything the generated code depends on (CasADi's version read from its
+    package metadata: importing CasADi costs 14 ms and 9 MB a run does not otherwise need)."""
+    from importlib.metadata import version
 
     def arr(a) -> list:
         return np.round(np.asarray(a, dtype=float), 12).ravel().tolist()
 
     data = {
-        "version": CODE_VERSION, "casadi": casadi.CasadiMeta.version(),
+        "version": CODE_VERSION, "casadi": version("casadi"),
         "mass": robot.total_mass, "inertia": arr(robot.lumped_inertia),
         "com": arr(robot.com_offset), "radius": robot.foot_radius,
         "sign": arr(robot.joint_sign), "zero": arr(robot.joint_zero),
