@@ -15,7 +15,7 @@ from numba import njit
 from quadretarget.core.reftable import TABLE_FOOT0, TABLE_JOINT0
 from quadretarget.core.reftable import interp_row as _interp_row
 from quadretarget.core.reftable import phase as _phase
-from quadretarget.core.state import BODY, LEGS_0, NX, POS_0
+from quadretarget.core.state import BODY, FORCES, LEGS_0, NX, POS_0
 from quadretarget.hkd import layout as L
 
 # columns of the weight table (HKDMPC's model): body state weights (12), the per-axis leg
@@ -35,6 +35,7 @@ _XR0 = L.P_XR.start
 _UR0 = L.P_UR.start
 _WX0 = L.P_WX.start
 _BAR0 = L.P_BAR.start
+_F0 = FORCES.start
 _CP0 = L.R_CPREV.start
 _CN0 = L.R_CNEXT.start
 _SIG0 = L.R_SIGMA.start
@@ -205,3 +206,20 @@ def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
             out[i, 2] = rad
         else:
             from_fk[i] = True
+
+
+@njit(cache=True)
+def plan_forces_gains(us, K, cflags, forces, gains):
+    """A plan's stance forces and their feedback (HKDMPC._plan): forces (N, 4, 3) the
+    solution's forces (controls FORCES of us (N, nu)) of the legs in stance at each node,
+    zero for the others; gains (N, 12, 12) the rows FORCES x columns BODY of K (N, nu, nx)
+    of the stance legs, zero rows for the others."""
+    n = forces.shape[0]
+    for k in range(n):
+        for leg in range(4):
+            st = cflags[k, leg]
+            for a in range(3):
+                r = _F0 + 3 * leg + a
+                forces[k, leg, a] = us[k, r] * (1.0 if st else 0.0)
+                for j in range(LEGS_0):
+                    gains[k, r, j] = K[k, r, j] * (1.0 if st else 0.0)

@@ -47,9 +47,14 @@ from quadretarget.mpc._horizon import (
     W_JOINT0,
     fill_horizon,
     plan_footholds,
+    plan_forces_gains,
     shift_warm_start,
 )
-from quadretarget.mpc.forces import acceleration_forces, static_vertical_forces
+from quadretarget.mpc.forces import (
+    acceleration_forces,
+    equal_vertical_forces,
+    static_vertical_forces,
+)
 from quadretarget.mpc.plan import Plan, measured_state
 from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
@@ -275,6 +280,10 @@ class HKDMPC:
                          (z((n1, NX)), z((self.N, NU)), z((self.N, NU, NX)), z((n1, NU))))
         self._legkin.fk_jac(z(12))
         plan_footholds(cflags, z((n1, NX)), z((n1, NX)), 0.0, z((4, 3)), z(4, dtype=np.bool_))
+        plan_forces_gains(z((self.N, NU)), z((self.N, NU, NX)), cflags[:self.N],
+                          z((self.N, 4, 3)), z((self.N, 12, 12)))
+        acceleration_forces(z((n1, 3)), self.dt, cflags, 1.0)
+        equal_vertical_forces(cflags, 1.0)
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Set the nodes' reference (flags, states, force reference, state weights) and
@@ -451,16 +460,11 @@ class HKDMPC:
         hkd = self.problem.data
         c = hkd.stance_flags()
         mass = self.robot.total_mass
-        # rows with fewer than 3 stance feet get the equal split: computed here as
-        # static_vertical_forces does (same operations, same numbers), skipping its KKT
-        # solves, which only the rows with 3-4 stance feet need
-        cf = c.astype(float)
-        n = cf.sum(axis=1)
-        weight = mass * GRAVITY
-        equal = cf * (weight / np.maximum(n, 1.0))[:, None]
-        total = equal.sum(axis=1)
-        fz = equal * np.where(total > 0, weight / np.where(total > 0, total, 1.0), 0.0)[:, None]
-        many = n >= 3
+        # rows with fewer than 3 stance feet get the equal split (the numbers
+        # static_vertical_forces gives them, without its KKT solves, which only the rows
+        # with 3-4 stance feet need)
+        fz = equal_vertical_forces(c, mass)
+        many = c.sum(axis=1) >= 3
         if many.any():
             feet = xr[:, LEGS].reshape(-1, 4, 3).copy()
             for i in np.flatnonzero(c[0]):
@@ -475,13 +479,14 @@ class HKDMPC:
     def _plan(self, t: float, res: SolveResult, cflags: np.ndarray, ms: float) -> Plan:
         N = self.N
         cN = cflags[:N]
-        forces = res.us[:, FORCES].reshape(N, 4, 3) * cN[:, :, None]
+        forces = np.empty((N, 4, 3))
+        gains = np.empty((N, FORCES.stop - FORCES.start, BODY.stop - BODY.start))
+        plan_forces_gains(res.us, res.K, cN, forces, gains)
         footholds = self._footholds(res, cflags)
         return Plan(
             t0=float(t), dt=self.dt, states=res.xs_plus.copy(), forces=forces,
             contacts=cN.copy(), footholds=footholds, status=res.status, solve_ms=ms,
-            schedule=self._reference.schedule,
-            gains=np.ascontiguousarray(res.K[:, FORCES, BODY] * cN.repeat(3, axis=1)[:, :, None]),
+            schedule=self._reference.schedule, gains=gains,
         )
 
     def _feet_from_joints(self, x: np.ndarray) -> np.ndarray:

@@ -21,6 +21,7 @@ feedforward ``m a_xy`` of the reference, split equally over the stance feet.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from quadretarget.constants import GRAVITY
 
@@ -65,10 +66,58 @@ def acceleration_forces(vel: np.ndarray, dt: float, contact: np.ndarray, mass: f
     the reference CoM velocity ``vel`` [K,3] (m/s, nodes ``dt`` s apart; forward
     differences, the last node repeats the one before), split equally over the stance
     feet of ``contact`` [K,4]; zero on rows without stance."""
-    v = np.asarray(vel, dtype=float)
-    acc = np.empty((len(v), 2))
-    acc[:-1] = np.diff(v[:, :2], axis=0) / dt
-    acc[-1] = acc[-2] if len(v) > 1 else 0.0
-    c = np.asarray(contact, dtype=float)
-    share = c / np.maximum(c.sum(axis=1), 1.0)[:, None]
-    return share[:, :, None] * (mass * acc)[:, None, :]
+    c = np.ascontiguousarray(contact, dtype=np.bool_)
+    out = np.empty((len(c), 4, 2))
+    _acceleration_forces(np.ascontiguousarray(vel, dtype=float), float(dt), c, float(mass), out)
+    return out
+
+
+def equal_vertical_forces(contact: np.ndarray, mass: float) -> np.ndarray:
+    """Vertical stance forces [K,4], N: ``mass * g`` split equally over each row's stance
+    feet of ``contact`` [K,4] (zero on rows without stance), with the same operations and
+    numbers as :func:`static_vertical_forces` on rows with fewer than three stance feet."""
+    c = np.ascontiguousarray(contact, dtype=np.bool_)
+    out = np.empty((len(c), 4))
+    _equal_vertical_forces(c, float(mass) * GRAVITY, out)
+    return out
+
+
+@njit(cache=True)
+def _acceleration_forces(vel, dt, c, mass, out):
+    k = c.shape[0]
+    for i in range(k):
+        if i + 1 < k:
+            j = i
+        else:
+            j = i - 1  # the last node repeats the one before
+        ax = 0.0
+        ay = 0.0
+        if j >= 0:
+            ax = (vel[j + 1, 0] - vel[j, 0]) / dt
+            ay = (vel[j + 1, 1] - vel[j, 1]) / dt
+        n = 0.0
+        for leg in range(4):
+            n += 1.0 if c[i, leg] else 0.0
+        n = max(n, 1.0)
+        fx = mass * ax
+        fy = mass * ay
+        for leg in range(4):
+            share = (1.0 if c[i, leg] else 0.0) / n
+            out[i, leg, 0] = share * fx
+            out[i, leg, 1] = share * fy
+
+
+@njit(cache=True)
+def _equal_vertical_forces(c, weight, out):
+    for i in range(c.shape[0]):
+        n = 0.0
+        for leg in range(4):
+            n += 1.0 if c[i, leg] else 0.0
+        q = weight / max(n, 1.0)
+        total = 0.0
+        for leg in range(4):
+            out[i, leg] = (1.0 if c[i, leg] else 0.0) * q
+            total += out[i, leg]
+        scale = weight / total if total > 0 else 0.0
+        for leg in range(4):
+            out[i, leg] = out[i, leg] * scale
