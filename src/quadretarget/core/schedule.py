@@ -8,7 +8,8 @@ reference file (``phase_contacts``, ``phase_start``, ``phase_end``, see
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from bisect import bisect_right
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -67,6 +68,8 @@ class ContactSchedule:
     contacts: np.ndarray
     start: np.ndarray
     end: np.ndarray
+    # ``end`` as Python floats, set from it (see __post_init__)
+    _end_list: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         c = np.asarray(self.contacts, dtype=bool)
@@ -88,6 +91,9 @@ class ContactSchedule:
         object.__setattr__(self, "contacts", c)
         object.__setattr__(self, "start", s)
         object.__setattr__(self, "end", e)
+        # the phase ends as Python floats: a single time's phase by bisect, ~10x faster
+        # than numpy's searchsorted and clip on a scalar (the closed loop asks every tick)
+        object.__setattr__(self, "_end_list", e.tolist())
 
     @property
     def n_phases(self) -> int:
@@ -98,8 +104,17 @@ class ContactSchedule:
         idx = np.searchsorted(self.end, np.asarray(t, dtype=float), side="right")
         return np.clip(idx, 0, self.n_phases - 1)
 
+    def _scalar_index(self, t: float) -> int:
+        """:meth:`phase_index` of one time, by bisect on the phase ends (a NaN, like
+        searchsorted's, falls after every end: the last phase)."""
+        ends = self._end_list
+        return min(bisect_right(ends, t), len(ends) - 1)
+
     def contact_at(self, t: np.ndarray | float) -> np.ndarray:
         """Stance flags [..., 4] at time(s) ``t``."""
+        if type(t) is float:  # one time (the closed loop, every tick): its row
+            row: np.ndarray = self.contacts[self._scalar_index(t)]
+            return row
         flags: np.ndarray = self.contacts[self.phase_index(t)]
         return flags
 
