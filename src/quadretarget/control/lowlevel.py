@@ -34,7 +34,6 @@ value carries from one call to the next).
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Protocol
 
 import numba
@@ -199,6 +198,65 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     return n
 
 
+@numba.njit(cache=True, fastmath=False)
+def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma: no cover
+    """Per leg: whether it swings at ``t`` s (``swing`` (4,)), ``stance`` (4,) the scheduled
+    stance, in its swing windows ``iv[leg, :iv_n[leg]]`` ([lift-off, touchdown] s, in
+    time order: :func:`swing_intervals`); a window not yet begun (its touchdown is not
+    ``t1[leg]``) starts a swing: ``swinging``, ``t0`` (= ``t``), ``t1`` updated and
+    ``new[leg]`` set (the caller records the lift-off point)."""
+    for leg in range(4):
+        on = False
+        new[leg] = False
+        if not stance[leg]:
+            k = -1  # the last window begun by t
+            for j in range(iv_n[leg]):
+                if iv[leg, j, 0] <= t:
+                    k = j
+                else:
+                    break
+            if k >= 0 and t < iv[leg, k, 1]:
+                if abs(iv[leg, k, 1] - t1[leg]) > 1e-9:  # a new swing
+                    swinging[leg] = True
+                    new[leg] = True
+                    t0[leg] = t
+                    t1[leg] = iv[leg, k, 1]
+                on = swinging[leg]
+        if not on:
+            swinging[leg] = swinging[leg] and not stance[leg]
+        swing[leg] = on
+
+
+@numba.njit(cache=True, fastmath=False)
+def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
+                  control_dt, target, des):  # pragma: no cover
+    """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
+    foothold, :func:`_swing_target` of ``footholds[leg]``) and its curve's position,
+    velocity and acceleration ``des[leg]`` (3, 3) at ``t`` (:func:`swing_curve` from the
+    lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``)."""
+    for leg in range(4):
+        if not swing[leg]:
+            continue
+        restart = fh_n[leg] == 0 or t <= t0[leg] + 1e-12
+        fh_n[leg] = _swing_target(footholds[leg], p0[leg], touchdown_z, fh_buf[leg],
+                                  fh_n[leg], restart, target[leg])
+        duration = max(t1[leg] - t0[leg], control_dt)
+        swing_curve(p0[leg], target[leg], height, duration, t - t0[leg], des[leg, 0],
+                    des[leg, 1], des[leg, 2])
+
+
+@numba.njit(cache=True, fastmath=False)
+def _safe_torque(tau, limits, qd, damping, out):  # pragma: no cover
+    """:func:`safe_torque` into ``out``."""
+    for j in range(tau.shape[0]):
+        x = tau[j]
+        if not np.isfinite(x):
+            x = -damping * qd[j]
+            if not np.isfinite(x):
+                x = 0.0
+        out[j] = min(max(x, -limits[j]), limits[j])
+
+
 class LowLevelModel:
     """The low level's fixed description: robot, settings, mass-scaled gains, kinematics.
 
@@ -282,27 +340,40 @@ class LowLevelModel:
     ) -> np.ndarray:
         """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance.
 
-        Updates ``data`` (the swing in progress, the foothold average, the swing target).
-        The swing bookkeeping runs here, the arithmetic in :func:`_track_kernel`.
+        Updates ``data`` (the swing in progress, the foothold average, the swing target):
+        the swing windows in :func:`_swing_windows`, the swing curves in
+        :func:`_swing_points` (a new swing's lift-off point here), the legs' gravity
+        torques and mass blocks in one whole-body kernel, the torque in
+        :func:`_track_kernel`.
         """
-        R, q = state.R, state.q
+        R, q = state.R, np.ascontiguousarray(state.q, dtype=float)
         pos, jac = self.kin.fk_jac(q)  # (4,3) body frame, (4,3,3)
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         swing = data.swing_now
         des = data.swing_des
         base_pos = state.base_pos
-
-        def foot_world(leg: int) -> np.ndarray:  # (3,) world foot position now, m
-            return base_pos + R @ pos[leg]
-
-        for leg in range(4):
-            on = data.update_swing(leg, t, bool(stance[leg]), foot_world, plan.schedule)
-            swing[leg] = on
-            if on:
-                self._swing_point(data, leg, t, plan, des[leg])
-        ff = self.feedforward and bool(swing.any())
-        mass = self.body.leg_mass(q) if ff else data.no_mass
-        grav = self.body.leg_gravity(R, q) if self.gravity else data.no_gravity
+        iv, iv_n = data.padded_intervals(plan.schedule)
+        new = data.new_swing
+        _swing_windows(float(t), np.asarray(stance, dtype=bool), iv, iv_n, data.swinging,
+                       data.t0, data.t1, swing, new)
+        any_swing = bool(swing.any())
+        if any_swing:
+            if new.any():
+                for leg in np.flatnonzero(new):  # the lift-off points, world
+                    data.p0[leg] = base_pos + R @ pos[leg]
+            _swing_points(float(t), swing, np.asarray(plan.footholds, dtype=float), data.p0,
+                          data.t0, data.t1, data.fh_buf, data.fh_n, self.touchdown_z,
+                          self.settings.swing.height, self.settings.control_dt,
+                          data.last_swing_target, des)
+        ff = self.feedforward and any_swing
+        mass = data.mass if ff else data.no_mass
+        if self.gravity:
+            grav = data.gravity
+            self.body.leg_terms(R, q, grav, mass if ff else None)
+        else:
+            grav = data.no_gravity
+            if ff:
+                mass = self.body.leg_mass(q)
         corr = data.force_correction
         tau = np.empty(12)
         data.applied_fz = _track_kernel(
@@ -314,20 +385,6 @@ class LowLevelModel:
             self.stance_damping, ff, mass, grav, self.friction, self.viscous,
             self.friction_velocity, tau)
         return tau
-
-    def _swing_point(
-        self, data: LowLevelData, leg: int, t: float, plan: PlanLike, out: np.ndarray
-    ) -> None:
-        """World position, velocity, acceleration (``out`` (3, 3), rows) on leg ``leg``'s
-        swing curve at ``t``, toward the averaged MPC foothold (recorded in
-        ``data.last_swing_target``)."""
-        restart = data.fh_n[leg] == 0 or t <= data.t0[leg] + 1e-12
-        data.fh_n[leg] = _swing_target(
-            np.asarray(plan.footholds[leg], dtype=float), data.p0[leg], self.touchdown_z,
-            data.fh_buf[leg], int(data.fh_n[leg]), restart, data.last_swing_target[leg])
-        duration = max(data.t1[leg] - data.t0[leg], self.settings.control_dt)
-        swing_curve(data.p0[leg], data.last_swing_target[leg], self.settings.swing.height,
-                    duration, t - data.t0[leg], out[0], out[1], out[2])
 
 
 class LowLevelData:
@@ -346,6 +403,7 @@ class LowLevelData:
     def __init__(self, n_average: int) -> None:
         self.schedule: ContactSchedule | None = None  # the one ``intervals`` is of
         self.intervals: list[np.ndarray] = []
+        self._padded = (np.zeros((4, 1, 2)), np.zeros(4, dtype=np.int64))
         self.fh_buf = np.zeros((4, n_average, 3))
         self.fh_n = np.zeros(4, dtype=int)
         self.swinging = np.zeros(4, dtype=bool)
@@ -361,48 +419,27 @@ class LowLevelData:
         # per-tick scratch of track_torque: which legs swing, their curve points (4, 3, 3)
         # [position, velocity, acceleration] world; zeros for what a tick does not use
         self.swing_now = np.zeros(4, dtype=bool)
+        self.new_swing = np.zeros(4, dtype=bool)  # the legs whose swing began this tick
         self.swing_des = np.zeros((4, 3, 3))
+        self.mass = np.zeros((4, 3, 3))  # the legs' mass blocks, gravity torques (12,)
+        self.gravity = np.zeros(12)
         self.no_mass = np.zeros((4, 3, 3))
         self.no_gravity = np.zeros(12)
         self.no_correction = np.zeros((4, 3))
 
-    def _swing_intervals(self, schedule: ContactSchedule) -> list[np.ndarray]:
+    def padded_intervals(self, schedule: ContactSchedule) -> tuple[np.ndarray, np.ndarray]:
+        """``schedule``'s swing windows for the kernels: (4, K, 2) [lift-off, touchdown] s,
+        each leg's first ``n[leg]`` rows in use, and ``n`` (4,); rebuilt only when the plan
+        in use brings another schedule (``intervals``: the same, per leg)."""
         if schedule is not self.schedule:
             self.intervals = swing_intervals(schedule)
             self.schedule = schedule
-        return self.intervals
-
-    def _swing_window(
-        self, leg: int, t: float, schedule: ContactSchedule
-    ) -> tuple[float, float] | None:
-        iv = self._swing_intervals(schedule)[leg]
-        if len(iv) == 0:
-            return None
-        k = int(np.searchsorted(iv[:, 0], t, side="right")) - 1
-        if k >= 0 and t < iv[k, 1]:
-            return float(iv[k, 0]), float(iv[k, 1])
-        return None
-
-    def update_swing(
-        self, leg: int, t: float, stance: bool, foot_world: Callable[[int], np.ndarray],
-        schedule: ContactSchedule,
-    ) -> bool:
-        """True if leg ``leg`` swings at ``t`` s (``stance``: scheduled stance) in the swing
-        windows of ``schedule``; a new swing window starts a swing from ``foot_world(leg)``
-        (3,) world m, its foot position now."""
-        swing = False
-        if not stance:
-            window = self._swing_window(leg, t, schedule)
-            if window is not None:
-                if abs(window[1] - self.t1[leg]) > 1e-9:  # a new swing
-                    self.swinging[leg] = True
-                    self.p0[leg] = foot_world(leg)
-                    self.t0[leg] = t
-                    self.t1[leg] = window[1]
-                swing = bool(self.swinging[leg])
-        if not swing:
-            self.swinging[leg] = bool(self.swinging[leg] and not stance)
-        return swing
+            n = np.array([len(iv) for iv in self.intervals], dtype=np.int64)
+            pad = np.zeros((4, max(1, int(n.max())), 2))
+            for leg, iv in enumerate(self.intervals):
+                pad[leg, : len(iv)] = iv
+            self._padded = (pad, n)
+        return self._padded
 
 
 def safe_torque(tau: np.ndarray, limits: np.ndarray, qd: np.ndarray,
@@ -411,13 +448,11 @@ def safe_torque(tau: np.ndarray, limits: np.ndarray, qd: np.ndarray,
     with NaN, a singular leg) becomes the joint damping ``-damping qd`` (0 where ``qd``
     is not finite either), then every entry is clipped to ``+-limits`` (12,). Finite
     torques within the limits come back unchanged, bit for bit."""
-    out = np.asarray(tau, dtype=float)
-    bad = ~np.isfinite(out)
-    if bad.any():
-        out = out.copy()
-        fallback = -damping * np.asarray(qd, dtype=float)[bad]
-        out[bad] = np.where(np.isfinite(fallback), fallback, 0.0)
-    return np.clip(out, -limits, limits)
+    a = np.asarray(tau, dtype=float)
+    out = np.empty(a.shape)
+    _safe_torque(a.reshape(-1), np.asarray(limits, dtype=float).reshape(-1),
+                 np.asarray(qd, dtype=float).reshape(-1), float(damping), out.reshape(-1))
+    return out
 
 
 class LowLevelController:
@@ -454,11 +489,15 @@ class LowLevelController:
         return self.model.stand_target(t, q_start)
 
     def stand_torque(self, t: float, state: SimState, q_start: np.ndarray) -> np.ndarray:
-        return safe_torque(self.model.stand_torque(t, state, q_start), self._limits,
-                           state.qd, self.model.stance_damping)
+        return self._safe(self.model.stand_torque(t, state, q_start), state.qd)
 
     def track_torque(
         self, t: float, state: SimState, plan: PlanLike, stance: np.ndarray
     ) -> np.ndarray:
-        return safe_torque(self.model.track_torque(self.data, t, state, plan, stance),
-                           self._limits, state.qd, self.model.stance_damping)
+        return self._safe(self.model.track_torque(self.data, t, state, plan, stance), state.qd)
+
+    def _safe(self, tau: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """:func:`safe_torque` of the model's fresh ``tau`` (12,), in place."""
+        _safe_torque(tau, self._limits, np.asarray(qd, dtype=float),
+                     self.model.stance_damping, tau)
+        return tau

@@ -71,6 +71,12 @@ def _gravity(rot, trans, axis, sign, zero, lever, mass, g_body, q, out):  # prag
     frame = np.empty((4, 3, 3, 3))
     dcom = np.empty((4, 3, 3, 3))
     _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    _gravity_of(dcom, sign, mass, g_body, out)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _gravity_of(dcom, sign, mass, g_body, out):  # pragma: no cover
+    """:func:`_gravity` from :func:`_links`'s ``dcom``."""
     for leg in range(4):
         for j in range(3):
             g = 0.0
@@ -91,6 +97,12 @@ def _mass(rot, trans, axis, sign, zero, lever, mass, inertia, armature, q,
     frame = np.empty((4, 3, 3, 3))
     dcom = np.empty((4, 3, 3, 3))
     _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out):  # pragma: no cover
+    """:func:`_mass` from :func:`_links`'s ``axes``, ``frame`` and ``dcom``."""
     u = np.empty((3, 3))  # u[j] = F_b^T a_j, the axes in link b's frame
     Iu = np.empty((3, 3))
     for leg in range(4):
@@ -122,10 +134,30 @@ def _mass(rot, trans, axis, sign, zero, lever, mass, inertia, armature, q,
 
 
 @numba.njit(cache=True, fastmath=False)
-def _com(rot, trans, axis, sign, zero, lever, mass, base_mass, base_lever, q, qd,
+def _leg_terms(rot, trans, axis, sign, zero, lever, mass, inertia, armature, gravity, R, q,
+               want_mass, grav_out, mass_out):  # pragma: no cover
+    """:func:`_gravity` (base orientation ``R`` (3,3) body->world, ``gravity`` (3,) world)
+    into ``grav_out`` and, if ``want_mass``, :func:`_mass` into ``mass_out``: the leg chains
+    turned once for both."""
+    axes = np.empty((4, 3, 3))
+    com = np.empty((4, 3, 3))
+    frame = np.empty((4, 3, 3, 3))
+    dcom = np.empty((4, 3, 3, 3))
+    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
+    g_body = np.empty(3)
+    for i in range(3):
+        g_body[i] = R[0, i] * gravity[0] + R[1, i] * gravity[1] + R[2, i] * gravity[2]
+    _gravity_of(dcom, sign, mass, g_body, grav_out)
+    if want_mass:
+        _mass_of(axes, frame, dcom, sign, mass, inertia, armature, mass_out)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _com(rot, trans, axis, sign, zero, lever, mass, base_mass, base_lever, q, qd, v_base, w,
          out):  # pragma: no cover
     """Base frame: ``out[0]`` the whole-body CoM relative to the base origin, ``out[1]``
-    its velocity relative to the base from the joint velocities ``qd`` (12,)."""
+    its velocity: the base's own ``v_base`` (3,), ``w`` x the CoM (``w`` (3,) the base's
+    angular velocity) and the legs' motion from the joint velocities ``qd`` (12,)."""
     axes = np.empty((4, 3, 3))
     com = np.empty((4, 3, 3))
     frame = np.empty((4, 3, 3, 3))
@@ -149,7 +181,11 @@ def _com(rot, trans, axis, sign, zero, lever, mass, base_mass, base_lever, q, qd
                     v[r] += s * dcom[leg, j, b, r]
     for r in range(3):
         out[0, r] = c[r] / total
-        out[1, r] = v[r] / total
+        v[r] = v[r] / total
+    c = out[0]
+    out[1, 0] = v_base[0] + (w[1] * c[2] - w[2] * c[1] + v[0])
+    out[1, 1] = v_base[1] + (w[2] * c[0] - w[0] * c[2] + v[1])
+    out[1, 2] = v_base[2] + (w[0] * c[1] - w[1] * c[0] + v[2])
 
 
 class WholeBody:
@@ -190,6 +226,7 @@ class WholeBody:
         self._base_lever = c(nums["base_lever"], float)
         self.gravity = c(nums["gravity"], float)  # world, m/s^2
         self._c = np.empty((2, 3))
+        self._no_mass = np.zeros((4, 3, 3))  # leg_terms' mass output when none is wanted
 
     @functools.cached_property
     def _pin(self) -> Any:
@@ -245,6 +282,16 @@ class WholeBody:
               out)
         return out
 
+    def leg_terms(self, R: np.ndarray, q12: np.ndarray, gravity_out: np.ndarray,
+                  mass_out: np.ndarray | None = None) -> None:
+        """:meth:`leg_gravity` into ``gravity_out`` (12,) and, unless None,
+        :meth:`leg_mass` into ``mass_out`` (4, 3, 3), in one kernel (the low level's tick;
+        float64 contiguous arrays)."""
+        _leg_terms(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
+                   self._mass, self._inertia, self.armature, self.gravity, R, q12,
+                   mass_out is not None, gravity_out,
+                   self._no_mass if mass_out is None else mass_out)
+
     def com(
         self, base_pos: np.ndarray, R: np.ndarray, base_vel: np.ndarray, omega: np.ndarray,
         q12: np.ndarray, qd12: np.ndarray,
@@ -256,19 +303,14 @@ class WholeBody:
         angles and velocities, project convention.
         """
         out = self._c
-        _com(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
-             self._mass, self._base_mass, self._base_lever,
-             np.ascontiguousarray(q12, dtype=float), np.ascontiguousarray(qd12, dtype=float),
-             out)
+        f = np.ascontiguousarray
         Rm = np.asarray(R, dtype=float)
-        w = np.asarray(omega, dtype=float)
-        c = out[0]
         # base-frame velocity of the CoM: the base's own, omega x c, the legs' motion
-        v = Rm.T @ np.asarray(base_vel, dtype=float)
-        v[0] += w[1] * c[2] - w[2] * c[1] + out[1, 0]
-        v[1] += w[2] * c[0] - w[0] * c[2] + out[1, 1]
-        v[2] += w[0] * c[1] - w[1] * c[0] + out[1, 2]
-        return np.asarray(base_pos, dtype=float) + Rm @ c, Rm @ v
+        _com(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
+             self._mass, self._base_mass, self._base_lever, f(q12, dtype=float),
+             f(qd12, dtype=float), Rm.T @ np.asarray(base_vel, dtype=float),
+             f(omega, dtype=float), out)
+        return np.asarray(base_pos, dtype=float) + Rm @ out[0], Rm @ out[1]
 
 
 def _pinocchio_model(robot: Robot) -> Any:
