@@ -259,12 +259,8 @@ class Simulator(abc.ABC):
         """The current ground-truth :class:`SimState` (its arrays: views of one fresh
         buffer, filled by one kernel from the engine's arrays)."""
         self._check_open()
-        pos, quat, vel, omega, q_urdf, qd_urdf, feet, fc, bc = self._read()
-        f = np.asarray
         buf = np.empty(_STATE_LEN)
-        _fill_state(f(pos, dtype=float), f(quat, dtype=float), f(vel, dtype=float),
-                    f(omega, dtype=float), f(q_urdf, dtype=float), f(qd_urdf, dtype=float),
-                    f(feet, dtype=float).reshape(-1), self._sign, self._zero, buf)
+        foot_contact, body_contact = self._read_into(buf)
         return SimState(
             time=self.time,
             base_pos=buf[_POS],
@@ -276,10 +272,19 @@ class Simulator(abc.ABC):
             q=buf[_Q],
             qd=buf[_QD],
             foot_pos=buf[_FEET].reshape(4, 3),
-            foot_contact=np.array(fc, dtype=bool).reshape(4),
-            body_contact=bool(bc),
+            foot_contact=foot_contact,
+            body_contact=body_contact,
             tau=self._tau.copy(),
         )
+
+    def _fill(self, buf: np.ndarray, pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
+              omega: np.ndarray, q_urdf: np.ndarray, qd_urdf: np.ndarray,
+              feet: np.ndarray) -> None:
+        """``buf`` (:data:`_STATE_LEN`,) from the engine's numbers (float64 arrays: base
+        position, [w, x, y, z] quaternion, world velocity, body angular velocity, URDF
+        joint angles and velocities, foot positions (4, 3)) by :func:`_fill_state`."""
+        _fill_state(pos, quat, vel, omega, q_urdf, qd_urdf, feet.reshape(-1), self._sign,
+                    self._zero, buf)
 
     def push(self, dv: np.ndarray) -> None:
         """Add ``dv`` (3,) m/s, world frame, to the base's linear velocity now (a push)."""
@@ -341,9 +346,10 @@ class Simulator(abc.ABC):
         """Hold URDF-convention torques for n_substeps physics steps."""
 
     @abc.abstractmethod
-    def _read(self) -> tuple:
-        """(base_pos, base_quat wxyz, base_vel world, omega body, q_urdf, qd_urdf,
-        foot_pos (4,3), foot_contact (4,), body_contact)."""
+    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+        """Fill ``buf`` (:data:`_STATE_LEN`,) with the state (:meth:`_fill`, or a kernel
+        of the same layout) and return (foot_contact (4,) bool, a fresh array;
+        body_contact)."""
 
     @abc.abstractmethod
     def _add_base_velocity(self, dv: np.ndarray) -> None:

@@ -17,7 +17,7 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim._gl import choose_gl_backend
-from quadretarget.sim.base import Simulator
+from quadretarget.sim.base import Simulator, _fill_state
 from quadretarget.sim.mjcf import cached_mujoco_model
 from quadretarget.sim.params import SimParams, sim_params, with_friction
 from quadretarget.sim.physics import FOOT_ZONE
@@ -41,7 +41,7 @@ _BAD_WARNINGS = (
 @numba.njit(cache=True)
 def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
               foot_contact):  # pragma: no cover
-    """:meth:`MujocoSimulator._contacts` over MuJoCo's contact arrays (``dist`` (n,),
+    """The contacts of :meth:`MujocoSimulator._read_into` from MuJoCo's contact arrays (``dist`` (n,),
     ``geom`` (n, 2), ``pos`` (n, 3)): sets ``foot_contact`` (4,), returns whether a
     non-foot body touches the floor."""
     body_contact = False
@@ -67,6 +67,45 @@ def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, 
                 continue
         foot_contact[leg] = True
     return body_contact
+
+
+@numba.njit(cache=True)
+def _read_state(qpos, qvel, qpos_adr, dof_adr, geom_xpos, foot_geoms, sign, zero, out,
+                dist, geom, pos, floor, foot_index, geom_body, calf_bodies, zone,
+                foot_contact):  # pragma: no cover
+    """:meth:`MujocoSimulator._read_into`: the state buffer ``out`` by
+    :func:`~quadretarget.sim.base._fill_state` from MuJoCo's ``qpos``, ``qvel`` (the joints
+    at ``qpos_adr``, ``dof_adr``) and the foot geoms' positions, then :func:`_contacts`."""
+    q = np.empty(12)
+    qd = np.empty(12)
+    feet = np.empty((4, 3))
+    for j in range(12):
+        q[j] = qpos[qpos_adr[j]]
+        qd[j] = qvel[dof_adr[j]]
+    for k in range(4):
+        for i in range(3):
+            feet[k, i] = geom_xpos[foot_geoms[k], i]
+    _fill_state(qpos[0:3], qpos[3:7], qvel[0:3], qvel[3:6], q, qd, feet.reshape(-1), sign,
+                zero, out)
+    return _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
+                     foot_contact)
+
+
+@numba.njit(cache=True)
+def _problem(warnings, bad, qpos, qvel):  # pragma: no cover
+    """:meth:`MujocoSimulator._invalid_state` as a code: ``i`` the first of the warnings
+    ``bad`` (their indices in MuJoCo's per-kind counts ``warnings``) raised,
+    ``len(bad)`` a NaN or inf in ``qpos`` or ``qvel``, -1 none."""
+    for i in range(bad.shape[0]):
+        if warnings[bad[i]] > 0:
+            return i
+    for x in qpos:
+        if not np.isfinite(x):
+            return bad.shape[0]
+    for x in qvel:
+        if not np.isfinite(x):
+            return bad.shape[0]
+    return -1
 
 
 class MujocoSimulator(Simulator):
@@ -114,6 +153,15 @@ class MujocoSimulator(Simulator):
         self._ctrl = np.zeros(self.model.nu)
         foot_bodies = self.model.geom_bodyid[self.info.foot_geoms]
         self._calf_bodies = self.model.body_parentid[foot_bodies]
+        # views of MjData's own arrays (they stay where they are), for the per-tick reads
+        self._warnings = self.data.warning.number
+        c = np.ascontiguousarray
+        self._qpos_adr = c(self.info.qpos_adr, dtype=np.int64)
+        self._dof_adr = c(self.info.dof_adr, dtype=np.int64)
+        self._foot_geoms = c(self.info.foot_geoms, dtype=np.int64)
+        self._geom_body = c(self.model.geom_bodyid)
+        self._zone = FOOT_ZONE * self.robot.foot_radius
+        self._bad_warnings = np.array([int(k) for k, _ in _BAD_WARNINGS], dtype=np.int64)
 
     # -- hooks --------------------------------------------------------------------------
 
@@ -135,34 +183,18 @@ class MujocoSimulator(Simulator):
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
 
-    def _read(self) -> tuple:
+    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The state and the contacts (:func:`_read_state`). A contact of a foot's parent
+        link (the calf) within FOOT_ZONE foot radii of the foot centre counts as that
+        foot's: some calf meshes (Mini Cheetah) end at the foot sphere; any other
+        robot-floor contact is a body contact."""
         d, info = self.data, self.info
-        feet = d.geom_xpos[info.foot_geoms]
-        foot_contact, body_contact = self._contacts(feet)
-        return (
-            d.qpos[0:3],
-            d.qpos[3:7],
-            d.qvel[0:3],
-            d.qvel[3:6],
-            d.qpos[info.qpos_adr],
-            d.qvel[info.dof_adr],
-            feet,
-            foot_contact,
-            body_contact,
-        )
-
-    def _contacts(self, feet: np.ndarray) -> tuple[np.ndarray, bool]:
-        """Foot contacts (4,) and whether a non-foot body touches the floor. A contact of a
-        foot's parent link (the calf) within FOOT_ZONE foot radii of the foot centre counts
-        as that foot's: some calf meshes (Mini Cheetah) end at the foot sphere."""
-        d = self.data
         foot_contact = np.zeros(4, dtype=bool)
-        if d.ncon == 0:
-            return foot_contact, False
         con = d.contact
-        body = _contacts(con.dist, con.geom, con.pos, self.info.floor_geom, self._foot_index,
-                         self.model.geom_bodyid, self._calf_bodies, np.asarray(feet, dtype=float),
-                         FOOT_ZONE * self.robot.foot_radius, foot_contact)
+        body = _read_state(d.qpos, d.qvel, self._qpos_adr, self._dof_adr, d.geom_xpos,
+                           self._foot_geoms, self._sign, self._zero, buf, con.dist, con.geom,
+                           con.pos, info.floor_geom, self._foot_index, self._geom_body,
+                           self._calf_bodies, self._zone, foot_contact)
         return foot_contact, bool(body)
 
     def _add_base_velocity(self, dv: np.ndarray) -> None:
@@ -176,13 +208,10 @@ class MujocoSimulator(Simulator):
 
     def _invalid_state(self) -> str:
         d = self.data
-        counts = d.warning.number
-        for kind, text in _BAD_WARNINGS:
-            if counts[kind] > 0:
-                return text
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            return "NaN or inf in qpos/qvel"
-        return ""
+        i = _problem(self._warnings, self._bad_warnings, d.qpos, d.qvel)
+        if i < 0:
+            return ""
+        return _BAD_WARNINGS[i][1] if i < len(_BAD_WARNINGS) else "NaN or inf in qpos/qvel"
 
     def _close(self) -> None:
         if self._renderer is not None:

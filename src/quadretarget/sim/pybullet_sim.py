@@ -28,6 +28,7 @@ origin (the project body frame) using the URDF's base inertial offset.
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import shutil
 import sys
@@ -107,6 +108,8 @@ class PybulletSimulator(Simulator):
         self._com_orn = np.array(info[4], dtype=float)  # xyzw
         self._com_R = rot_from_quat(_wxyz(self._com_orn))
         self._raw: tuple | None = None  # see _raw_state
+        self._cid = c._client  # the client's id, for the module's functions
+        self._zone = FOOT_ZONE * self.robot.foot_radius
         # restored on every reset so that no contact cache/warm start carries over
         self._initial_state = c.saveState()
 
@@ -156,6 +159,8 @@ class PybulletSimulator(Simulator):
         self._joints = [by_joint[n] for n in self.robot.joint_names]
         self._feet = [by_link[n] for n in self.robot.foot_links]
         self._calves = np.array([c.getJointInfo(rid, f)[16] for f in self._feet])
+        self._calf_list = self._calves.tolist()
+        self._leg_of_foot = {link: leg for leg, link in enumerate(self._feet)}
         self._links = list(range(c.getNumJoints(rid)))
         self._link_names = {i: name for name, i in by_link.items()}
 
@@ -223,12 +228,15 @@ class PybulletSimulator(Simulator):
         self._raw = None
 
     def _step(self, tau_urdf: np.ndarray) -> None:
-        c, rid = self._client, self._robot_id
+        # the module's functions with the client id (the client's own attributes cost a
+        # partial each time)
+        cid, rid, joints = self._cid, self._robot_id, self._joints
         self._raw = None
         forces = tau_urdf.tolist()
+        control, step = pybullet.setJointMotorControlArray, pybullet.stepSimulation
         for _ in range(self.n_substeps):  # PyBullet clears joint torques after each step
-            c.setJointMotorControlArray(rid, self._joints, pybullet.TORQUE_CONTROL, forces=forces)
-            c.stepSimulation()
+            control(rid, joints, pybullet.TORQUE_CONTROL, forces=forces, physicsClientId=cid)
+            step(physicsClientId=cid)
 
     def _add_base_velocity(self, dv: np.ndarray) -> None:
         c, rid = self._client, self._robot_id
@@ -241,19 +249,20 @@ class PybulletSimulator(Simulator):
             self._client.changeDynamics(self._robot_id, j, jointDamping=float(d))
 
     def _raw_state(self) -> tuple:
-        """Base COM pose and velocity and joint states, read once per step (the
+        """Base COM position, orientation (x, y, z, w), velocity and angular velocity
+        (world), the joints' angles and velocities (URDF), read once per step (the
         validity check after a step and the next state read share it)."""
         if self._raw is None:
-            c, rid = self._client, self._robot_id
-            com, orn_com = c.getBasePositionAndOrientation(rid)
-            v_com, w_world = c.getBaseVelocity(rid)
-            states = c.getJointStates(rid, self._joints)
-            self._raw = (com, orn_com, v_com, w_world, states)
+            cid, rid = self._cid, self._robot_id
+            com, orn_com = pybullet.getBasePositionAndOrientation(rid, physicsClientId=cid)
+            v_com, w_world = pybullet.getBaseVelocity(rid, physicsClientId=cid)
+            states = pybullet.getJointStates(rid, self._joints, physicsClientId=cid)
+            self._raw = (com, orn_com, v_com, w_world, [s[0] for s in states],
+                         [s[1] for s in states])
         return self._raw
 
-    def _read(self) -> tuple:
-        c, rid = self._client, self._robot_id
-        com, orn_com, v_com, w_world, states = self._raw_state()
+    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+        com, orn_com, v_com, w_world, q, qd = self._raw_state()
         R_com = rot_from_quat(_wxyz(np.array(orn_com)))
         R = R_com @ self._com_R.T
         w_world = np.array(w_world)
@@ -262,38 +271,46 @@ class PybulletSimulator(Simulator):
         vel = np.array(v_com) - _cross(w_world, offset)
         quat = quat_from_rot(R)
         omega = R.T @ w_world
-        q = np.array([s[0] for s in states])
-        qd = np.array([s[1] for s in states])
-        links = c.getLinkStates(rid, self._feet, computeForwardKinematics=True)
-        feet = np.array([ls[4] for ls in links])
-        foot_contact, body_contact = self._contacts(feet)
-        return pos, quat, vel, omega, q, qd, feet, foot_contact, body_contact
+        links = pybullet.getLinkStates(self._robot_id, self._feet, computeForwardKinematics=True,
+                                       physicsClientId=self._cid)
+        feet = [ls[4] for ls in links]
+        self._fill(buf, pos, quat, vel, omega, np.array(q), np.array(qd), np.array(feet))
+        return self._contacts(feet)
 
-    def _contacts(self, feet: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _contacts(self, feet: list[tuple[float, float, float]]) -> tuple[np.ndarray, bool]:
         """Foot contacts (4,) and whether a non-foot link touches the floor; a calf contact
-        within FOOT_ZONE foot radii of its foot centre counts as the foot's."""
+        within FOOT_ZONE foot radii of its foot centre (``feet``, world) counts as the
+        foot's (the first such leg's)."""
         foot_contact = np.zeros(4, dtype=bool)
         body_contact = False
-        zone = FOOT_ZONE * self.robot.foot_radius
-        for pt in self._client.getContactPoints(bodyA=self._robot_id, bodyB=self._plane):
+        zone = self._zone
+        leg_of_foot, calves = self._leg_of_foot, self._calf_list
+        for pt in pybullet.getContactPoints(bodyA=self._robot_id, bodyB=self._plane,
+                                            physicsClientId=self._cid):
             if pt[8] > 0.0:  # positive distance: not touching
                 continue
             link = pt[3]
-            if link in self._feet:
-                foot_contact[self._feet.index(link)] = True
-                continue
-            near = np.linalg.norm(feet - np.array(pt[5]), axis=1) <= zone
-            legs = np.flatnonzero(near & (self._calves == link))
-            if legs.size:
-                foot_contact[legs[0]] = True
+            leg = leg_of_foot.get(link, -1)
+            if leg < 0:
+                x, y, z = pt[5]
+                for k in range(4):
+                    if calves[k] != link:
+                        continue
+                    f = feet[k]
+                    d0, d1, d2 = f[0] - x, f[1] - y, f[2] - z
+                    if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= zone:
+                        leg = k
+                        break
+            if leg >= 0:
+                foot_contact[leg] = True
             else:
                 body_contact = True
         return foot_contact, body_contact
 
     def _invalid_state(self) -> str:
-        com, orn, v, w, js = self._raw_state()
-        vals = np.concatenate([com, orn, v, w, [s[0] for s in js], [s[1] for s in js]])
-        if not np.all(np.isfinite(vals)):
+        com, orn, v, w, q, qd = self._raw_state()
+        isfinite = math.isfinite
+        if not all(isfinite(x) for part in (com, orn, v, w, q, qd) for x in part):
             return "NaN or inf in base or joint state"
         return ""
 
@@ -306,7 +323,7 @@ class PybulletSimulator(Simulator):
     def render(self, width: int = 640, height: int = 480) -> np.ndarray:
         self._check_open()
         c = self._client
-        pos = self._read()[0]
+        pos = self.state().base_pos
         dist = 4.0 * self.robot.nominal_height + 0.5
         view = c.computeViewMatrixFromYawPitchRoll(
             cameraTargetPosition=pos.tolist(),
