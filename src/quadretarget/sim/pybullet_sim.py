@@ -36,6 +36,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+import numba
 import numpy as np
 import pybullet
 import pybullet_data
@@ -44,11 +45,11 @@ from pybullet_utils import bullet_client
 from quadretarget.constants import GRAVITY
 from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
-from quadretarget.sim.base import Simulator
+from quadretarget.sim.base import Simulator, _fill_state
 from quadretarget.sim.collision import cached_hull_urdf, hull_urdf
 from quadretarget.sim.params import SimParams, sim_params, with_friction
 from quadretarget.sim.physics import FOOT_ZONE, payload_inertia, physical_inertia
-from quadretarget.spatial import quat_from_rot, rot_from_quat
+from quadretarget.spatial import rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
@@ -262,19 +263,24 @@ class PybulletSimulator(Simulator):
         return self._raw
 
     def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
-        com, orn_com, v_com, w_world, q, qd = self._raw_state()
-        R_com = rot_from_quat(_wxyz(np.array(orn_com)))
-        R = R_com @ self._com_R.T
-        w_world = np.array(w_world)
-        offset = R @ self._com_pos
-        pos = np.array(com) - offset
-        vel = np.array(v_com) - _cross(w_world, offset)
-        quat = quat_from_rot(R)
-        omega = R.T @ w_world
+        """The base-link state from PyBullet's centre-of-mass frame: ``R = R_com com_R^T``,
+        origin ``com - R com_pos``, velocity ``v_com - w x (R com_pos)``, body angular
+        velocity ``R^T w``, quaternion of ``R`` (the products and norms in numpy, the rest
+        in kernels: the same numbers as :mod:`quadretarget.spatial`'s functions)."""
+        com, orn, v_com, w, q, qd = self._raw_state()
         links = pybullet.getLinkStates(self._robot_id, self._feet, computeForwardKinematics=True,
                                        physicsClientId=self._cid)
         feet = [ls[4] for ls in links]
-        self._fill(buf, pos, quat, vel, omega, np.array(q), np.array(qd), np.array(feet))
+        quat_com = np.array((orn[3], orn[0], orn[1], orn[2]))
+        R_com = np.empty((3, 3))
+        _rotation(quat_com, math.sqrt(quat_com.dot(quat_com)), R_com)  # np.linalg.norm's
+        R = R_com @ self._com_R.T
+        w_world = np.array(w)
+        parts = np.empty(4)
+        _quat_parts(R, parts)
+        _base_state(np.array(com), np.array(v_com), w_world, R @ self._com_pos, parts,
+                    math.sqrt(parts.dot(parts)), R.T @ w_world, np.array(q), np.array(qd),
+                    np.array(feet), self._sign, self._zero, buf)
         return self._contacts(feet)
 
     def _contacts(self, feet: list[tuple[float, float, float]]) -> tuple[np.ndarray, bool]:
@@ -346,6 +352,70 @@ class PybulletSimulator(Simulator):
 # --------------------------------------------------------------------------- helpers
 
 
+@numba.njit(cache=True, fastmath=False)
+def _rotation(quat, norm, R):  # pragma: no cover
+    """``R`` (3, 3) of the quaternion ``quat`` (4,) [w, x, y, z] divided by its ``norm``:
+    :func:`~quadretarget.spatial.rot_from_quat`'s arithmetic (its norm is numpy's, BLAS's
+    dot, so the caller takes it)."""
+    w, x, y, z = quat[0] / norm, quat[1] / norm, quat[2] / norm, quat[3] / norm
+    R[0, 0] = 1 - 2 * (y * y + z * z)
+    R[0, 1] = 2 * (x * y - w * z)
+    R[0, 2] = 2 * (x * z + w * y)
+    R[1, 0] = 2 * (x * y + w * z)
+    R[1, 1] = 1 - 2 * (x * x + z * z)
+    R[1, 2] = 2 * (y * z - w * x)
+    R[2, 0] = 2 * (x * z - w * y)
+    R[2, 1] = 2 * (y * z + w * x)
+    R[2, 2] = 1 - 2 * (x * x + y * y)
+
+
+@numba.njit(cache=True, fastmath=False)
+def _quat_parts(R, out):  # pragma: no cover
+    """``out`` (4,): :func:`~quadretarget.spatial.quat_from_rot` of ``R`` (3, 3) before its
+    normalization."""
+    tr = R[0, 0] + R[1, 1] + R[2, 2]
+    if tr > 0:
+        s = 2.0 * np.sqrt(tr + 1.0)
+        out[0], out[1] = 0.25 * s, (R[2, 1] - R[1, 2]) / s
+        out[2], out[3] = (R[0, 2] - R[2, 0]) / s, (R[1, 0] - R[0, 1]) / s
+    elif R[0, 0] > R[1, 1] and R[0, 0] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[0, 0] - R[1, 1] - R[2, 2])
+        out[0], out[1] = (R[2, 1] - R[1, 2]) / s, 0.25 * s
+        out[2], out[3] = (R[0, 1] + R[1, 0]) / s, (R[0, 2] + R[2, 0]) / s
+    elif R[1, 1] > R[2, 2]:
+        s = 2.0 * np.sqrt(1.0 + R[1, 1] - R[0, 0] - R[2, 2])
+        out[0], out[1] = (R[0, 2] - R[2, 0]) / s, (R[0, 1] + R[1, 0]) / s
+        out[2], out[3] = 0.25 * s, (R[1, 2] + R[2, 1]) / s
+    else:
+        s = 2.0 * np.sqrt(1.0 + R[2, 2] - R[0, 0] - R[1, 1])
+        out[0], out[1] = (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s
+        out[2], out[3] = (R[1, 2] + R[2, 1]) / s, 0.25 * s
+
+
+@numba.njit(cache=True, fastmath=False)
+def _base_state(com, v_com, w_world, offset, parts, norm, omega, q, qd, feet, sign, zero,
+                out):  # pragma: no cover
+    """The state buffer ``out`` (:func:`~quadretarget.sim.base._fill_state`) from
+    PyBullet's base centre-of-mass frame: base-link origin ``com - offset``, its velocity
+    ``v_com - w_world x offset`` (``offset`` = R times the base's inertial offset, world),
+    the quaternion ``parts / norm`` with w >= 0 (:func:`_quat_parts`), body angular
+    velocity ``omega``; ``q``, ``qd`` (12,) URDF joints, ``feet`` (4, 3) world."""
+    pos = np.empty(3)
+    vel = np.empty(3)
+    quat = np.empty(4)
+    for i in range(3):
+        pos[i] = com[i] - offset[i]
+    vel[0] = v_com[0] - (w_world[1] * offset[2] - w_world[2] * offset[1])
+    vel[1] = v_com[1] - (w_world[2] * offset[0] - w_world[0] * offset[2])
+    vel[2] = v_com[2] - (w_world[0] * offset[1] - w_world[1] * offset[0])
+    for i in range(4):
+        quat[i] = parts[i] / norm
+    if not quat[0] >= 0:
+        for i in range(4):
+            quat[i] = -quat[i]
+    _fill_state(pos, quat, vel, omega, q, qd, feet.reshape(-1), sign, zero, out)
+
+
 @contextlib.contextmanager
 def _quiet_c_output():
     """Silence what C code writes to the process's stdout/stderr inside the block."""
@@ -374,13 +444,6 @@ def _urdf_inertias(path) -> dict[str, np.ndarray]:
         keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
         out[link.get("name", "")] = np.array([float(inertia.get(k, 0.0)) for k in keys])
     return out
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a x b for (3,) vectors (np.cross costs ~50 us per call)."""
-    return np.array(
-        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-    )
 
 
 def _wxyz(q_xyzw: np.ndarray) -> np.ndarray:
