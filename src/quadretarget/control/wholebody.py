@@ -308,9 +308,10 @@ class WholeBody:
         # base-frame velocity of the CoM: the base's own, omega x c, the legs' motion
         _com(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
              self._mass, self._base_mass, self._base_lever, f(q12, dtype=float),
-             f(qd12, dtype=float), Rm.T @ np.asarray(base_vel, dtype=float),
+             f(qd12, dtype=float), np.dot(Rm.T, np.asarray(base_vel, dtype=float)),
              f(omega, dtype=float), out)
-        return np.asarray(base_pos, dtype=float) + Rm @ out[0], Rm @ out[1]
+        # np.dot: the same BLAS call as @ for these (3, 3) x (3,) products, less overhead
+        return np.asarray(base_pos, dtype=float) + np.dot(Rm, out[0]), np.dot(Rm, out[1])
 
 
 def _pinocchio_model(robot: Robot) -> Any:

@@ -50,6 +50,7 @@ class LogWriter:
         self._i = 0  # rows of the buffer in use
         self._buf: dict[str, np.ndarray] = {
             k: np.zeros((rows, *shape), dtype) for k, (shape, dtype) in TICK_FIELDS.items()}
+        self._rows = list(self._buf.values())  # the buffers in TICK_FIELDS' order
         self._files: dict[str, IO[bytes]] | None = None
         if chunk is not None:
             self._files = {k: tempfile.TemporaryFile(prefix=f"quadretarget-log-{k}-",
@@ -65,9 +66,20 @@ class LogWriter:
         i = self._i
         for k, v in values.items():
             self._buf[k][i] = v
-        self._i = i + 1
+        self._next()
+
+    def add_row(self, *values: Any) -> None:
+        """One tick: a value for every field, in :data:`TICK_FIELDS`' order (the closed
+        loop's per-tick call: :meth:`add` without the keywords)."""
+        i = self._i
+        for buf, v in zip(self._rows, values, strict=True):
+            buf[i] = v
+        self._next()
+
+    def _next(self) -> None:
+        self._i += 1
         self.n += 1
-        if self._files is not None and self._i == len(self._buf["time"]):
+        if self._files is not None and self._i == len(self._rows[0]):
             self._flush()
 
     def _flush(self) -> None:
@@ -98,6 +110,7 @@ class LogWriter:
                 out[k] = mm.view(np.ndarray)  # a plain array; the map keeps the file
             fh.close()
         self._buf = {k: v[:0] for k, v in self._buf.items()}
+        self._rows = list(self._buf.values())
         return out
 
 

@@ -134,7 +134,7 @@ class Reference:
         A single time is sampled by index in one kernel (:func:`reftable.state24`, the
         same arithmetic as :meth:`interp` and ``contact_at``).
         """
-        scalar = np.ndim(t) == 0
+        scalar = type(t) is float or np.ndim(t) == 0
         if scalar:
             out = np.empty(NX)
             reftable.state24(float(t), *self.table, out)

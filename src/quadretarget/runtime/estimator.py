@@ -251,6 +251,11 @@ class Sensing:
         if mode == "estimated":
             self.estimator = StateEstimator(robot, settings, self.sensors, dt)
 
+    @property
+    def is_truth(self) -> bool:
+        """Whether :meth:`read` returns the true state itself (no estimator, no noise)."""
+        return self.estimator is None and self.sensors is None
+
     def read(self, state: SimState, stance: np.ndarray) -> SimState:
         if self.estimator is not None:
             return self.estimator.update(state, stance)

@@ -29,6 +29,7 @@ import time as _time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+import numba
 import numpy as np
 
 from quadretarget.control.fall import detect_fall
@@ -55,6 +56,15 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
     from quadretarget.runtime.observers import Observer
     from quadretarget.sim import SimState, Simulator
+
+
+@numba.njit(cache=True)
+def _all_finite(a):  # pragma: no cover
+    """Whether the 1-D array ``a`` holds no NaN or inf (``np.isfinite(a).all()``)."""
+    for x in a:
+        if not np.isfinite(x):
+            return False
+    return True
 
 
 def plan_ok(plan: Plan) -> bool:
@@ -99,8 +109,9 @@ class Runner:
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
         self.sensing: Sensing | None = None
-        self.vbias = np.zeros(2)  # m/s, the velocity integral (forward, left)
-        self.abias = np.zeros(2)  # rad, the attitude integral (pitch, roll)
+        # the velocity and attitude integrals as floats (vbias, abias: as arrays)
+        self._vb = (0.0, 0.0)
+        self._ab = (0.0, 0.0)
         self.plan: Plan | None = None
         self.plan_t = 0.0
         self.pending: tuple[float, float, Plan] | None = None  # (apply_from, requested_at, plan)
@@ -153,25 +164,33 @@ class Runner:
     def _integrate_velocity(self, ref_x: np.ndarray, vel: np.ndarray) -> None:
         """bias += (v_ref - v) dt / time, forward and left in the reference's heading."""
         vi = self.settings.velocity_integral
-        yaw = float(ref_x[EUL_0 + YAW])
+        yaw, r0, r1 = ref_x.item(EUL_0 + YAW), ref_x.item(VEL_0), ref_x.item(VEL_0 + 1)
         c, s = math.cos(yaw), math.sin(yaw)
-        e0 = float(ref_x[VEL_0]) - float(vel[0])
-        e1 = float(ref_x[VEL_0 + 1]) - float(vel[1])
+        e0 = r0 - vel.item(0)
+        e1 = r1 - vel.item(1)
         k = self.dt / vi.time
-        b = self.vbias
-        self.vbias = np.array([min(max(b[0] + (c * e0 + s * e1) * k, -vi.max), vi.max),
-                               min(max(b[1] + (-s * e0 + c * e1) * k, -vi.max), vi.max)])
+        b0, b1 = self._vb
+        self._vb = (min(max(b0 + (c * e0 + s * e1) * k, -vi.max), vi.max),
+                    min(max(b1 + (-s * e0 + c * e1) * k, -vi.max), vi.max))
 
     def _integrate_attitude(self, ref_x: np.ndarray, eul: np.ndarray) -> None:
         """bias += (reference - measured) dt / time for pitch and roll."""
         ai = self.settings.attitude_integral
         k = self.dt / ai.time
-        b = self.abias
-        self.abias = np.array([
-            min(max(b[0] + (float(ref_x[EUL_0 + PITCH]) - float(eul[PITCH])) * k, -ai.max),
-                ai.max),
-            min(max(b[1] + (float(ref_x[EUL_0 + ROLL]) - float(eul[ROLL])) * k, -ai.max),
-                ai.max)])
+        b0, b1 = self._ab
+        self._ab = (
+            min(max(b0 + (ref_x.item(EUL_0 + PITCH) - eul.item(PITCH)) * k, -ai.max), ai.max),
+            min(max(b1 + (ref_x.item(EUL_0 + ROLL) - eul.item(ROLL)) * k, -ai.max), ai.max))
+
+    @property
+    def vbias(self) -> np.ndarray:
+        """(2,) m/s, the velocity integral (forward, left)."""
+        return np.array(self._vb)
+
+    @property
+    def abias(self) -> np.ndarray:
+        """(2,) rad, the attitude integral (pitch, roll)."""
+        return np.array(self._ab)
 
     def _track(self, i: int, state: SimState, rec: LogWriter,
                truth: SimState | None = None) -> tuple[np.ndarray | None, str]:
@@ -210,12 +229,8 @@ class Runner:
             state = truth
             com, vel = com_state(self.low.body, state)
         c0 = _time.perf_counter() if timer is not None else 0.0
-        rec.add(
-            time=t, com=com, com_vel=vel, eul=state.eul, omega=state.omega,
-            base_pos=state.base_pos, q=state.q, qd=state.qd, tau=tau,
-            foot_contact=state.foot_contact, stance=stance,
-            ref_state=ref_x, plan_age=t - self.plan_t,
-        )
+        rec.add_row(t, com, vel, state.eul, state.omega, state.base_pos, state.q, state.qd,
+                    tau, state.foot_contact, stance, ref_x, t - self.plan_t)  # TICK_FIELDS' order
         if timer is not None:
             timer.add(TickTimer.LOG, _time.perf_counter() - c0)
         return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""
@@ -232,8 +247,8 @@ class Runner:
         base_pos, eul = start_pose(self.robot, self.reference, q_start)
         sim.reset(base_pos, eul, q_start)
         self.plan, self.plan_t, self.pending = None, 0.0, None
-        self.vbias = np.zeros(2)
-        self.abias = np.zeros(2)
+        self._vb = (0.0, 0.0)
+        self._ab = (0.0, 0.0)
         self.low.data.force_scale = 1.0
         self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
                      if settings.load.enabled else None)
@@ -257,7 +272,7 @@ class Runner:
                     timer.first_tick = c0
                 timer.begin()
             state = sim.state()
-            seen = sensing.read(state, self._scheduled_stance(k))
+            seen = state if sensing.is_truth else sensing.read(state, self._scheduled_stance(k))
             if timer is not None:
                 timer.add(TickTimer.STATE, _time.perf_counter() - c0)
             if k < self.n_stand:
@@ -274,7 +289,7 @@ class Runner:
             if reason:
                 fell = True
                 break
-            if not np.all(np.isfinite(tau)):
+            if not _all_finite(tau):
                 tau = tau_prev
             tau_prev = tau
             for obs in self.observers:

@@ -93,7 +93,7 @@ class TickTimer(Observer):
     def __init__(self) -> None:
         self.ms = np.zeros((0, len(TICK_PARTS)), np.float32)
         self.cpu_ms = np.zeros(0, np.float32)
-        self.row = np.zeros(len(TICK_PARTS))  # the tick being timed, s
+        self.row = [0.0] * len(TICK_PARTS)  # the tick being timed, s
         self._cpu0 = 0.0
         self.n = 0
         self.n_stand = 0
@@ -107,7 +107,7 @@ class TickTimer(Observer):
 
     def begin(self) -> None:
         """A tick starts: its parts are zeroed."""
-        self.row[:] = 0.0
+        self.row = [0.0] * len(TICK_PARTS)
         self._cpu0 = time.thread_time()
 
     def add(self, part: int, seconds: float) -> None:
@@ -118,6 +118,6 @@ class TickTimer(Observer):
         r = self.row
         r[self.TOTAL] = total
         r[self.LOWLEVEL] = total - (r[self.SIM] + r[self.STATE] + r[self.MPC] + r[self.LOG])
-        self.ms[k] = r * 1e3
+        self.ms[k] = [v * 1e3 for v in r]
         self.cpu_ms[k] = (time.thread_time() - self._cpu0) * 1e3
         self.n = k + 1
