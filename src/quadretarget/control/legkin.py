@@ -19,7 +19,9 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 @numba.njit(cache=True, fastmath=False)
-def _fk_jac(rot, trans, axis, foot, sign, zero, q, pos_out, jac_out):  # pragma: no cover
+def fk_jac_kernel(rot, trans, axis, foot, sign, zero, q, pos_out, jac_out):  # pragma: no cover
+    """:meth:`LegKinematics.fk_jac` into ``pos_out`` (4, 3), ``jac_out`` (4, 3, 3), from
+    the chain's numbers (``LegKinematics.args``) and ``q`` (12,)."""
     origins = np.empty((3, 3))
     axes_w = np.empty((3, 3))
     frames = np.empty((3, 3, 3))
@@ -48,10 +50,11 @@ class LegKinematics:
         self.foot = np.ascontiguousarray(np.stack([leg.foot for leg in robot.legs]), float)
         self.sign = np.ascontiguousarray(robot.joint_sign, float)
         self.zero = np.ascontiguousarray(robot.joint_zero, float)
+        # fk_jac_kernel's leading arguments
+        self.args = (self.rot, self.trans, self.axis, self.foot, self.sign, self.zero)
 
     def fk_jac(self, q12: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pos = np.empty((4, 3))
         jac = np.empty((4, 3, 3))
-        _fk_jac(self.rot, self.trans, self.axis, self.foot, self.sign, self.zero,
-                np.ascontiguousarray(q12, dtype=float), pos, jac)
+        fk_jac_kernel(*self.args, np.ascontiguousarray(q12, dtype=float), pos, jac)
         return pos, jac

@@ -39,10 +39,10 @@ from typing import TYPE_CHECKING, Protocol
 import numba
 import numpy as np
 
-from quadretarget.control.legkin import LegKinematics
+from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_curve
-from quadretarget.control.wholebody import WholeBody
+from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -246,6 +246,50 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
 
 
 @numba.njit(cache=True, fastmath=False)
+def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swinging, t0, t1,
+                pos, jac, swing, new):  # pragma: no cover
+    """A walking tick's first part: the feet ``pos`` (4, 3) and Jacobians ``jac`` (body
+    frame, :func:`~quadretarget.control.legkin.fk_jac_kernel` of the chain's numbers and
+    ``q``), then :func:`_swing_windows`; returns whether a swing began (``new``)."""
+    fk_jac_kernel(rot, trans, axis, foot, sign, zero, q, pos, jac)
+    _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new)
+    began = False
+    for leg in range(4):
+        began = began or new[leg]
+    return began
+
+
+@numba.njit(cache=True, fastmath=False)
+def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
+                 gravity_on, feedforward, t, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z,
+                 height, control_dt, target, des, R, base_pos, base_vel, w, qd, q, pos, jac,
+                 plan_forces, correction, corrected, foot_contact, force_scale, swing,
+                 swing_kp, swing_kd, stance_kd, swing_damping, stance_damping, mass, grav,
+                 no_mass, no_grav, friction, viscous, friction_velocity,
+                 tau):  # pragma: no cover
+    """A walking tick's second part: :func:`_swing_points` for the swinging legs, the legs'
+    gravity torques (``gravity_on``) and, with ``feedforward`` while a leg swings, their
+    mass blocks (:func:`~quadretarget.control.wholebody.leg_terms_kernel` of the whole
+    body's numbers, into ``grav`` and ``mass``; ``no_grav``, ``no_mass``: the zeros used
+    otherwise), then :func:`_track_kernel` into ``tau``; returns its vertical force."""
+    any_swing = False
+    for leg in range(4):
+        any_swing = any_swing or swing[leg]
+    if any_swing:
+        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
+                      control_dt, target, des)
+    ff = feedforward and any_swing
+    if gravity_on or ff:
+        leg_terms_kernel(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature,
+                         gvec, R, q, ff, grav, mass)
+    return _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correction,
+                         corrected, foot_contact, force_scale, swing, des, swing_kp, swing_kd,
+                         stance_kd, swing_damping, stance_damping, ff,
+                         mass if ff else no_mass, grav if gravity_on else no_grav, friction,
+                         viscous, friction_velocity, tau)
+
+
+@numba.njit(cache=True, fastmath=False)
 def _safe_torque(tau, limits, qd, damping, out):  # pragma: no cover
     """:func:`safe_torque` into ``out``."""
     for j in range(tau.shape[0]):
@@ -285,6 +329,8 @@ class LowLevelModel:
     touchdown_z: float  # m, world height of a swing curve's end
     n_average: int  # samples in the foothold moving average
     feedforward: bool  # swing acceleration feed-forward through the leg mass block
+    swing_height: float  # m, the swing curve's height
+    control_dt: float  # s
 
     def __init__(self, robot: Robot, settings: ControlSettings) -> None:
         put = super().__setattr__
@@ -309,6 +355,8 @@ class LowLevelModel:
         put("touchdown_z", float(robot.foot_radius) - settings.swing.touchdown_depth)
         put("n_average", max(1, round(settings.swing.foothold_window / settings.control_dt)))
         put("feedforward", settings.swing.feedforward)
+        put("swing_height", settings.swing.height)
+        put("control_dt", settings.control_dt)
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to set {name!r})")
@@ -340,50 +388,35 @@ class LowLevelModel:
     ) -> np.ndarray:
         """(12,) N m torque at reference time ``t`` s; ``stance`` (4,) bool scheduled stance.
 
-        Updates ``data`` (the swing in progress, the foothold average, the swing target):
-        the swing windows in :func:`_swing_windows`, the swing curves in
-        :func:`_swing_points` (a new swing's lift-off point here), the legs' gravity
-        torques and mass blocks in one whole-body kernel, the torque in
-        :func:`_track_kernel`.
+        Updates ``data`` (the swing in progress, the foothold average, the swing target) in
+        two kernels: :func:`_legs_begin` (the legs' kinematics and swing windows), then,
+        after a new swing's lift-off point is recorded here, :func:`_legs_torque` (swing
+        curves, the legs' gravity torques and mass blocks, the torque).
         """
         R, q = state.R, np.ascontiguousarray(state.q, dtype=float)
-        pos, jac = self.kin.fk_jac(q)  # (4,3) body frame, (4,3,3)
-        idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
-        swing = data.swing_now
-        des = data.swing_des
-        base_pos = state.base_pos
+        t = float(t)
+        pos, jac = data.pos, data.jac  # (4,3) body frame, (4,3,3): this tick's
         iv, iv_n = data.padded_intervals(plan.schedule)
-        new = data.new_swing
-        _swing_windows(float(t), np.asarray(stance, dtype=bool), iv, iv_n, data.swinging,
-                       data.t0, data.t1, swing, new)
-        any_swing = bool(swing.any())
-        if any_swing:
-            if new.any():
-                for leg in np.flatnonzero(new):  # the lift-off points, world
-                    data.p0[leg] = base_pos + R @ pos[leg]
-            _swing_points(float(t), swing, np.asarray(plan.footholds, dtype=float), data.p0,
-                          data.t0, data.t1, data.fh_buf, data.fh_n, self.touchdown_z,
-                          self.settings.swing.height, self.settings.control_dt,
-                          data.last_swing_target, des)
-        ff = self.feedforward and any_swing
-        mass = data.mass if ff else data.no_mass
-        if self.gravity:
-            grav = data.gravity
-            self.body.leg_terms(R, q, grav, mass if ff else None)
-        else:
-            grav = data.no_gravity
-            if ff:
-                mass = self.body.leg_mass(q)
+        if _legs_begin(*self.kin.args, q, t, np.asarray(stance, dtype=bool), iv, iv_n,
+                       data.swinging, data.t0, data.t1, pos, jac, data.swing_now,
+                       data.new_swing):
+            base_pos = state.base_pos
+            for leg in np.flatnonzero(data.new_swing):  # the lift-off points, world
+                data.p0[leg] = base_pos + R @ pos[leg]
+        idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         corr = data.force_correction
         tau = np.empty(12)
-        data.applied_fz = _track_kernel(
-            R, base_pos, state.base_vel, state.omega, state.qd, pos, jac,
-            np.asarray(plan.forces[idx], dtype=float),
+        data.applied_fz = _legs_torque(
+            *self.body.kernel_args, self.gravity, self.feedforward, t,
+            np.asarray(plan.footholds, dtype=float), data.p0, data.t0, data.t1, data.fh_buf,
+            data.fh_n, self.touchdown_z, self.swing_height, self.control_dt,
+            data.last_swing_target, data.swing_des, R, state.base_pos, state.base_vel,
+            state.omega, state.qd, q, pos, jac, np.asarray(plan.forces[idx], dtype=float),
             data.no_correction if corr is None else np.asarray(corr, dtype=float),
             corr is not None, np.asarray(state.foot_contact, dtype=bool), data.force_scale,
-            swing, des, self.swing_kp, self.swing_kd, self.stance_kd, self.swing_damping,
-            self.stance_damping, ff, mass, grav, self.friction, self.viscous,
-            self.friction_velocity, tau)
+            data.swing_now, self.swing_kp, self.swing_kd, self.stance_kd, self.swing_damping,
+            self.stance_damping, data.mass, data.gravity, data.no_mass, data.no_gravity,
+            self.friction, self.viscous, self.friction_velocity, tau)
         return tau
 
 
@@ -423,6 +456,8 @@ class LowLevelData:
         self.swing_des = np.zeros((4, 3, 3))
         self.mass = np.zeros((4, 3, 3))  # the legs' mass blocks, gravity torques (12,)
         self.gravity = np.zeros(12)
+        self.pos = np.zeros((4, 3))  # the feet, body frame, and their Jacobians
+        self.jac = np.zeros((4, 3, 3))
         self.no_mass = np.zeros((4, 3, 3))
         self.no_gravity = np.zeros(12)
         self.no_correction = np.zeros((4, 3))

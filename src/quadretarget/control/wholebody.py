@@ -63,20 +63,9 @@ def _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom):  # p
 
 
 @numba.njit(cache=True, fastmath=False)
-def _gravity(rot, trans, axis, sign, zero, lever, mass, g_body, q, out):  # pragma: no cover
-    """(12,) project-convention joint torques holding the legs' links against ``g_body``
-    (3,), gravity in the base frame."""
-    axes = np.empty((4, 3, 3))
-    com = np.empty((4, 3, 3))
-    frame = np.empty((4, 3, 3, 3))
-    dcom = np.empty((4, 3, 3, 3))
-    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
-    _gravity_of(dcom, sign, mass, g_body, out)
-
-
-@numba.njit(cache=True, fastmath=False)
 def _gravity_of(dcom, sign, mass, g_body, out):  # pragma: no cover
-    """:func:`_gravity` from :func:`_links`'s ``dcom``."""
+    """(12,) project-convention joint torques holding the legs' links against ``g_body``
+    (3,), gravity in the base frame, from :func:`_links`'s ``dcom``."""
     for leg in range(4):
         for j in range(3):
             g = 0.0
@@ -88,21 +77,10 @@ def _gravity_of(dcom, sign, mass, g_body, out):  # pragma: no cover
 
 
 @numba.njit(cache=True, fastmath=False)
-def _mass(rot, trans, axis, sign, zero, lever, mass, inertia, armature, q,
-          out):  # pragma: no cover
-    """(4, 3, 3) per leg its joints' block of the joint-space mass matrix, project
-    convention, rotor ``armature`` (12,) on the diagonal."""
-    axes = np.empty((4, 3, 3))
-    com = np.empty((4, 3, 3))
-    frame = np.empty((4, 3, 3, 3))
-    dcom = np.empty((4, 3, 3, 3))
-    _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom)
-    _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out)
-
-
-@numba.njit(cache=True, fastmath=False)
 def _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out):  # pragma: no cover
-    """:func:`_mass` from :func:`_links`'s ``axes``, ``frame`` and ``dcom``."""
+    """(4, 3, 3) per leg its joints' block of the joint-space mass matrix, project
+    convention, rotor ``armature`` (12,) on the diagonal, from :func:`_links`'s ``axes``,
+    ``frame`` and ``dcom``."""
     u = np.empty((3, 3))  # u[j] = F_b^T a_j, the axes in link b's frame
     Iu = np.empty((3, 3))
     for leg in range(4):
@@ -134,11 +112,12 @@ def _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out):  # pragma: 
 
 
 @numba.njit(cache=True, fastmath=False)
-def _leg_terms(rot, trans, axis, sign, zero, lever, mass, inertia, armature, gravity, R, q,
-               want_mass, grav_out, mass_out):  # pragma: no cover
-    """:func:`_gravity` (base orientation ``R`` (3,3) body->world, ``gravity`` (3,) world)
-    into ``grav_out`` and, if ``want_mass``, :func:`_mass` into ``mass_out``: the leg chains
-    turned once for both."""
+def leg_terms_kernel(rot, trans, axis, sign, zero, lever, mass, inertia, armature, gravity,
+                     R, q, want_mass, grav_out, mass_out):  # pragma: no cover
+    """The legs' gravity torques (:func:`_gravity_of`; base orientation ``R`` (3,3)
+    body->world, ``gravity`` (3,) world) into ``grav_out`` and, if ``want_mass``, their
+    mass blocks (:func:`_mass_of`) into ``mass_out``: the leg chains turned once for both
+    (the low level's tick; :meth:`WholeBody.leg_gravity`, :meth:`WholeBody.leg_mass`)."""
     axes = np.empty((4, 3, 3))
     com = np.empty((4, 3, 3))
     frame = np.empty((4, 3, 3, 3))
@@ -226,7 +205,11 @@ class WholeBody:
         self._base_lever = c(nums["base_lever"], float)
         self.gravity = c(nums["gravity"], float)  # world, m/s^2
         self._c = np.empty((2, 3))
-        self._no_mass = np.zeros((4, 3, 3))  # leg_terms' mass output when none is wanted
+        self._no_mass = np.zeros((4, 3, 3))  # the mass output when none is wanted
+        # leg_terms_kernel's leading arguments
+        self.kernel_args = (self._rot, self._trans, self._axis, self.sign, self._zero,
+                            self._lever, self._mass, self._inertia, self.armature,
+                            self.gravity)
 
     @functools.cached_property
     def _pin(self) -> Any:
@@ -266,10 +249,9 @@ class WholeBody:
     def leg_gravity(self, R: np.ndarray, q12: np.ndarray) -> np.ndarray:
         """(12,) N m joint torques holding the legs' links, project convention, base
         orientation ``R`` (3,3) body->world."""
-        g_body = np.asarray(R, dtype=float).T @ self.gravity
         out = np.empty(12)
-        _gravity(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
-                 self._mass, g_body, np.ascontiguousarray(q12, dtype=float), out)
+        leg_terms_kernel(*self.kernel_args, np.ascontiguousarray(R, dtype=float),
+                         np.ascontiguousarray(q12, dtype=float), False, out, self._no_mass)
         return out
 
     def leg_mass(self, q12: np.ndarray) -> np.ndarray:
@@ -277,20 +259,9 @@ class WholeBody:
         (rotor armature on the diagonal), project convention: the inertia a leg's own
         joint torques accelerate while the base is held still (swing feed-forward)."""
         out = np.empty((4, 3, 3))
-        _mass(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
-              self._mass, self._inertia, self.armature, np.ascontiguousarray(q12, dtype=float),
-              out)
+        leg_terms_kernel(*self.kernel_args, np.eye(3), np.ascontiguousarray(q12, dtype=float),
+                         True, np.empty(12), out)
         return out
-
-    def leg_terms(self, R: np.ndarray, q12: np.ndarray, gravity_out: np.ndarray,
-                  mass_out: np.ndarray | None = None) -> None:
-        """:meth:`leg_gravity` into ``gravity_out`` (12,) and, unless None,
-        :meth:`leg_mass` into ``mass_out`` (4, 3, 3), in one kernel (the low level's tick;
-        float64 contiguous arrays)."""
-        _leg_terms(self._rot, self._trans, self._axis, self.sign, self._zero, self._lever,
-                   self._mass, self._inertia, self.armature, self.gravity, R, q12,
-                   mass_out is not None, gravity_out,
-                   self._no_mass if mass_out is None else mass_out)
 
     def com(
         self, base_pos: np.ndarray, R: np.ndarray, base_vel: np.ndarray, omega: np.ndarray,
