@@ -130,17 +130,19 @@ class Runner:
             return float(self.latency) + self.extra_lag
         return (float(self.solve_ms[-1]) * 1e-3 if self.solve_ms else 0.0) + self.extra_lag
 
-    def _replan(self, t: float, state: SimState) -> str:
+    def _replan(self, t: float, state: SimState,
+                com_vel: tuple[np.ndarray, np.ndarray] | None = None) -> str:
         """Request a plan at ``t``; returns a fall reason if the initial solve failed.
 
         The plan starts at ``t + lag`` (:meth:`_expected_lag`), from the measured state
-        moved along the plan in use over the lag (:func:`predicted_state`)."""
+        moved along the plan in use over the lag (:func:`predicted_state`); ``com_vel``:
+        ``state``'s :func:`com_state` where the caller has it."""
         ts = t + self._expected_lag()
         if self.settings.velocity_integral.enabled:
             self.controller.set_velocity_bias(self.vbias)
         if self.settings.attitude_integral.enabled:
             self.controller.set_attitude_bias(self.abias)
-        x = controller_state(self.controller, self.low.body, state, ts, self.plan)
+        x = controller_state(self.controller, self.low.body, state, ts, self.plan, com_vel)
         if ts > t and self.plan is not None:
             x = predicted_state(x, self.plan, t, ts)
         w0 = _time.perf_counter()
@@ -198,9 +200,13 @@ class Runner:
         when that differs): (torque, fall reason); torque None if the run must stop."""
         t = i * self.dt
         timer = self.timer
+        c0 = _time.perf_counter() if timer is not None else 0.0
+        com, vel = com_state(self.low.body, state)
+        if timer is not None:
+            timer.add(TickTimer.STATE, _time.perf_counter() - c0)
         if i % self.settings.replan_ticks == 0 and self.pending is None:
             c0 = _time.perf_counter() if timer is not None else 0.0
-            reason = self._replan(t, state)
+            reason = self._replan(t, state, (com, vel))
             if timer is not None:
                 timer.add(TickTimer.MPC, _time.perf_counter() - c0)
             if reason:
@@ -211,10 +217,6 @@ class Runner:
         plan = self.plan
         assert plan is not None  # the initial solve at i = 0 set it or stopped the run
         stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
-        c0 = _time.perf_counter() if timer is not None else 0.0
-        com, vel = com_state(self.low.body, state)
-        if timer is not None:
-            timer.add(TickTimer.STATE, _time.perf_counter() - c0)
         if self.settings.plan_feedback:
             self.low.data.force_correction = plan_feedback(plan, t, state, com, vel)
         tau = self.low.track_torque(t, state, plan, stance)

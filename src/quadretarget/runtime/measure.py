@@ -34,14 +34,16 @@ def com_state(body: WholeBody, state: SimState) -> tuple[np.ndarray, np.ndarray]
     return body.com(state.base_pos, state.R, state.base_vel, state.omega, state.q, state.qd)
 
 
-def state_from_sim(body: WholeBody, state: SimState, stance: np.ndarray) -> np.ndarray:
+def state_from_sim(body: WholeBody, state: SimState, stance: np.ndarray,
+                   com_vel: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
     """(24,) HKD state from the simulator, by :func:`quadretarget.core.measure.measured_state`.
 
-    CoM and its velocity: the whole-body ones (:func:`com_state`); ``omega``: the base's.
-    Per leg the world foot position (the simulator's full FK) when ``stance`` (4,) says
-    stance, else the joint angles (shared/facts/hkd-mpc.md, "Model").
+    CoM and its velocity: the whole-body ones (:func:`com_state`, or ``com_vel`` where
+    the caller has them); ``omega``: the base's. Per leg the world foot position (the
+    simulator's full FK) when ``stance`` (4,) says stance, else the joint angles
+    (shared/facts/hkd-mpc.md, "Model").
     """
-    com, vel = com_state(body, state)
+    com, vel = com_state(body, state) if com_vel is None else com_vel
     return measured_state(body.robot, com, state.eul, state.omega, vel, state.q,
                           state.foot_pos, stance)
 
@@ -128,7 +130,7 @@ def predicted_state(x: np.ndarray, plan: Plan, t: float, ts: float) -> np.ndarra
 
 def controller_state(
     controller: Controller, body: WholeBody, state: SimState, t: float,
-    plan: Plan | None = None,
+    plan: Plan | None = None, com_vel: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """The controller's measured state at ``t``: stance flags as its node 0 expects them.
 
@@ -136,9 +138,10 @@ def controller_state(
     prediction for ``t`` instead of the measured ones: the low level swings the foot along
     its own curve, not the MPC's joint plan, so measured swing angles feed back a foot
     that the MPC then tries to bring down (by lowering the body) for its touchdown.
+    ``com_vel``: ``state``'s :func:`com_state` where the caller has it (else computed).
     """
     contact = np.asarray(controller.contact_at(t), dtype=bool)
-    x = state_from_sim(body, state, contact)
+    x = state_from_sim(body, state, contact, com_vel)
     if plan is not None:
         for leg in np.flatnonzero(~contact):
             q = planned_swing_joints(plan, t, int(leg))

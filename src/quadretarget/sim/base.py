@@ -261,7 +261,10 @@ class Simulator(abc.ABC):
         self._check_open()
         buf = np.empty(_STATE_LEN)
         foot_contact, body_contact = self._read_into(buf)
-        return SimState(
+        # the frozen dataclass's fields set as its __init__ would (object.__setattr__ per
+        # field costs ~2 us a tick), in one dict update
+        st = object.__new__(SimState)
+        st.__dict__.update(
             time=self.time,
             base_pos=buf[_POS],
             base_quat=buf[_QUAT],
@@ -276,6 +279,7 @@ class Simulator(abc.ABC):
             body_contact=body_contact,
             tau=self._tau.copy(),
         )
+        return st
 
     def _fill(self, buf: np.ndarray, pos: np.ndarray, quat: np.ndarray, vel: np.ndarray,
               omega: np.ndarray, q_urdf: np.ndarray, qd_urdf: np.ndarray,

@@ -28,6 +28,7 @@ origin (the project body frame) using the URDF's base inertial offset.
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 import os
 import shutil
@@ -314,9 +315,7 @@ class PybulletSimulator(Simulator):
         return foot_contact, body_contact
 
     def _invalid_state(self) -> str:
-        com, orn, v, w, q, qd = self._raw_state()
-        isfinite = math.isfinite
-        if not all(isfinite(x) for part in (com, orn, v, w, q, qd) for x in part):
+        if not all(map(math.isfinite, itertools.chain(*self._raw_state()))):
             return "NaN or inf in base or joint state"
         return ""
 
