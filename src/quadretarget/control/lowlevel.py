@@ -34,7 +34,7 @@ value carries from one call to the next).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numba
 import numpy as np
@@ -261,17 +261,19 @@ def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swin
 
 @numba.njit(cache=True, fastmath=False)
 def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
-                 gravity_on, feedforward, t, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z,
-                 height, control_dt, target, des, R, base_pos, base_vel, w, qd, q, pos, jac,
-                 plan_forces, correction, corrected, foot_contact, force_scale, swing,
-                 swing_kp, swing_kd, stance_kd, swing_damping, stance_damping, mass, grav,
-                 no_mass, no_grav, friction, viscous, friction_velocity,
-                 tau):  # pragma: no cover
+                 gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
+                 stance_kd, swing_damping, stance_damping, friction, viscous,
+                 friction_velocity,
+                 p0, t0, t1, fh_buf, fh_n, target, des, swing, mass, grav, no_mass, no_grav,
+                 t, footholds, R, base_pos, base_vel, w, qd, q, pos, jac, plan_forces,
+                 correction, corrected, foot_contact, force_scale, tau):  # pragma: no cover
     """A walking tick's second part: :func:`_swing_points` for the swinging legs, the legs'
     gravity torques (``gravity_on``) and, with ``feedforward`` while a leg swings, their
     mass blocks (:func:`~quadretarget.control.wholebody.leg_terms_kernel` of the whole
     body's numbers, into ``grav`` and ``mass``; ``no_grav``, ``no_mass``: the zeros used
-    otherwise), then :func:`_track_kernel` into ``tau``; returns its vertical force."""
+    otherwise), then :func:`_track_kernel` into ``tau``; returns its vertical force.
+    Arguments: the model's constants (``LowLevelModel.torque_args``), the run's state and
+    scratch (``LowLevelData.torque_args``), then this tick's."""
     any_swing = False
     for leg in range(4):
         any_swing = any_swing or swing[leg]
@@ -331,6 +333,7 @@ class LowLevelModel:
     feedforward: bool  # swing acceleration feed-forward through the leg mass block
     swing_height: float  # m, the swing curve's height
     control_dt: float  # s
+    torque_args: tuple[Any, ...]  # _legs_torque's leading arguments: the constants above
 
     def __init__(self, robot: Robot, settings: ControlSettings) -> None:
         put = super().__setattr__
@@ -357,6 +360,11 @@ class LowLevelModel:
         put("feedforward", settings.swing.feedforward)
         put("swing_height", settings.swing.height)
         put("control_dt", settings.control_dt)
+        put("torque_args", (
+            *self.body.kernel_args, self.gravity, self.feedforward, self.touchdown_z,
+            self.swing_height, self.control_dt, self.swing_kp, self.swing_kd, self.stance_kd,
+            self.swing_damping, self.stance_damping, self.friction, self.viscous,
+            self.friction_velocity))
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to set {name!r})")
@@ -406,17 +414,13 @@ class LowLevelModel:
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
         corr = data.force_correction
         tau = np.empty(12)
-        data.applied_fz = _legs_torque(
-            *self.body.kernel_args, self.gravity, self.feedforward, t,
-            np.asarray(plan.footholds, dtype=float), data.p0, data.t0, data.t1, data.fh_buf,
-            data.fh_n, self.touchdown_z, self.swing_height, self.control_dt,
-            data.last_swing_target, data.swing_des, R, state.base_pos, state.base_vel,
+        tick: tuple[Any, ...] = (
+            t, np.asarray(plan.footholds, dtype=float), R, state.base_pos, state.base_vel,
             state.omega, state.qd, q, pos, jac, np.asarray(plan.forces[idx], dtype=float),
             data.no_correction if corr is None else np.asarray(corr, dtype=float),
             corr is not None, np.asarray(state.foot_contact, dtype=bool), data.force_scale,
-            data.swing_now, self.swing_kp, self.swing_kd, self.stance_kd, self.swing_damping,
-            self.stance_damping, data.mass, data.gravity, data.no_mass, data.no_gravity,
-            self.friction, self.viscous, self.friction_velocity, tau)
+            tau)
+        data.applied_fz = _legs_torque(*(self.torque_args + data.torque_args + tick))
         return tau
 
 
@@ -461,6 +465,10 @@ class LowLevelData:
         self.no_mass = np.zeros((4, 3, 3))
         self.no_gravity = np.zeros(12)
         self.no_correction = np.zeros((4, 3))
+        # _legs_torque's arguments after the model's: these arrays, changed in place
+        self.torque_args: tuple[Any, ...] = (self.p0, self.t0, self.t1, self.fh_buf, self.fh_n,
+                            self.last_swing_target, self.swing_des, self.swing_now, self.mass,
+                            self.gravity, self.no_mass, self.no_gravity)
 
     def padded_intervals(self, schedule: ContactSchedule) -> tuple[np.ndarray, np.ndarray]:
         """``schedule``'s swing windows for the kernels: (4, K, 2) [lift-off, touchdown] s,
