@@ -50,6 +50,21 @@ def test_streamed_chunks_hold_what_memory_holds(tmp_path, n_added):
     assert list(tmp_path.iterdir()) == []  # the spill files have no names
 
 
+@pytest.mark.parametrize("chunk", [None, 6])
+def test_add_row_is_add_by_position(tmp_path, chunk):
+    """The closed loop's positional add_row (TICK_FIELDS' order) records what add does."""
+    rows = _rows(23, seed=3)
+    want = _fill(LogWriter(30, chunk=chunk, spill_dir=str(tmp_path)), rows)
+    writer = LogWriter(30, chunk=chunk, spill_dir=str(tmp_path))
+    for row in rows:
+        writer.add_row(*(row[k] for k in TICK_FIELDS))
+    got = writer.arrays()
+    for k, w in want.items():
+        np.testing.assert_array_equal(got[k], w)
+    with pytest.raises(ValueError):  # one value per field, no fewer
+        LogWriter(3).add_row(0.0)
+
+
 def test_chunk_must_be_positive():
     with pytest.raises(ValueError):
         LogWriter(10, chunk=0)

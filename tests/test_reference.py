@@ -27,6 +27,17 @@ def test_schedule_from_samples_round_trip():
     np.testing.assert_array_equal(s.contact_at(t), c)
 
 
+def test_schedule_one_time_is_the_array_lookup():
+    """contact_at of one float (bisect, the closed loop's) is the searchsorted row of the
+    same time: at, between and beyond the phase ends, before the start, and NaN."""
+    contact = np.array([[1, 0, 0, 1], [1, 1, 1, 1], [0, 1, 1, 0], [1, 1, 1, 1]], bool)
+    s = ContactSchedule(contact, np.array([0.0, 0.1, 0.35, 0.6]), np.array([0.1, 0.35, 0.6, 1.0]))
+    times = [-1.0, 0.0, 0.05, 0.1, 0.1 - 1e-15, 0.35, 0.5999, 0.6, 1.0, 2.0, float("nan")]
+    times += np.random.default_rng(2).uniform(-0.2, 1.2, 200).tolist()
+    for t in times:
+        np.testing.assert_array_equal(s.contact_at(t), s.contact_at(np.array([t]))[0])
+
+
 def test_schedule_rejects_no_stance_and_gaps():
     with pytest.raises(QuadretargetError, match="no stance"):
         ContactSchedule(np.zeros((2, 4), bool), np.array([0, 1.0]), np.array([1.0, 2.0]))
