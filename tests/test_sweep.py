@@ -65,6 +65,18 @@ def test_product_list_and_expansion(tmp_path) -> None:
     assert len(stress.cases) >= 50 and {c.state for c in stress.cases} == {"estimated"}
 
 
+def test_ray_gets_the_costliest_cases_first(tmp_path) -> None:
+    from quadretarget.eval.sweep import costliest_first
+
+    s = parse_spec({**TINY, "axes": {"perturbation": [
+        "none", {"terrain_rms": 0.01, "terrain_seed": [0, 1]}, {"friction": 0.5}]}},
+        "t", tmp_path)
+    longer = parse_spec({**TINY, "duration": 1.0}, "t", tmp_path).cases[0]
+    order = costliest_first([*s.cases, longer])
+    assert order[0] == longer and [c.perturbation.name for c in order[1:]] == [
+        "terrain_rms=0.01", "terrain_rms=0.01 terrain_seed=1", "none", "friction=0.5"]
+
+
 @pytest.mark.slow
 def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
     import pandas as pd
@@ -93,17 +105,57 @@ def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
     assert (out / "survival.png").stat().st_size > 0 and (out / "rms.png").stat().st_size > 0
 
 
+# what depends on the machine's speed; every other column is the same on any worker count
+TIMED = ("wall_s", "realtime_factor", "solve_ms.median", "solve_ms.p90", "solve_ms.max")
+
+
 @pytest.mark.slow
 def test_ray_sweep_of_four_cases_with_one_failing(tmp_path, capsys) -> None:
-    out = tmp_path / "ray"
-    rc = main(["sweep", str(_spec(tmp_path, TINY)), "--workers", "2", "--out", str(out)])
-    assert rc == 0, capsys.readouterr().err
     import pandas as pd
 
-    df = pd.read_parquet(out / RESULTS)
-    assert len(df) == 4 and (df["error"] != "").sum() == 1
-    assert (~df.loc[df["error"] == "", "fell"].astype(bool)).all()
-    assert "4 cases: 3 survived, 0 fell, 1 raised" in capsys.readouterr().out
+    frames = []
+    for workers in ("2", "1"):
+        out = tmp_path / f"ray{workers}"
+        rc = main(["sweep", str(_spec(tmp_path, TINY)), "--workers", workers, "--out", str(out)])
+        assert rc == 0, capsys.readouterr().err
+        df = pd.read_parquet(out / RESULTS)
+        assert len(df) == 4 and (df["error"] != "").sum() == 1
+        assert (~df.loc[df["error"] == "", "fell"].astype(bool)).all()
+        assert "4 cases: 3 survived, 0 fell, 1 raised" in capsys.readouterr().out
+        frames.append(df.set_index("case_id").sort_index().drop(columns=list(TIMED)))
+    # fixed lag and seeds: one worker or two, the same results
+    pd.testing.assert_frame_equal(frames[0], frames[1], check_exact=True)
+
+
+@pytest.mark.slow
+def test_local_ray_workers_import_this_copy_at_this_priority(monkeypatch) -> None:
+    """A local instance's workers import the driver's quadretarget and run at its
+    niceness (Ray's default is 15 levels lower); the environment is restored after."""
+    import os
+
+    import ray
+
+    import quadretarget
+    from quadretarget.eval.sweep import _init_ray
+
+    monkeypatch.delenv("RAY_worker_niceness", raising=False)
+    before = os.environ.get("PYTHONPATH")
+
+    def probe() -> tuple[int, str]:
+        import os
+
+        import quadretarget
+
+        return os.nice(0), str(Path(quadretarget.__file__).resolve())
+
+    _init_ray(1, None)
+    try:
+        nice, path = ray.get(ray.remote(num_cpus=1)(probe).remote())
+    finally:
+        ray.shutdown()
+    assert nice == os.nice(0)
+    assert path == str(Path(quadretarget.__file__).resolve())
+    assert os.environ.get("PYTHONPATH") == before and "RAY_worker_niceness" not in os.environ
 
 
 def test_an_interrupted_sweep_leaves_complete_results(tmp_path, monkeypatch) -> None:

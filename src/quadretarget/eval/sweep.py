@@ -139,42 +139,87 @@ def run_local(cases: Iterable[Case], on_row: Callable[[dict[str, Any]], None]) -
         on_row(run_case(c))
 
 
-def run_ray(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
-            workers: int | None = None, address: str | None = None) -> None:
-    """Run every case as one Ray task (1 CPU each), at most ``workers`` at a time;
-    ``on_row`` gets each row as its task finishes. Ctrl-C cancels the tasks in flight."""
+def _package_path() -> str:
+    """The folder quadretarget is imported from, first on the ``PYTHONPATH`` that a local
+    Ray instance's workers inherit (so they import this copy, e.g. ``PYTHONPATH=src`` or
+    pytest's ``src``, as the driver does)."""
+    import quadretarget
+
+    here = str(Path(quadretarget.__file__).resolve().parents[1])
+    rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != here]
+    return os.pathsep.join([here, *rest])
+
+
+def _init_ray(workers: int | None, address: str | None) -> None:
+    """Join ``address`` or start a local instance of ``workers`` CPUs.
+
+    The local instance's processes inherit this process's environment, with two changes
+    while it starts: ``PYTHONPATH`` begins with quadretarget's folder (a runtime
+    environment would do the same, but a job with one waits for workers started for it,
+    0.4-1.1 s here, instead of taking the ones Ray starts with the instance), and
+    ``RAY_worker_niceness`` is 0 unless the user set it: Ray runs its workers 15 nice
+    levels below the raylet by default, so behind any other busy process on the machine
+    a case got a few per cent of a core; they run at this command's priority instead."""
     import ray
 
-    started = False
-    if not ray.is_initialized():
-        kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
-                              "configure_logging": False}
-        if address:
-            kw["address"] = address
-        else:  # a new local instance, even where `ray start` left a cluster to join
-            kw["address"] = "local"
-            kw["num_cpus"] = workers or os.cpu_count() or 1
-            # workers import quadretarget as this process does (e.g. PYTHONPATH=src)
-            kw["runtime_env"] = {"env_vars": {"PYTHONPATH": os.pathsep.join(
-                p for p in sys.path if p and Path(p).is_dir())}}
-        try:
-            ray.init(**kw)
-        except Exception as exc:
-            raise QuadretargetError(f"cannot start or join Ray ({address or 'local'}):"
-                                    f" {str(exc).splitlines()[0] if str(exc) else exc}") from None
-        started = True
+    kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
+                          "configure_logging": False}
+    env: dict[str, str] = {}
+    if address:
+        kw["address"] = address
+    else:  # a new local instance, even where `ray start` left a cluster to join
+        kw["address"] = "local"
+        kw["num_cpus"] = workers or os.cpu_count() or 1
+        env = {"PYTHONPATH": _package_path(),
+               "RAY_worker_niceness": os.environ.get("RAY_worker_niceness", "0")}
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    try:
+        ray.init(**kw)
+    except Exception as exc:
+        raise QuadretargetError(f"cannot start or join Ray ({address or 'local'}):"
+                                f" {str(exc).splitlines()[0] if str(exc) else exc}") from None
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+def costliest_first(cases: Iterable[Case]) -> list[Case]:
+    """The cases in the order Ray gets them: the costliest first, so that the last ones
+    (while the other workers run out of cases) are short. A case's cost is its duration,
+    then whether it has a height field (compiled for every case, and its contacts: about
+    25 % more CPU time than a flat-ground case here); the spec's order otherwise."""
+    return sorted(cases, key=lambda c: (-c.duration,
+                                        -int(c.perturbation.perturbations.terrain_rms > 0)))
+
+
+def _ray_tasks(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
+               workers: int | None) -> None:
+    """The cases as Ray tasks on the instance this process is connected to, at most
+    ``workers`` (default: its CPUs) at a time, costliest first; a finished task's worker
+    gets the next case before ``on_row`` has its row. Ctrl-C (any exception) cancels the tasks in flight."""
+    import ray
+
     limit = workers or max(int(ray.cluster_resources().get("CPU", 1)), 1)
     task = ray.remote(num_cpus=1, max_retries=0)(run_case)
-    todo = list(cases)
+    todo = costliest_first(cases)
     pending: dict[Any, Case] = {}
+
+    def fill() -> None:
+        while todo and len(pending) < limit:
+            c = todo.pop(0)
+            pending[task.remote(c)] = c
+
     try:
-        while todo or pending:
-            while todo and len(pending) < limit:
-                c = todo.pop(0)
-                pending[task.remote(c)] = c
+        fill()
+        while pending:
             done, _ = ray.wait(list(pending), num_returns=1)
-            for ref in done:
-                c = pending.pop(ref)
+            finished = [(ref, pending.pop(ref)) for ref in done]
+            fill()
+            for ref, c in finished:
                 try:
                     row = ray.get(ref)
                 except Exception as exc:  # the worker died: still one row
@@ -184,8 +229,36 @@ def run_ray(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
     finally:
         for ref in pending:
             ray.cancel(ref, force=True)
+
+
+def run_ray(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
+            workers: int | None = None, address: str | None = None,
+            then: Callable[[], None] | None = None) -> None:
+    """Run every case as one Ray task (1 CPU each), at most ``workers`` at a time, on a
+    local instance or the cluster at ``address`` (:func:`_init_ray`; unless this process
+    is connected already); ``on_row`` gets each row as its task finishes. ``then`` runs at
+    the end (also after Ctrl-C), while the instance this started shuts down: that is 1-1.5
+    s of waiting for its processes, which the summary and figures need not wait for."""
+    import threading
+
+    import ray
+
+    started = not ray.is_initialized()
+    if started:
+        _init_ray(workers, address)
+    shutdown = None
+    try:
+        _ray_tasks(cases, on_row, workers)
+    finally:
         if started:
-            ray.shutdown()
+            shutdown = threading.Thread(target=ray.shutdown, name="ray-shutdown")
+            shutdown.start()
+        try:
+            if then is not None:
+                then()
+        finally:
+            if shutdown is not None:
+                shutdown.join()
 
 
 # --------------------------------------------------------------------------- results
@@ -269,14 +342,11 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None,
         results.add(row)
         bar.update(1)
 
-    try:
-        if results.rows and not todo:
-            results.write()
-        if executor == "local":
-            run_local(todo, on_row)
-        elif todo:
-            run_ray(todo, on_row, workers=workers, address=address)
-    finally:
+    finished = False
+
+    def finish() -> None:  # once, after the last row (on Ray: while the instance stops)
+        nonlocal finished
+        finished = True
         bar.close()
         if results.rows:
             results.write()
@@ -284,6 +354,17 @@ def run_sweep(spec: SweepSpec, out: str | Path, workers: int | None = None,
             df = results.frame()
             df = df.iloc[sorted(range(len(df)), key=lambda i: order[df["case_id"].iloc[i]])]
             write_summary(df.reset_index(drop=True), spec, out)
+
+    try:
+        if results.rows and not todo:
+            results.write()
+        if executor == "local":
+            run_local(todo, on_row)
+        elif todo:
+            run_ray(todo, on_row, workers=workers, address=address, then=finish)
+    finally:
+        if not finished:
+            finish()
     return results.frame()
 
 
