@@ -91,7 +91,9 @@ def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
     assert "payload" in bad["error"] and pd.isna(bad["fell"])
     good = df[df["perturbation"] == "none"].iloc[0]
     assert good["error"] == "" and not good["fell"] and good["survived_s"] == pytest.approx(0.6)
-    assert {"rms.vx", "solve_ms.median", "realtime_factor", "cot", "wall_s"} <= set(df.columns)
+    assert {"rms.vx", "solve_ms.median", "realtime_factor", "cot", "wall_s", "cpu_s"} <= set(
+        df.columns)
+    assert 0 < good["cpu_s"] and "CPU time" in (out / SUMMARY).read_text()
     with pytest.raises(QuadretargetError, match="--resume"):
         run_sweep(spec, out, executor="local", progress=False)
     before = pd.read_parquet(out / RESULTS)
@@ -106,7 +108,8 @@ def test_local_sweep_records_a_failing_case_and_resumes(tmp_path) -> None:
 
 
 # what depends on the machine's speed; every other column is the same on any worker count
-TIMED = ("wall_s", "realtime_factor", "solve_ms.median", "solve_ms.p90", "solve_ms.max")
+TIMED = ("wall_s", "cpu_s", "realtime_factor", "solve_ms.median", "solve_ms.p90",
+         "solve_ms.max")
 
 
 @pytest.mark.slow

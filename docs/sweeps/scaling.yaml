@@ -1,7 +1,7 @@
 # Worker scaling (issue 13): 16 cases of the built-in `stress` campaign on the built-in
 # trot (Mini Cheetah, MuJoCo, 8 s each, fixed 3 ms lag, estimator on, seeds fixed), run
 # with one and with two workers back to back; the results are identical but for the
-# timing columns (wall_s, realtime_factor, solve_ms.*):
+# timing columns (wall_s, cpu_s, realtime_factor, solve_ms.*):
 #   quadretarget sweep docs/sweeps/scaling.yaml --workers 1 --out /tmp/scaling-w1
 #   quadretarget sweep docs/sweeps/scaling.yaml --workers 2 --out /tmp/scaling-w2
 # (time each one; the command prints its own wall time too, start-up of Python aside),

@@ -12,7 +12,9 @@ Writes into ``DIR`` (default ``sweep-<spec name>``):
 - ``results.parquet``: one row per case: the axes (reference, target, sim, preset, state,
   seed, perturbation and its group, case_id, perturbation_spec), fell, fall_reason,
   survived_s, duration_s, rms.* , solve_ms.median/p90/max, realtime_factor, cot (when the
-  metrics have it), wall_s and error (empty unless the case raised). It is rewritten
+  metrics have it), wall_s and cpu_s (the case's wall and CPU time in its worker: on a
+  busy machine the gap between them is time the case waited for a core) and error
+  (empty unless the case raised). It is rewritten
   (under a temporary name, then renamed) after every finished case, so an interrupted
   sweep (Ctrl-C) leaves the finished cases in a complete file; ``--resume`` skips the
   cases already in it (by ``case_id``).
@@ -101,7 +103,7 @@ def run_case(case: Case) -> dict[str, Any]:
     """One case's results row; an exception is recorded in ``error``, never raised."""
     import dataclasses
 
-    w0 = time.perf_counter()
+    w0, c0 = time.perf_counter(), time.process_time()
     row = case.axes()
     try:
         from quadretarget.control.settings import load_control_settings
@@ -127,6 +129,7 @@ def run_case(case: Case) -> dict[str, Any]:
         msg = str(exc).splitlines()[0] if str(exc) else ""
         row["error"] = f"{type(exc).__name__}: {msg}"
     row["wall_s"] = time.perf_counter() - w0
+    row["cpu_s"] = time.process_time() - c0
     return row
 
 
@@ -224,7 +227,7 @@ def _ray_tasks(cases: list[Case], on_row: Callable[[dict[str, Any]], None],
                     row = ray.get(ref)
                 except Exception as exc:  # the worker died: still one row
                     row = {**c.axes(), "error": f"{type(exc).__name__}: ray task failed",
-                           "wall_s": math.nan}
+                           "wall_s": math.nan, "cpu_s": math.nan}
                 on_row(row)
     finally:
         for ref in pending:
@@ -435,11 +438,13 @@ def write_summary(df: pd.DataFrame, spec: SweepSpec, out: Path) -> None:
     n, n_err = len(df), int((df["error"] != "").sum())
     ok = df[df["error"] == ""]
     lat = "measured" if spec.latency is None else f"{1e3 * spec.latency:g} ms"
+    cpu = float(df["cpu_s"].median()) if "cpu_s" in df else math.nan  # older results: none
     parts = [f"# Sweep: {spec.name}", "",
              f"{n} of {len(spec.cases)} cases finished ({n_err} raised), {spec.duration:g} s"
              f" each, latency {lat}; {len(ok) - int(ok['fell'].astype(bool).sum()) if len(ok) else 0}"
              f" of {len(ok)} survived. Wall time per case: median"
-             f" {df['wall_s'].median():.1f} s.", ""]
+             f" {df['wall_s'].median():.1f} s"
+             + ("" if math.isnan(cpu) else f" (CPU time {cpu:.1f} s)") + ".", ""]
     if len(ok):
         for axis in ("reference", "target", "sim", "preset", "state", "seed", "group"):
             if ok[axis].nunique() > 1 or axis == "group":
