@@ -130,6 +130,23 @@ def test_ray_sweep_of_four_cases_with_one_failing(tmp_path, capsys) -> None:
     pd.testing.assert_frame_equal(frames[0], frames[1], check_exact=True)
 
 
+def test_workers_pythonpath(monkeypatch, tmp_path) -> None:
+    """This copy's folder first, the user's PYTHONPATH after; an installed copy (in
+    site-packages) adds nothing."""
+    import os
+    import sysconfig
+
+    import quadretarget
+    from quadretarget.eval.sweep import _package_path
+
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path))
+    src = str(Path(quadretarget.__file__).resolve().parents[1])
+    assert _package_path() == os.pathsep.join([src, str(tmp_path)])
+    installed = Path(sysconfig.get_paths()["purelib"]) / "quadretarget" / "__init__.py"
+    monkeypatch.setattr(quadretarget, "__file__", str(installed))
+    assert _package_path() == str(tmp_path)
+
+
 @pytest.mark.slow
 def test_local_ray_workers_import_this_copy_at_this_priority(monkeypatch) -> None:
     """A local instance's workers import the driver's quadretarget and run at its

@@ -143,14 +143,21 @@ def run_local(cases: Iterable[Case], on_row: Callable[[dict[str, Any]], None]) -
 
 
 def _package_path() -> str:
-    """The folder quadretarget is imported from, first on the ``PYTHONPATH`` that a local
-    Ray instance's workers inherit (so they import this copy, e.g. ``PYTHONPATH=src`` or
-    pytest's ``src``, as the driver does)."""
+    """The ``PYTHONPATH`` a local Ray instance's workers inherit: the folder quadretarget
+    is imported from first (so they import this copy, e.g. ``PYTHONPATH=src`` or pytest's
+    ``src``, as the driver does), unless it is a site-packages folder every interpreter
+    has already; then the user's own ``PYTHONPATH``."""
+    import site
+    import sysconfig
+
     import quadretarget
 
     here = str(Path(quadretarget.__file__).resolve().parents[1])
+    paths = sysconfig.get_paths()
+    sites = {str(Path(p).resolve()) for p in (*site.getsitepackages(), paths["purelib"],
+                                              paths["platlib"])}
     rest = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p and p != here]
-    return os.pathsep.join([here, *rest])
+    return os.pathsep.join(rest if here in sites else [here, *rest])
 
 
 def _init_ray(workers: int | None, address: str | None) -> None:
