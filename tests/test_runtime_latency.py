@@ -105,6 +105,22 @@ def test_plan_feedback_holds_a_trot_under_40_ms_of_lag():
     assert np.sqrt(np.mean((log.eul[:, 2] - log.ref_state[:, 2]) ** 2)) < 0.08
 
 
+def _integral_on_off(ref, switch: str, error) -> list[float]:
+    """|mean error| over the last of 4 s (true state, 3 ms lag) with the control preset's
+    integral ``switch`` on, then off; ``error(log, last)`` the per-tick error."""
+    robot = get_robot("mini_cheetah")
+    on = dataclasses.replace(load_control_settings(), state="true")
+    assert getattr(on, switch).enabled
+    off = dataclasses.replace(on, **{switch: dataclasses.replace(getattr(on, switch),
+                                                                 enabled=False)})
+    errs = []
+    for settings in (on, off):
+        log = run(robot, ref, settings, duration=4.0, latency=0.003)
+        assert not log.fell
+        errs.append(abs(float(np.mean(error(log, log.time > 3.0)))))
+    return errs
+
+
 @pytest.mark.slow
 def test_velocity_integral_takes_out_a_steady_speed_deficit():
     """A trot asked for more speed than the loop gives: with the integral on, the MPC is
@@ -113,38 +129,21 @@ def test_velocity_integral_takes_out_a_steady_speed_deficit():
     controller reads, and the state estimator's forward velocity has a bias of its own (+0.009
     m/s mean on the 0.5 m/s demo trot, from its rolling-foot term), which the integral then
     takes out of the true speed (with the estimator here: 0.014 m/s on, 0.009 off)."""
-    robot = get_robot("mini_cheetah")
-    ref = make_gait(robot, "trot", speed=1.5, duration=5.0)
-    on = dataclasses.replace(load_control_settings(), state="true")
-    assert on.velocity_integral.enabled
-    off = dataclasses.replace(on, velocity_integral=dataclasses.replace(
-        on.velocity_integral, enabled=False))
-    errs = []
-    for settings in (on, off):
-        log = run(robot, ref, settings, duration=4.0, latency=0.003)
-        assert not log.fell
-        last = log.time > 3.0
-        errs.append(abs(float(np.mean(log.ref_state[last, S.VEL.start] - log.com_vel[last, 0]))))
-    assert errs[0] < errs[1]
+    ref = make_gait(get_robot("mini_cheetah"), "trot", speed=1.5, duration=5.0)
+    on, off = _integral_on_off(
+        ref, "velocity_integral",
+        lambda log, last: log.ref_state[last, S.VEL.start] - log.com_vel[last, 0])
+    assert on < off
 
 
 @pytest.mark.slow
 def test_attitude_integral_takes_out_a_steady_pitch_offset():
     """A trot whose reference leans 0.06 rad nose-down (a learned motion's own pitch): the
     single rigid body stays short of it by a steady offset; with the integral on the mean
-    pitch error over the last second is smaller than with it off."""
-    robot = get_robot("mini_cheetah")
-    base = make_gait(robot, "trot", speed=0.5, duration=5.0)
+    pitch error over the last second is less than half that with it off."""
+    base = make_gait(get_robot("mini_cheetah"), "trot", speed=0.5, duration=5.0)
     ref = dataclasses.replace(base, eul=base.eul + np.array([0.0, 0.06, 0.0]))
-    on = dataclasses.replace(load_control_settings(), state="true")
-    assert on.attitude_integral.enabled
-    off = dataclasses.replace(on, attitude_integral=dataclasses.replace(
-        on.attitude_integral, enabled=False))
-    errs = []
-    for settings in (on, off):
-        log = run(robot, ref, settings, duration=4.0, latency=0.003)
-        assert not log.fell
-        last = log.time > 3.0
-        errs.append(abs(float(np.mean(log.ref_state[last, S.EUL_0 + S.PITCH]
-                                      - log.eul[last, S.PITCH]))))
-    assert errs[0] < 0.5 * errs[1]
+    on, off = _integral_on_off(
+        ref, "attitude_integral",
+        lambda log, last: log.ref_state[last, S.EUL_0 + S.PITCH] - log.eul[last, S.PITCH])
+    assert on < 0.5 * off
