@@ -43,6 +43,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.eval.sweep_spec import Case, SweepSpec
 
 RESULTS = "results.parquet"
+LOCAL_OBJECT_STORE = 100 * 1024 * 1024  # bytes, a local instance's object store (Ray's minimum: 75 MiB)
 SUMMARY = "summary.md"
 
 
@@ -169,7 +170,10 @@ def _init_ray(workers: int | None, address: str | None) -> None:
     0.4-1.1 s here, instead of taking the ones Ray starts with the instance), and
     ``RAY_worker_niceness`` is 0 unless the user set it: Ray runs its workers 15 nice
     levels below the raylet by default, so behind any other busy process on the machine
-    a case got a few per cent of a core; they run at this command's priority instead."""
+    a case got a few per cent of a core; they run at this command's priority instead. Its
+    object store is :data:`LOCAL_OBJECT_STORE` (only cases and rows travel through it):
+    Ray's default, 30 % of the memory, took a second longer to set up (ray.init 3.0 ->
+    2.0 s here)."""
     import ray
 
     kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
@@ -180,6 +184,7 @@ def _init_ray(workers: int | None, address: str | None) -> None:
     else:  # a new local instance, even where `ray start` left a cluster to join
         kw["address"] = "local"
         kw["num_cpus"] = workers or os.cpu_count() or 1
+        kw["object_store_memory"] = LOCAL_OBJECT_STORE
         env = {"PYTHONPATH": _package_path(),
                "RAY_worker_niceness": os.environ.get("RAY_worker_niceness", "0")}
     saved = {k: os.environ.get(k) for k in env}
