@@ -17,10 +17,20 @@ import tempfile
 from collections.abc import Callable, Mapping
 from pathlib import Path
 
+import numpy as np
+
 from quadretarget.errors import QuadretargetError
 from quadretarget.fileio import user_cache_dir
 
 CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-fno-math-errno")
+
+
+def address(a: np.ndarray, what: str) -> int | None:
+    """Data address of the C-contiguous array ``a`` for compiled code (None, a NULL
+    pointer, for an empty one); ValueError naming ``what`` if it is not contiguous."""
+    if not a.flags.c_contiguous:
+        raise ValueError(f"{what} must be C-contiguous")
+    return a.ctypes.data if a.size else None
 
 
 def cpu_tag() -> str:

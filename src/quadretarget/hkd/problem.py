@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import ctypes
 import dataclasses
+import functools
 from pathlib import Path
 from typing import ClassVar
 
@@ -35,6 +36,7 @@ from numba import njit
 
 from quadretarget.core.state import EUL_0, FORCES, PITCH, ROLL, VEL
 from quadretarget.hkd import layout as L
+from quadretarget.native import address
 from quadretarget.solver.problem import Derivatives, Gains, Sparsity, Trajectory
 
 _dp = ctypes.c_void_p
@@ -139,13 +141,6 @@ class HKDLibrary:
         return Sparsity(L.NX, L.NU, *blocks)
 
 
-def _address(a: np.ndarray) -> int:
-    """Data address of a C-contiguous float64/int8 array for the C code."""
-    if not a.flags.c_contiguous:
-        raise ValueError("HKD buffers must be C-contiguous")
-    return a.ctypes.data
-
-
 @dataclasses.dataclass(frozen=True)
 class HKDModel:
     """The immutable HKD horizon: compiled ``library``, ``N`` nodes, outer-loop ``rules``."""
@@ -218,7 +213,7 @@ class HKDData:
         d.jump = self.jump  # the reset nodes are this horizon's
         d.sparsity = model.library.sparsity
         self.derivs = d
-        a = _address
+        a = functools.partial(address, what="HKD buffers")
         # the C functions' own-buffer arguments: roll-out par, rpar, jump | gmin, h, hN
         # (the solver's trajectories go between); derivatives everything after the
         # trajectory

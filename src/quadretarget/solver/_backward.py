@@ -18,7 +18,7 @@ from importlib import resources
 
 import numpy as np
 
-from quadretarget.native import compiled_library
+from quadretarget.native import address, compiled_library
 from quadretarget.solver.problem import Derivatives, Gains, Sparsity
 
 _SOURCE = "backward.c"
@@ -75,7 +75,7 @@ class BoundBackward:
         self._dv = np.zeros(2)
         # everything the call reads or writes stays referenced by this object
         self._keep = (d, gains, arow, acs, sp)
-        a = _address
+        a = functools.partial(address, what="backward-pass buffers")
         self._head = (n, a(d.A), a(d.B), a(d.lx), a(d.lu), a(d.lxx), a(d.luu), a(d.lux),
                       a(d.lxN), a(d.lxxN), a(d.jump), a(d.P), a(d.phix), a(d.phixx),
                       a(arow), a(acs), sp.B.size, a(sp.B), sp.luu.size, a(sp.luu),
@@ -85,9 +85,3 @@ class BoundBackward:
     def __call__(self, mu: float) -> tuple[bool, float, float]:
         ok = self._fn(*self._head, float(mu), *self._tail)
         return bool(ok), float(self._dv[0]), float(self._dv[1])
-
-
-def _address(a: np.ndarray) -> int | None:
-    if not a.flags.c_contiguous:
-        raise ValueError("backward-pass buffers must be C-contiguous")
-    return a.ctypes.data if a.size else None
