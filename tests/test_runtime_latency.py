@@ -63,6 +63,14 @@ def test_compensated_plans_start_when_they_are_applied():
     assert not log.fell
     assert seen[0][1] == seen[0][0]  # the initial solve, during the stand-up: no lag
     assert all(t0 == pytest.approx(t + 0.02) for t, t0 in seen[1:])
+    # a lag between ticks: the plan starts at the tick that takes it up, not mid-tick
+    for latency in (0.003, None):  # fixed, and each solve's measured wall time
+        seen.clear()
+        run(robot, ref, settings, duration=0.5, latency=latency, observers=[Record()])
+        ticks = [(t0 - t) / settings.control_dt for t, t0 in seen[1:]]
+        assert all(k == pytest.approx(round(k)) and round(k) >= 1 for k in ticks), ticks
+        if latency is not None:
+            assert all(round(k) == 2 for k in ticks)
     off = dataclasses.replace(settings, latency_compensation=False)
     seen.clear()
     run(robot, ref, off, duration=0.5, latency=0.02, observers=[Record()])
