@@ -25,9 +25,16 @@ weights:
   eul: [10.0, 20.0, 20.0]  # yaw pitch roll
   pos: [0.0, 0.0, 20.0]   # CoM forward, left, up (the reference's heading frame)
   omega: [0.5, 0.1, 0.5]  # body angular velocity
-  vel: [10.0, 1.0, 10.0]   # CoM velocity forward, left, up (heading frame; was world x y z:
-                           # a turning reference lost its forward weight, left turn RMS vy
-                           # 0.135 -> 0.12 at 3 ms)
+  # CoM velocity forward, left, up (heading frame; was world x y z: a turning reference
+  # lost its forward weight, left turn RMS vy 0.135 -> 0.12 at 3 ms). Left 20 (was 1): with
+  # a weak lateral weight the velocity integral (control preset) drove a 0.35 Hz lateral
+  # sway the reference does not have (A1 left turn: 30 % of its vy error; a faster
+  # integral, 0.3 s, made it 0.144). Whole references, 3 ms lag, RMS vy left 1 -> 20: A1
+  # left turn 0.096 -> 0.085, the same onto the A1 itself 0.121 -> 0.089, Laikago pace
+  # 0.094 -> 0.083, A1 trot 0.068 -> 0.065, MC trot 0.064 -> 0.062 (vx, z, angles within
+  # 0.002). 30 and above: 84-node replans of the composite-inertia model under state noise
+  # fail (test_mpc_trot noisy test; at 40 the left turn's vy is 0.074).
+  vel: [10.0, 20.0, 10.0]
   swing_joint: [0.5, 0.5, 0.5]   # abad hip knee of a swinging leg
   foot: [0.0, 20.0, 0.0]  # stance foot minus CoM vs reference, heading frame (lateral only)
   # force / joint-velocity regularization: the paper-era trot used 0.2 / 0.5, pace 0.1 /
