@@ -2,11 +2,12 @@
 against the simulator's ground truth on a recorded run of the built-in trot, and what the
 loop gives it.
 
-Measured (MuJoCo, 3 ms lag, seed 0, the preset's IMU and encoder noise): the 20 s demo
-trot holds with it; base velocity RMS error 0.010 / 0.001 / 0.029 m/s (x, y, z), 0.031
-m/s in all; position drift 0.18 m forward in 20 s (the filter sees no absolute position),
-7 mm sideways, 3 mm in height (the feet's heights are measured). Without the rolling-foot
-term (preset kalman.rolling_feet) the forward error was 0.022 m/s and the drift 0.59 m.
+Measured (MuJoCo, 3 ms lag, seed 0, the preset's IMU and encoder noise): the 20 s
+built-in trot at 0.5 m/s holds with it; base velocity RMS error 0.0024 / 0.0013 / 0.0027
+m/s (x, y, z), 0.0038 m/s in all (0.010 / 0.001 / 0.029 before the slip gate, preset
+kalman.slip_gate); position drift 0.27 m backwards in 20 s (the filter sees no absolute
+position), 3 mm sideways. Without the rolling-foot term (preset kalman.rolling_feet) the
+forward error was 0.022 m/s and the drift 0.59 m.
 """
 
 from __future__ import annotations
@@ -77,3 +78,81 @@ def test_estimate_tracks_the_truth_on_a_trot() -> None:
     # measured 0.0095 / 0.0012 / 0.026 m/s over 4 s; drift -0.03 / -0.001 / 0.001 m
     assert np.sqrt((v ** 2).sum(axis=1).mean()) < 0.05, rms
     assert abs(p[-1, 0]) < 0.08 and abs(p[-1, 1]) < 0.03 and np.abs(p[:, 2]).max() < 0.01
+
+
+def _dense_step(xhat, P, since, R, omega, acc, q, qd, feet_b, jac, stance, dt, k, radius):
+    """The filter step with the textbook dense formulas (A, B, C, K = P C^T S^-1), the
+    reference for the kernel (runtime._kalman)."""
+    a = R @ acc - np.array([0.0, 0.0, 9.81])
+    rd = np.cross(omega, feet_b) + np.einsum("lij,lj->li", jac, qd.reshape(4, 3))
+    c, s = np.cos(q[0::3]), np.sin(q[0::3])
+    w = (omega[None, :] + np.outer(qd[0::3], [1.0, 0.0, 0.0])
+         + np.stack([0 * c, -c, -s], axis=1) * (qd[1::3] + qd[2::3])[:, None])
+    vfoot = -((rd - np.cross(w, [0.0, 0.0, radius])) @ R.T)
+    since = np.where(stance, since + dt, 0.0)
+    slip = np.linalg.norm(vfoot - (xhat[3:6] + a * dt), axis=1) > k.slip_gate
+    since[slip & stance] = 0.0
+    trust = np.clip(since / k.trust_time, 0.0, 1.0)
+    dist = 1.0 + (1.0 - trust) * k.swing_scale
+    A, B, C = np.eye(18), np.zeros((18, 3)), np.zeros((28, 18))
+    A[0:3, 3:6] = dt * np.eye(3)
+    B[3:6] = dt * np.eye(3)
+    for i in range(4):
+        C[3 * i:3 * i + 3, 0:3] = np.eye(3)
+        C[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = -np.eye(3)
+        C[12 + 3 * i:15 + 3 * i, 3:6] = np.eye(3)
+        C[24 + i, 8 + 3 * i] = 1.0
+    tr = trust[:, None]
+    y = np.concatenate([(-(feet_b @ R.T)).ravel(), ((1 - tr) * xhat[3:6] + tr * vfoot).ravel(),
+                        (1 - trust) * xhat[8::3] + trust * radius])
+    Q = np.concatenate([np.full(3, dt / 20 * k.process_position),
+                        np.full(3, dt * 9.8 / 20 * k.process_velocity),
+                        dt * k.process_foot * np.repeat(dist, 3)])
+    Rm = np.concatenate([np.full(12, k.sensor_foot_position),
+                         k.sensor_foot_velocity * np.repeat(dist, 3), k.sensor_foot_height * dist])
+    x = A @ xhat + B @ a
+    Pp = A @ P @ A.T + np.diag(Q)
+    K = Pp @ C.T @ np.linalg.inv(C @ Pp @ C.T + np.diag(Rm))
+    return x + K @ (y - C @ x), Pp - K @ C @ Pp, since
+
+
+def test_kalman_kernel_matches_the_dense_formulas() -> None:
+    """The numba step (sparse C and A applied by index, Cholesky, no gain formed) against
+    _dense_step on random states: a stance foot that slips past the gate, one in swing,
+    one landing (trust ramping), one standing."""
+    from quadretarget.runtime._kalman import PARAMS, kalman_step
+    from quadretarget.spatial import rot_zyx
+
+    k = load_estimator_settings().kalman
+    assert k.rolling_feet and k.slip_gate > 0 and k.trust_time > 0
+    params = np.array([getattr(k, name) for name in PARAMS])
+    rng = np.random.default_rng(3)
+    for trial in range(5):
+        M = rng.normal(size=(18, 18))
+        P = M @ M.T * 1e-3 + np.eye(18) * 1e-4
+        xhat = rng.normal(size=18) * 0.3
+        xhat[3:6] *= 0.1  # near the still leg 3's velocity
+        since = np.array([0.5, 0.0, 0.004, 0.3])
+        stance = np.array([True, False, True, True])
+        eul = rng.normal(size=3) * 0.3
+        R = rot_zyx(eul)
+        omega = rng.normal(size=3) * 0.05
+        acc = R.T @ [0.0, 0.0, 9.81] + rng.normal(size=3)
+        q, qd = rng.normal(size=12) * 0.5, rng.normal(size=12)
+        feet_b = rng.normal(size=(4, 3)) * 0.2
+        jac = rng.normal(size=(4, 3, 3)) * 0.2
+        qd[0:3] = 0.0
+        qd[9:12] = 0.0  # leg 3 still: no slip; leg 0 moves: a slip past the gate
+        qd[0] = 30.0
+        xd, Pd, sd = _dense_step(xhat, P, since, R, omega, acc, q, qd, feet_b, jac, stance,
+                                 0.002, k, 0.02)
+        R_out, feet_w = np.empty((3, 3)), np.empty((4, 3))
+        x1, P1, s1 = xhat.copy(), P.copy(), since.copy()
+        assert kalman_step(x1, P1, s1, eul, omega, acc, q, qd, feet_b, jac, stance, 0.002,
+                           9.81, 0.02, True, params, R_out, feet_w)
+        np.testing.assert_allclose(R_out, R, atol=1e-15)
+        assert sd[0] == 0.0 and sd[3] > 0.0, trial  # the gate fired on leg 0 only
+        np.testing.assert_allclose(s1, sd, atol=1e-15)
+        np.testing.assert_allclose(x1, xd, atol=1e-12)
+        np.testing.assert_allclose(P1, Pd, atol=1e-12)
+        np.testing.assert_allclose(feet_w, x1[0:3] + feet_b @ R.T, atol=1e-15)

@@ -31,3 +31,10 @@ kalman:
   trust_time: 0.02             # s: a foot's trust ramps from 0 to 1 over its first stance
   # a stance foot sphere rolls: its centre moves at w_calf x r (contact point at rest)
   rolling_feet: true
+  # m/s: a stance foot whose kinematics give a base velocity this far from the IMU's
+  # prediction is slipping or off the ground; it counts as in swing (0: no gate). A1 trot
+  # roll-out retargeted, 21 s, 3 ms lag, velocity error RMS 0 -> 0.15: 0.035 -> 0.0074
+  # m/s (0.0074-0.0080 for 0.08-0.25); Laikago pace 0.012. On friction 0.5 with measured
+  # lag the Laikago pace fell at 2.5 s and the Mini Cheetah trot at 1.3 s without it, a
+  # stance foot off the ground giving 0.4 m/s of error: both hold with it.
+  slip_gate: 0.15

@@ -12,7 +12,11 @@ state of :class:`StateEstimator`:
   predicted by p += v dt, v += a dt with a = R a_imu + g, corrected by each foot's position
   relative to the base (R fk(q)), the base velocity that foot gives if it stands still
   (-R (omega x r + J qd)) and its height (the foot sphere on z = 0); the contact from the
-  schedule (the plan in use; all four feet in the stand-up), a swing foot distrusted;
+  schedule (the plan in use; all four feet in the stand-up), a swing foot distrusted, and
+  a stance foot whose kinematics give a base velocity more than ``slip_gate`` from the
+  IMU's prediction taken as slipping (or still in the air): distrusted as in swing, its
+  trust ramping up again once it agrees; the step is one numba kernel
+  (:mod:`quadretarget.runtime._kalman`);
 - the contact flags the controller sees are the schedule's.
 
 The IMU's acceleration is the true base-origin acceleration (the velocity's change over
@@ -30,6 +34,8 @@ import numpy as np
 
 from quadretarget.config import load_preset
 from quadretarget.constants import GRAVITY
+from quadretarget.runtime._kalman import PARAMS as KALMAN_PARAMS
+from quadretarget.runtime._kalman import kalman_step
 from quadretarget.spatial import quat_from_eul, rot_zyx, wrap_to_pi
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -69,6 +75,7 @@ class KalmanSettings:
     swing_scale: float
     trust_time: float
     rolling_feet: bool
+    slip_gate: float
 
 
 @dataclass(frozen=True)
@@ -105,6 +112,13 @@ class Sensors:
         self.bias_gyro = self.rng.normal(0.0, imu.gyro_bias * self.ki, 3)
         self.bias_acc = self.rng.normal(0.0, imu.accel_bias * self.ki, 3)
         self.v_prev: np.ndarray | None = None
+        enc = settings.encoder
+        # one draw a tick: eul, omega, acc (3 each), q, qd (12 each); their std devs, biases
+        self.std = np.repeat([imu.orientation_std * self.ki, imu.gyro_std * self.ki,
+                              imu.accel_std * self.ki, enc.q_std * self.ke,
+                              enc.qd_std * self.ke], [3, 3, 3, 12, 12])
+        self.bias = np.concatenate([self.bias_eul, self.bias_gyro, self.bias_acc,
+                                    np.zeros(24)])
 
     @property
     def noisy(self) -> bool:
@@ -113,18 +127,14 @@ class Sensors:
     def read(self, state: SimState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                              np.ndarray]:
         """(eul, omega body, acceleration body without gravity, q, qd), each with noise."""
-        imu, enc, rng = self.s.imu, self.s.encoder, self.rng
         v = np.asarray(state.base_vel, float)
         a_world = np.zeros(3) if self.v_prev is None else (v - self.v_prev) / self.dt
         self.v_prev = v
-        acc = state.R.T @ (a_world + np.array([0.0, 0.0, GRAVITY]))
-        eul = state.eul + self.bias_eul + rng.normal(0.0, imu.orientation_std * self.ki, 3)
-        eul[0] = wrap_to_pi(eul[0])
-        omega = state.omega + self.bias_gyro + rng.normal(0.0, imu.gyro_std * self.ki, 3)
-        acc = acc + self.bias_acc + rng.normal(0.0, imu.accel_std * self.ki, 3)
-        q = state.q + rng.normal(0.0, enc.q_std * self.ke, 12)
-        qd = state.qd + rng.normal(0.0, enc.qd_std * self.ke, 12)
-        return eul, omega, acc, q, qd
+        a_world[2] += GRAVITY
+        z = np.concatenate([state.eul, state.omega, state.R.T @ a_world, state.q, state.qd])
+        z += self.bias + self.std * self.rng.standard_normal(33)
+        z[0] = wrap_to_pi(z[0])
+        return z[0:3], z[3:6], z[6:9], z[9:21], z[21:33]
 
     def noisy_state(self, state: SimState) -> SimState:
         """The true state with the sensors' noise on orientation, rates and joints."""
@@ -142,34 +152,13 @@ class StateEstimator:
 
         self.robot, self.k, self.sensors, self.dt = robot, settings.kalman, sensors, dt
         self.kin = LegKinematics(robot)
+        self.params = np.array([getattr(self.k, name) for name in KALMAN_PARAMS], float)
+        self.radius = float(robot.foot_radius)
         n = 18
-        self.A = np.eye(n)
-        self.A[0:3, 3:6] = dt * np.eye(3)
-        self.B = np.zeros((n, 3))
-        self.B[3:6] = dt * np.eye(3)
-        C = np.zeros((28, n))
-        for i in range(4):
-            C[3 * i:3 * i + 3, 0:3] = np.eye(3)
-            C[3 * i:3 * i + 3, 6 + 3 * i:9 + 3 * i] = -np.eye(3)
-            C[12 + 3 * i:15 + 3 * i, 3:6] = np.eye(3)
-            C[24 + i, 8 + 3 * i] = 1.0
-        self.C = C
         self.xhat = np.zeros(n)
         self.P = np.eye(n) * 1e-4
         self.started = False
         self.since = np.zeros(4)  # s in scheduled stance, per leg
-
-    def _rolling(self, omega: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        """(4, 3) body frame: the velocity of each foot sphere's centre when it rolls on the
-        ground (contact point at rest): w_calf x (0, 0, r), w_calf the calf's angular
-        velocity (canonical axes: abad about +x, hip and knee about -y turned by the abad
-        angle), ``r`` the foot radius."""
-        q3, qd3 = q.reshape(4, 3), qd.reshape(4, 3)
-        c, s = np.cos(q3[:, 0]), np.sin(q3[:, 0])
-        pitch_axis = np.stack([np.zeros(4), -c, -s], axis=1)  # Rx(abad) (0, -1, 0)
-        w = (omega[None, :] + np.outer(qd3[:, 0], [1.0, 0.0, 0.0])
-             + pitch_axis * (qd3[:, 1] + qd3[:, 2])[:, None])
-        return np.cross(w, np.array([0.0, 0.0, float(self.robot.foot_radius)]))
 
     def reset(self, state: SimState) -> None:
         """Start from the true base position (the robot knows where it is put down)."""
@@ -187,40 +176,12 @@ class StateEstimator:
         if not self.started:
             self.reset(state)
         eul, omega, acc, q, qd = self.sensors.read(state)
-        R = rot_zyx(eul)
-        k, dt = self.k, self.dt
-        a = R @ acc - np.array([0.0, 0.0, GRAVITY])
-        stance = np.asarray(stance, dtype=bool)
-        self.since = np.where(stance, self.since + dt, 0.0)
-        trust = np.clip(self.since / k.trust_time, 0.0, 1.0) if k.trust_time > 0 else (
-            stance.astype(float))
-        distrust = 1.0 + (1.0 - trust) * k.swing_scale  # (4,)
         feet_b, jac = self.kin.fk_jac(q)
-        dr = (np.cross(omega, feet_b) + np.einsum("lij,lj->li", jac, qd.reshape(4, 3))) @ R.T
-        if k.rolling_feet:
-            dr = dr - self._rolling(omega, q, qd) @ R.T
-        v_now = self.xhat[KF_VEL]
-        z_now = self.xhat[KF_FEET].reshape(4, 3)[:, 2]
-        tr = trust[:, None]
-        y = np.concatenate([(-(feet_b @ R.T)).ravel(),
-                            ((1.0 - tr) * v_now - tr * dr).ravel(),
-                            (1.0 - trust) * z_now + trust * float(self.robot.foot_radius)])
-        d3 = np.repeat(distrust, 3)
-        Q = np.concatenate([np.full(3, dt / 20.0 * k.process_position),
-                            np.full(3, dt * 9.8 / 20.0 * k.process_velocity),
-                            dt * k.process_foot * d3])
-        Rm = np.concatenate([np.full(12, k.sensor_foot_position), k.sensor_foot_velocity * d3,
-                             k.sensor_foot_height * distrust])
-        x = self.A @ self.xhat + self.B @ a
-        P = self.A @ self.P @ self.A.T + np.diag(Q)
-        CP = self.C @ P
-        S = CP @ self.C.T + np.diag(Rm)
-        K = np.linalg.solve(S, CP).T
-        self.xhat = x + K @ (y - self.C @ x)
-        P = P - K @ CP
-        self.P = 0.5 * (P + P.T)
+        R, feet_w = np.empty((3, 3)), np.empty((4, 3))
+        kalman_step(self.xhat, self.P, self.since, eul, omega, acc, q, qd, feet_b, jac,
+                    np.asarray(stance, dtype=np.bool_), self.dt, GRAVITY, self.radius,
+                    self.k.rolling_feet, self.params, R, feet_w)
         p, v = self.xhat[KF_POS].copy(), self.xhat[KF_VEL].copy()
-        feet_w = p + feet_b @ R.T
         return dataclasses.replace(
             state, base_pos=p, base_vel=v, eul=eul, R=R, base_quat=quat_from_eul(eul),
             omega=omega, q=q, qd=qd, foot_pos=feet_w,
