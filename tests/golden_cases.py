@@ -60,13 +60,14 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
         velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False),
         attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False))
     # the force reference as then: no horizontal part (force_reference came later); the
-    # lateral velocity weight as then
+    # lateral velocity weight and the friction cone as then
     mpc_settings = load_mpc_settings(settings.mpc_preset)
     weights = dataclasses.replace(mpc_settings.weights,
                                   vel=(mpc_settings.weights.vel[0], 1.0,
                                        mpc_settings.weights.vel[2]))
+    constraints = dataclasses.replace(mpc_settings.constraints, friction_mu=0.6)
     mpc = HKDMPC(robot, ref, dataclasses.replace(mpc_settings, force_reference="static",
-                                                 weights=weights))
+                                                 weights=weights, constraints=constraints))
     sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
     try:
         log = run_closed_loop(robot, ref, sim, mpc, settings, duration=DURATION,
