@@ -19,19 +19,15 @@ latency_compensation: true
 # forces corrected at every 2 ms tick by the solver's feedback gains on the body state's
 # error from the plan (f = f_k + K_k (x - x_k)), not only the plan's open-loop forces.
 plan_feedback: true
-# What the controller reads: true, the simulator's state (ground truth); estimated, a
-# simulated IMU (noise, bias), noisy encoders and a linear Kalman filter over the IMU's
-# acceleration and the stance legs' kinematics (runtime.estimator, preset
-# estimator_default). `retarget --state true` keeps the ground truth. MuJoCo, 20 s roll-outs
-# retargeted, 3 ms lag, true -> estimated: A1 trot holds, RMS vx 0.036 -> 0.038, vy 0.070 ->
-# 0.069; A1 left turn holds, vx 0.052 -> 0.053, vy 0.093 -> 0.097; Laikago pace holds, vx
-# 0.037 -> 0.037, vy 0.087 -> 0.096; the demo trot holds (velocity error RMS 0.031 m/s).
-# Default true: on ground friction 0.5 the estimator's stance-foot velocities see the feet
-# slip and the robot falls (whole references, measured lag: A1 trot at 18.1 s, Laikago
-# pace at 2.5 s, A1 left turn at 13.4 s; with true state all three hold); gating a foot
-# whose velocity disagrees with the IMU prediction by > 0.2 m/s saves the Laikago pace
-# but not the left turn (falls at 14.7 s), so it is not in.
-state: true
+# What the controller reads: estimated, a simulated IMU (noise, bias), noisy encoders and a
+# linear Kalman filter over the IMU's acceleration and the stance legs' kinematics
+# (runtime.estimator, preset estimator_default), as a robot has; true, the simulator's
+# state (ground truth: `retarget --state true`). Estimated since its slip gate
+# (estimator_default kalman.slip_gate) and the MPC's friction pyramid 0.45: `reproduce
+# --margins` (whole references, measured lag) holds every paper case and its 40 ms,
+# +30 % and mu 0.5 runs with it (before, on mu 0.5 the Laikago pace fell at 2.5 s and the
+# A1 left turn at 13.4 s), RMS within 0.01 of the true state's.
+state: estimated
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance
