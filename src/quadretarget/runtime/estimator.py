@@ -107,18 +107,17 @@ class Sensors:
                  seed: int, dt: float) -> None:
         self.s, self.ki, self.ke, self.dt = settings, float(imu_scale), float(encoder_scale), dt
         self.rng = np.random.default_rng(seed)
-        imu = settings.imu
-        self.bias_eul = self.rng.normal(0.0, imu.orientation_bias * self.ki, 3)
-        self.bias_gyro = self.rng.normal(0.0, imu.gyro_bias * self.ki, 3)
-        self.bias_acc = self.rng.normal(0.0, imu.accel_bias * self.ki, 3)
-        self.v_prev: np.ndarray | None = None
-        enc = settings.encoder
-        # one draw a tick: eul, omega, acc (3 each), q, qd (12 each); their std devs, biases
+        imu, enc = settings.imu, settings.encoder
+        # the readings [eul, omega, acc (3 each), q, qd (12 each)]: a constant bias per run
+        # (the IMU's; drawn in this order), white noise of these std devs, one draw a tick
+        self.bias = np.concatenate([
+            self.rng.normal(0.0, imu.orientation_bias * self.ki, 3),
+            self.rng.normal(0.0, imu.gyro_bias * self.ki, 3),
+            self.rng.normal(0.0, imu.accel_bias * self.ki, 3), np.zeros(24)])
         self.std = np.repeat([imu.orientation_std * self.ki, imu.gyro_std * self.ki,
                               imu.accel_std * self.ki, enc.q_std * self.ke,
                               enc.qd_std * self.ke], [3, 3, 3, 12, 12])
-        self.bias = np.concatenate([self.bias_eul, self.bias_gyro, self.bias_acc,
-                                    np.zeros(24)])
+        self.v_prev: np.ndarray | None = None
 
     @property
     def noisy(self) -> bool:
