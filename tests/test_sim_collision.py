@@ -219,3 +219,43 @@ def test_standing_and_falling_agree_with_the_raw_meshes() -> None:
         assert abs(a.base_pos[2] - b.base_pos[2]) < 0.002
         Rrel = rot_from_quat(a.base_quat).T @ rot_from_quat(b.base_quat)
         assert np.arccos(np.clip((np.trace(Rrel) - 1) / 2, -1, 1)) < 0.02
+
+
+def test_dropping_speculative_contacts_leaves_standing_and_falling_unchanged() -> None:
+    """Links other than the feet have no speculative contacts (contact processing
+    threshold 0, not PyBullet's 1 mm): the Mini Cheetah standing under PD and dropped on
+    its back moves as it does with PyBullet's threshold, with the same contact flags at
+    every step; within 0.1 mm until a body link hits the floor (a speculative contact
+    acts only on a link closing the gap at over 1 m/s), within 2 mm after."""
+    robot = get_robot("mini_cheetah")
+    q0 = np.asarray(robot.nominal_q, dtype=float)
+    touched = []
+    for base, eul in (
+        (np.array([0, 0, robot.nominal_height + 0.005]), np.zeros(3)),
+        (np.array([0, 0, 0.3]), np.array([0.0, 0.0, 2.0])),
+    ):
+        traj = []
+        for speculative in (0.001, None):
+            sim = PybulletSimulator(robot)
+            c, rid = sim._client, sim._robot_id
+            if speculative is not None:  # PyBullet's own threshold back on
+                for link in [-1, *sim._links]:
+                    if link not in sim._feet:
+                        c.changeDynamics(rid, link, contactProcessingThreshold=speculative)
+                sim._initial_state = c.saveState()
+            sim.reset(base, eul, q0)
+            states = []
+            for _ in range(300):
+                s = sim.state()
+                states.append(s)
+                sim.step(60.0 * (q0 - s.q) - 2.0 * s.qd)
+            sim.close()
+            traj.append(states)
+        hit = False
+        for a, b in zip(*traj):
+            assert a.body_contact == b.body_contact
+            np.testing.assert_array_equal(a.foot_contact, b.foot_contact)
+            hit = hit or a.body_contact
+            np.testing.assert_allclose(a.base_pos, b.base_pos, atol=0.002 if hit else 1e-4)
+        touched.append(any(s.body_contact for s in traj[0]))
+    assert touched == [False, True]  # standing on the feet; the drop lands on the body

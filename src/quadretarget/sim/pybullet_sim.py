@@ -16,7 +16,8 @@
   up to the reduced hull's few-millimetre inner approximation. The feet are spheres.
 - Friction: the robot's links get the preset ``foot_friction`` (or the ``friction``
   given), the plane 1 (PyBullet multiplies the two). The URDF's own contact
-  stiffness/damping on the toes is kept.
+  stiffness/damping on the toes is kept. Links other than the feet get no speculative
+  contacts (contact processing threshold 0 instead of 1 mm; see ``_NO_SPECULATIVE``).
 - A trunk ``payload`` (kg) is added to the base's mass (``changeDynamics``), with the
   isotropic inertia of a solid sphere (:func:`quadretarget.sim.physics.payload_inertia`)
   added to its principal moments; the base's inertial frame (its CoM) is unchanged.
@@ -59,6 +60,15 @@ if TYPE_CHECKING:  # pragma: no cover
 # lateral friction of the plane; PyBullet's contact coefficient is the product of the two
 # bodies', so the robot's links carry the coefficient wanted
 _PLANE_FRICTION = 1.0
+
+# contact processing threshold (m) of every link but the feet. PyBullet's 1 mm makes the
+# solver carry a contact for each link within 1 mm of the floor; a Mini Cheetah shank's
+# hull ends 1 mm above its toe sphere, so a standing leg carried two such contacts and the
+# solver spent 15-20 % of the step on them. A speculative contact acts only on a link that
+# closes the gap at over 1 m/s (1 mm per 1 ms step): a body hitting the floor in a fall,
+# which then lands up to a millimetre differently. At 0 a link's contact is solved once it
+# touches; the feet keep theirs (tests/test_sim_collision.py).
+_NO_SPECULATIVE = 0.0
 
 
 class PybulletSimulator(Simulator):
@@ -171,6 +181,9 @@ class PybulletSimulator(Simulator):
         for link in [-1, *self._links]:
             c.changeDynamics(rid, link, lateralFriction=p.foot_friction,
                              spinningFriction=p.pybullet_spinning_friction)
+            if link not in self._feet:
+                # no speculative contacts: see _NO_SPECULATIVE
+                c.changeDynamics(rid, link, contactProcessingThreshold=_NO_SPECULATIVE)
         for name, full in _urdf_inertias(self.robot.urdf_path).items():
             good = physical_inertia(full)
             if not np.array_equal(good, full) and name in self._link_index_by_name():
