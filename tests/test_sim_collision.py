@@ -191,6 +191,18 @@ def test_floor_contacts_match_the_raw_meshes(name: str) -> None:
     assert n_clear >= 10 and n_body >= 3  # both outcomes were exercised
 
 
+def _stand_or_drop(sim, base, eul, q0) -> list:
+    """300 control steps of joint PD to ``q0`` from the pose; the states, then closed."""
+    sim.reset(base, eul, q0)
+    states = []
+    for _ in range(300):
+        s = sim.state()
+        states.append(s)
+        sim.step(60.0 * (q0 - s.q) - 2.0 * s.qd)
+    sim.close()
+    return states
+
+
 @pytest.mark.slow
 def test_standing_and_falling_agree_with_the_raw_meshes() -> None:
     """The Mini Cheetah standing under PD and dropped on its back: same trajectory within a
@@ -204,14 +216,7 @@ def test_standing_and_falling_agree_with_the_raw_meshes() -> None:
         traj = []
         for hull in (False, True):
             sim = PybulletSimulator(robot, hull_collision=hull)
-            sim.reset(base, eul, q0)
-            states = []
-            for _ in range(300):
-                s = sim.state()
-                states.append(s)
-                sim.step(60.0 * (q0 - s.q) - 2.0 * s.qd)
-            sim.close()
-            traj.append(states)
+            traj.append(_stand_or_drop(sim, base, eul, q0))
         for a, b in zip(*traj):
             assert a.body_contact == b.body_contact
             np.testing.assert_array_equal(a.foot_contact, b.foot_contact)
@@ -243,14 +248,7 @@ def test_dropping_speculative_contacts_leaves_standing_and_falling_unchanged() -
                     if link not in sim._feet:
                         c.changeDynamics(rid, link, contactProcessingThreshold=speculative)
                 sim._initial_state = c.saveState()
-            sim.reset(base, eul, q0)
-            states = []
-            for _ in range(300):
-                s = sim.state()
-                states.append(s)
-                sim.step(60.0 * (q0 - s.q) - 2.0 * s.qd)
-            sim.close()
-            traj.append(states)
+            traj.append(_stand_or_drop(sim, base, eul, q0))
         hit = False
         for a, b in zip(*traj):
             assert a.body_contact == b.body_contact
