@@ -156,3 +156,62 @@ def test_kalman_kernel_matches_the_dense_formulas() -> None:
         np.testing.assert_allclose(x1, xd, atol=1e-12)
         np.testing.assert_allclose(P1, Pd, atol=1e-12)
         np.testing.assert_allclose(feet_w, x1[0:3] + feet_b @ R.T, atol=1e-15)
+
+
+def test_one_kernel_tick_is_the_readings_kinematics_and_filter_step() -> None:
+    """``estimate_step`` against its parts done apart: the readings by the formulas of
+    the module docstring in numpy (R^T a, bias + std * noise, yaw wrapped), the legs'
+    kinematics (LegKinematics), ``kalman_step`` and ``quat_from_eul``; the noise drawn
+    ahead in blocks is the generator's sequence of 33 draws a tick."""
+    from quadretarget.control.legkin import LegKinematics
+    from quadretarget.runtime._kalman import PARAMS, estimate_step, kalman_step, readings
+    from quadretarget.runtime.estimator import Sensors
+    from quadretarget.spatial import quat_from_eul, rot_zyx
+
+    robot = get_robot(ROBOT)
+    settings = load_estimator_settings()
+    sensors = Sensors(settings, 2.0, 3.0, seed=7, dt=0.002)
+    rng = np.random.default_rng(7)
+    rng.normal(size=9)  # the biases are drawn first, three by three
+    expected = rng.standard_normal((2000, 33))
+    drawn = np.array([sensors.next_noise() for _ in range(2000)])  # over a block's end
+    np.testing.assert_array_equal(drawn, expected)
+
+    kin = LegKinematics(robot)
+    params = np.array([getattr(settings.kalman, name) for name in PARAMS])
+    gen = np.random.default_rng(4)
+    for first in (True, False):
+        eul = np.array([3.1, 0.2, -0.1]) + gen.normal(size=3) * 0.05
+        R = rot_zyx(eul)
+        omega, v, v_prev = gen.normal(size=3), gen.normal(size=3), gen.normal(size=3)
+        q = np.asarray(robot.nominal_q, float) + gen.normal(size=12) * 0.1
+        qd = gen.normal(size=12)
+        noise = gen.standard_normal(33)
+        a = np.zeros(3) if first else (v - v_prev) / 0.002
+        a[2] += 9.81
+        want = np.concatenate([eul, omega, R.T @ a, q, qd]) + sensors.bias + sensors.std * noise
+        want[0] = (want[0] + np.pi) % (2 * np.pi) - np.pi
+        z = np.empty(33)
+        readings(eul, omega, R, v, v_prev, first, q, qd, sensors.bias, sensors.std, noise,
+                 0.002, 9.81, z)
+        np.testing.assert_allclose(z, want, rtol=0, atol=1e-12)
+        assert -np.pi <= z[0] < np.pi and abs(z[0] - want[0]) < 1e-12
+
+        stance = np.array([True, False, True, True])
+        M = gen.normal(size=(18, 18))
+        P0, x0 = M @ M.T * 1e-3 + np.eye(18) * 1e-4, gen.normal(size=18) * 0.1
+        s0 = np.array([0.5, 0.0, 0.004, 0.3])
+        feet_b, jac = kin.fk_jac(z[9:21])
+        x1, P1, s1, R1, f1 = x0.copy(), P0.copy(), s0.copy(), np.empty((3, 3)), np.empty((4, 3))
+        ok1 = kalman_step(x1, P1, s1, z[0:3], z[3:6], z[6:9], z[9:21], z[21:33], feet_b, jac,
+                          stance, 0.002, 9.81, 0.015, True, params, R1, f1)
+        x2, P2, s2, R2, f2 = x0.copy(), P0.copy(), s0.copy(), np.empty((3, 3)), np.empty((4, 3))
+        z2, quat = np.empty(33), np.empty(4)
+        ok2 = estimate_step(x2, P2, s2, eul, omega, R, v, v_prev, first, q, qd, sensors.bias,
+                            sensors.std, noise, *kin.args, stance, 0.002, 9.81, 0.015, True,
+                            params, z2, R2, f2, quat)
+        assert ok1 == ok2
+        np.testing.assert_array_equal(z2, z)
+        for got, ref in ((x2, x1), (P2, P1), (s2, s1), (R2, R1), (f2, f1)):
+            np.testing.assert_array_equal(got, ref)
+        np.testing.assert_allclose(quat, quat_from_eul(z[0:3]), rtol=0, atol=1e-15)

@@ -1,4 +1,4 @@
-"""The state estimator's Kalman step in one numba kernel, for the 500 Hz loop.
+"""The state estimator's tick in numba kernels, for the 500 Hz loop.
 
 The filter of :class:`quadretarget.runtime.estimator.StateEstimator` (its docstring has
 the model): state [p, v, p_foot x 4] (18, world frame), measurements [p - p_foot x 4,
@@ -8,12 +8,20 @@ factored by Cholesky, ``S = L L^T``, and the gain never formed: with ``G = L^-1 
 ``P C^T S^-1 (y - C x) = G^T L^-1 (y - C x)`` and ``P C^T S^-1 C P = G^T G``.
 ``test_estimator`` checks the kernel against the textbook dense formulas (``P C^T S^-1``)
 to 1e-12.
+
+:func:`readings` makes the simulated sensors' readings from the true state (the
+arithmetic of :class:`~quadretarget.runtime.estimator.Sensors`); :func:`estimate_step`
+is a whole tick in one call: readings, leg kinematics, filter step, the quaternion.
 """
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
+
+from quadretarget.control.legkin import fk_jac_kernel
 
 # the kernel's parameter vector, from the preset's kalman settings (in this order)
 PARAMS = ("process_position", "process_velocity", "process_foot", "sensor_foot_position",
@@ -230,4 +238,67 @@ def kalman_step(xhat, P, since, eul, omega, acc, q, qd, feet_b, jac, stance, dt,
         for i in range(3):
             feet_w[leg, i] = xhat[i] + (R[i, 0] * feet_b[leg, 0] + R[i, 1] * feet_b[leg, 1]
                                         + R[i, 2] * feet_b[leg, 2])
+    return ok
+
+
+# the readings vector [eul, omega, acc (3 each), q, qd (12 each)] (33,)
+N_Z = 33
+Z_EUL, Z_OMEGA, Z_ACC, Z_Q, Z_QD = 0, 3, 6, 9, 21
+
+
+@numba.njit(cache=True, fastmath=False)
+def readings(eul, omega, R, v, v_prev, first, q, qd, bias, std, noise, dt, gravity,
+             z):  # pragma: no cover
+    """z (33,) <- the sensors' readings of the true state plus ``bias + std * noise``
+    (each (33,)): ``eul`` (yaw wrapped to [-pi, pi)), body ``omega``, the body-frame
+    acceleration without gravity ``R^T ((v - v_prev) / dt + g e_z)`` (zero velocity
+    change on the ``first`` tick), joints ``q``, ``qd`` (12,)."""
+    a = np.empty(3)
+    for i in range(3):
+        a[i] = 0.0 if first else (v[i] - v_prev[i]) / dt
+    a[2] += gravity
+    for i in range(3):
+        z[Z_EUL + i] = eul[i]
+        z[Z_OMEGA + i] = omega[i]
+        z[Z_ACC + i] = R[0, i] * a[0] + R[1, i] * a[1] + R[2, i] * a[2]
+    for i in range(12):
+        z[Z_Q + i] = q[i]
+        z[Z_QD + i] = qd[i]
+    for i in range(N_Z):
+        z[i] += bias[i] + std[i] * noise[i]
+    z[Z_EUL] = (z[Z_EUL] + np.pi) % (2 * np.pi) - np.pi
+
+
+@numba.njit(cache=True, fastmath=False)
+def quat_of_eul(eul, out):  # pragma: no cover
+    """out (4,) <- :func:`~quadretarget.spatial.quat_from_eul` of ``eul`` (3,)."""
+    y, p, r = 0.5 * eul[0], 0.5 * eul[1], 0.5 * eul[2]
+    cy, sy, cp, sp = math.cos(y), math.sin(y), math.cos(p), math.sin(p)
+    cr, sr = math.cos(r), math.sin(r)
+    out[0] = cr * cp * cy + sr * sp * sy
+    out[1] = sr * cp * cy - cr * sp * sy
+    out[2] = cr * sp * cy + sr * cp * sy
+    out[3] = cr * cp * sy - sr * sp * cy
+
+
+@numba.njit(cache=True, fastmath=False)
+def estimate_step(xhat, P, since, eul, omega, R_true, v, v_prev, first, q, qd, bias, std,
+                  noise, kin_rot, kin_trans, kin_axis, kin_foot, kin_sign, kin_zero, stance,
+                  dt, gravity, foot_radius, rolling, params, z, R, feet_w,
+                  quat):  # pragma: no cover
+    """One estimator tick from the true state (``eul``, ``omega``, ``R_true``, ``v`` and the
+    last tick's ``v_prev`` (3,), ``q``, ``qd`` (12,)): the readings into ``z``
+    (:func:`readings`), the legs' kinematics at the read ``q`` (``kin_*``:
+    :class:`~quadretarget.control.legkin.LegKinematics`'s arguments), the filter step
+    (:func:`kalman_step`: ``xhat``, ``P``, ``since``, ``R``, ``feet_w``) and ``quat`` (4,)
+    of the read ``eul``. Returns :func:`kalman_step`'s flag."""
+    readings(eul, omega, R_true, v, v_prev, first, q, qd, bias, std, noise, dt, gravity, z)
+    feet_b = np.empty((4, 3))
+    jac = np.empty((4, 3, 3))
+    zq = z[Z_Q:Z_Q + 12]
+    fk_jac_kernel(kin_rot, kin_trans, kin_axis, kin_foot, kin_sign, kin_zero, zq, feet_b, jac)
+    ok = kalman_step(xhat, P, since, z[Z_EUL:Z_EUL + 3], z[Z_OMEGA:Z_OMEGA + 3],
+                     z[Z_ACC:Z_ACC + 3], zq, z[Z_QD:Z_QD + 12], feet_b, jac, stance, dt,
+                     gravity, foot_radius, rolling, params, R, feet_w)
+    quat_of_eul(z[Z_EUL:Z_EUL + 3], quat)
     return ok

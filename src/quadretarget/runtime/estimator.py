@@ -34,18 +34,20 @@ import numpy as np
 
 from quadretarget.config import load_preset
 from quadretarget.constants import GRAVITY
+from quadretarget.runtime._kalman import N_Z, Z_ACC, Z_EUL, Z_OMEGA, Z_Q, Z_QD, estimate_step, readings
 from quadretarget.runtime._kalman import PARAMS as KALMAN_PARAMS
-from quadretarget.runtime._kalman import kalman_step
-from quadretarget.spatial import quat_from_eul, rot_zyx, wrap_to_pi
+from quadretarget.sim.base import SimState
+from quadretarget.spatial import quat_from_eul, rot_zyx
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.core.perturb import Perturbations
     from quadretarget.robots import Robot
-    from quadretarget.sim import SimState
 
 STATE_MODES = ("true", "estimated")
 # the filter's state [p, v, p_foot x 4] (18), world frame
 KF_POS, KF_VEL, KF_FEET = slice(0, 3), slice(3, 6), slice(6, 18)
+# ticks of sensor noise drawn at once
+_NOISE_BLOCK = 1024
 
 
 @dataclass(frozen=True)
@@ -118,22 +120,40 @@ class Sensors:
                               imu.accel_std * self.ki, enc.q_std * self.ke,
                               enc.qd_std * self.ke], [3, 3, 3, 12, 12])
         self.v_prev: np.ndarray | None = None
+        self._noise = np.empty((0, N_Z))  # white noise drawn ahead, a row a tick
+        self._row = 0
 
     @property
     def noisy(self) -> bool:
         return self.ki > 0 or self.ke > 0
 
+    def next_noise(self) -> np.ndarray:
+        """This tick's (33,) standard normal draws: the generator's next 33 numbers (drawn
+        ahead in blocks; the same numbers as one draw of 33 a tick)."""
+        if self._row == len(self._noise):
+            self._noise = self.rng.standard_normal((_NOISE_BLOCK, N_Z))
+            self._row = 0
+        self._row += 1
+        return self._noise[self._row - 1]
+
+    def advance(self, state: SimState) -> tuple[np.ndarray, bool]:
+        """The last tick's base velocity (``state``'s own on the first tick) and whether
+        this is the first tick; ``state``'s becomes the last."""
+        first = self.v_prev is None
+        v_prev = state.base_vel if self.v_prev is None else self.v_prev
+        self.v_prev = state.base_vel
+        return v_prev, first
+
     def read(self, state: SimState) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
                                              np.ndarray]:
-        """(eul, omega body, acceleration body without gravity, q, qd), each with noise."""
-        v = np.asarray(state.base_vel, float)
-        a_world = np.zeros(3) if self.v_prev is None else (v - self.v_prev) / self.dt
-        self.v_prev = v
-        a_world[2] += GRAVITY
-        z = np.concatenate([state.eul, state.omega, state.R.T @ a_world, state.q, state.qd])
-        z += self.bias + self.std * self.rng.standard_normal(33)
-        z[0] = wrap_to_pi(z[0])
-        return z[0:3], z[3:6], z[6:9], z[9:21], z[21:33]
+        """(eul, omega body, acceleration body without gravity, q, qd), each with noise
+        (:func:`quadretarget.runtime._kalman.readings`)."""
+        v_prev, first = self.advance(state)
+        z = np.empty(N_Z)
+        readings(state.eul, state.omega, state.R, state.base_vel, v_prev, first, state.q,
+                 state.qd, self.bias, self.std, self.next_noise(), self.dt, GRAVITY, z)
+        return (z[Z_EUL:Z_EUL + 3], z[Z_OMEGA:Z_OMEGA + 3], z[Z_ACC:Z_ACC + 3],
+                z[Z_Q:Z_Q + 12], z[Z_QD:Z_QD + 12])
 
     def noisy_state(self, state: SimState) -> SimState:
         """The true state with the sensors' noise on orientation, rates and joints."""
@@ -174,17 +194,21 @@ class StateEstimator:
         true ``state`` and the scheduled ``stance`` (4,) bool."""
         if not self.started:
             self.reset(state)
-        eul, omega, acc, q, qd = self.sensors.read(state)
-        feet_b, jac = self.kin.fk_jac(q)
-        R, feet_w = np.empty((3, 3)), np.empty((4, 3))
-        kalman_step(self.xhat, self.P, self.since, eul, omega, acc, q, qd, feet_b, jac,
-                    np.asarray(stance, dtype=np.bool_), self.dt, GRAVITY, self.radius,
-                    self.k.rolling_feet, self.params, R, feet_w)
-        p, v = self.xhat[KF_POS].copy(), self.xhat[KF_VEL].copy()
-        return dataclasses.replace(
-            state, base_pos=p, base_vel=v, eul=eul, R=R, base_quat=quat_from_eul(eul),
-            omega=omega, q=q, qd=qd, foot_pos=feet_w,
-            foot_contact=np.asarray(stance, dtype=bool).copy())
+        sensors = self.sensors
+        v_prev, first = sensors.advance(state)
+        z, R, feet_w, quat = np.empty(N_Z), np.empty((3, 3)), np.empty((4, 3)), np.empty(4)
+        stance = np.asarray(stance, dtype=np.bool_)
+        estimate_step(self.xhat, self.P, self.since, state.eul, state.omega, state.R,
+                      state.base_vel, v_prev, first, state.q, state.qd, sensors.bias,
+                      sensors.std, sensors.next_noise(), *self.kin.args, stance, self.dt,
+                      GRAVITY, self.radius, self.k.rolling_feet, self.params, z, R, feet_w,
+                      quat)
+        return SimState(
+            time=state.time, base_pos=self.xhat[KF_POS].copy(),
+            base_quat=quat, eul=z[Z_EUL:Z_EUL + 3], R=R, base_vel=self.xhat[KF_VEL].copy(),
+            omega=z[Z_OMEGA:Z_OMEGA + 3], q=z[Z_Q:Z_Q + 12], qd=z[Z_QD:Z_QD + 12],
+            foot_pos=feet_w, foot_contact=stance.copy(), body_contact=state.body_contact,
+            tau=state.tau)
 
 
 class Sensing:
