@@ -15,8 +15,8 @@ state of :class:`StateEstimator`:
   schedule (the plan in use; all four feet in the stand-up), a swing foot distrusted, and
   a stance foot whose kinematics give a base velocity more than ``slip_gate`` from the
   IMU's prediction taken as slipping (or still in the air): distrusted as in swing, its
-  trust ramping up again once it agrees; the step is one numba kernel
-  (:mod:`quadretarget.runtime._kalman`);
+  trust ramping up again once it agrees; a tick (the readings, the legs' kinematics, the
+  filter step) is one numba kernel (:func:`quadretarget.runtime._kalman.estimate_step`);
 - the contact flags the controller sees are the schedule's.
 
 The IMU's acceleration is the true base-origin acceleration (the velocity's change over
