@@ -191,6 +191,13 @@ def test_floor_contacts_match_the_raw_meshes(name: str) -> None:
     assert n_clear >= 10 and n_body >= 3  # both outcomes were exercised
 
 
+def _poses(robot) -> tuple:
+    """(base position, Euler angles) of the trajectory tests: standing just above the
+    floor, and dropped from 0.3 m turned over (it lands on its body)."""
+    return ((np.array([0, 0, robot.nominal_height + 0.005]), np.zeros(3)),
+            (np.array([0, 0, 0.3]), np.array([0.0, 0.0, 2.0])))
+
+
 def _stand_or_drop(sim, base, eul, q0) -> list:
     """300 control steps of joint PD to ``q0`` from the pose; the states, then closed."""
     sim.reset(base, eul, q0)
@@ -209,10 +216,7 @@ def test_standing_and_falling_agree_with_the_raw_meshes() -> None:
     millimetre / a few millidegrees, same contact flags at every step."""
     robot = get_robot("mini_cheetah")
     q0 = np.asarray(robot.nominal_q, dtype=float)
-    for base, eul in (
-        (np.array([0, 0, robot.nominal_height + 0.005]), np.zeros(3)),
-        (np.array([0, 0, 0.3]), np.array([0.0, 0.0, 2.0])),
-    ):
+    for base, eul in _poses(robot):
         traj = []
         for hull in (False, True):
             sim = PybulletSimulator(robot, hull_collision=hull)
@@ -235,10 +239,7 @@ def test_dropping_speculative_contacts_leaves_standing_and_falling_unchanged() -
     robot = get_robot("mini_cheetah")
     q0 = np.asarray(robot.nominal_q, dtype=float)
     touched = []
-    for base, eul in (
-        (np.array([0, 0, robot.nominal_height + 0.005]), np.zeros(3)),
-        (np.array([0, 0, 0.3]), np.array([0.0, 0.0, 2.0])),
-    ):
+    for base, eul in _poses(robot):
         traj = []
         for speculative in (0.001, None):
             sim = PybulletSimulator(robot)
