@@ -119,3 +119,39 @@ def test_controller_protocol_is_what_the_mpc_offers():
 
     for name in ("reference", "contact_at", "solve"):
         assert hasattr(Controller, name) and hasattr(HKDMPC, name), name
+
+
+def test_compile_clock_counts_compiles_once_and_not_calls() -> None:
+    """CompileClock: a kernel compiled in the block (its callee compiled inside its
+    compile) adds its compile time once, never more than the block's wall time; calling
+    compiled kernels adds nothing; outside the block nothing is counted."""
+    import time
+
+    import numba
+
+    from quadretarget.core.jit import CompileClock
+
+    @numba.njit(cache=False)
+    def inner(x):
+        return x * 2.0
+
+    @numba.njit(cache=False)
+    def outer(x):
+        return inner(x) + 1.0
+
+    t0 = time.perf_counter()
+    with CompileClock() as clock:
+        assert outer(1.0) == 3.0
+    wall = time.perf_counter() - t0
+    assert 0.0 < clock.seconds <= wall
+    with CompileClock() as again:
+        for _ in range(100):
+            outer(2.0)
+    assert again.seconds == 0.0
+
+    @numba.njit(cache=False)
+    def later(x):
+        return x - 1.0
+
+    later(1.0)  # compiled after the block: not counted
+    assert again.seconds == 0.0

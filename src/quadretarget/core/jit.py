@@ -1,4 +1,5 @@
-"""Numba's start without ``scipy.linalg``: :func:`preload_scipy_blas`, run on import.
+"""Numba's start without ``scipy.linalg``: :func:`preload_scipy_blas`, run on import;
+and :class:`CompileClock`, the time numba spends compiling inside a block.
 
 The first numba kernel a process loads (from numba's cache or compiled) makes numba set up
 its CPU target, and that imports ``scipy.linalg.cython_blas`` to see whether BLAS is there
@@ -95,6 +96,46 @@ def preload_scipy_blas() -> bool:
         return False
     sys.meta_path.insert(0, _Attach())
     return True
+
+
+class CompileClock:
+    """Wall time numba spends compiling kernels while the ``with`` block runs: ``seconds``
+    (nested compiles, a kernel's callees, counted once). Only compiles count, not kernels
+    loaded from numba's cache: a machine's first run, or one after a kernel's source
+    changed (a closed loop then compiles the kernels of its first ticks inside the loop)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._depth = 0
+        self._t0 = 0.0
+        self._listener: Any = None
+
+    def __enter__(self) -> CompileClock:
+        import time
+
+        from numba.core import event
+
+        clock = self
+
+        class _Listener(event.Listener):
+            def on_start(self, ev: Any) -> None:
+                if clock._depth == 0:
+                    clock._t0 = time.perf_counter()
+                clock._depth += 1
+
+            def on_end(self, ev: Any) -> None:
+                clock._depth -= 1
+                if clock._depth == 0:
+                    clock.seconds += time.perf_counter() - clock._t0
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)  # type: ignore[no-untyped-call]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        from numba.core import event
+
+        event.unregister("numba:compile", self._listener)  # type: ignore[no-untyped-call]
 
 
 preload_scipy_blas()

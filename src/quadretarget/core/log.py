@@ -139,6 +139,9 @@ class ClosedLoopLog:
       fell: whether the fall detector fired.  fall_reason: why ("" if not).
       survived_s: reference time reached, s.  duration_s: requested duration, s.
       wall_s: wall time of the loop (stand-up included), s.  sim_s: simulated time, s.
+      compile_s: wall time of the loop spent compiling numba kernels, s (0 but on a
+        machine's first run, when numba's cache is empty; see
+        :class:`~quadretarget.core.jit.CompileClock`).
       mass_kg: the target model's total mass, kg (NaN: not known, no cost of transport).
       torque_limits: (12,) N m, the simulator's symmetric clip of ``tau`` (inf: none).
     """
@@ -165,6 +168,7 @@ class ClosedLoopLog:
     duration_s: float
     wall_s: float
     sim_s: float
+    compile_s: float = 0.0
     mass_kg: float = math.nan
     torque_limits: np.ndarray = dataclasses.field(
         default_factory=lambda: np.full(12, np.inf))

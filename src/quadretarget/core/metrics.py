@@ -175,7 +175,8 @@ class Metrics:
 
     fell, fall_reason; survived_s, duration_s (s, rounded to 0.1 ms); rms; solve_ms;
     realtime_factor: simulated / wall time (``reproduce``: rendering excluded); sim_s,
-    wall_s: simulated and wall time of the loop, s; cot: cost of transport over the
+    wall_s: simulated and wall time of the loop, s; compile_s: of the wall time, the part
+    numba spent compiling kernels (0 but on a machine's first run), s; cot: cost of transport over the
     tracked ticks (None: not defined, see :func:`log_cost_of_transport`). ``run``: what
     ran (None: unlabelled); ``render_s``: wall time spent rendering, s (``reproduce``); ``case``: the
     ``reproduce`` case.
@@ -190,6 +191,7 @@ class Metrics:
     realtime_factor: float
     sim_s: float
     wall_s: float
+    compile_s: float = 0.0
     cot: float | None = None
     run: RunLabels | None = None
     render_s: float | None = None
@@ -222,6 +224,7 @@ class Metrics:
             realtime_factor=float(log.sim_s / log.wall_s) if log.wall_s > 0 else math.inf,
             sim_s=round(float(log.sim_s), 4),
             wall_s=float(log.wall_s),
+            compile_s=round(float(log.compile_s), 3),
             cot=log_cost_of_transport(log),
         )
 
@@ -237,6 +240,7 @@ class Metrics:
             "realtime_factor": self.realtime_factor,
             "sim_s": self.sim_s,
             "wall_s": self.wall_s,
+            "compile_s": self.compile_s,
             "cot": self.cot,
         }
         if self.run is not None:

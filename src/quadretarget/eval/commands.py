@@ -93,6 +93,9 @@ def add_perturbation_arguments(parser: argparse.ArgumentParser) -> None:
                         " default: the robot preset's)")
 
 
+# a run whose loop compiled numba kernels for this long says so beside its real-time factor
+COMPILE_NOTE_S = 0.5  # s
+
 # the options of Perturbations that --payload/--friction do not cover: flag -> field
 PERTURBATION_FLAGS = {"extra_latency": "latency", "motor_strength": "motor_strength",
                       "joint_damping": "joint_damping", "imu_noise": "imu_noise",
@@ -399,6 +402,9 @@ def print_summary(m: Metrics, out: str | Path) -> None:
     parts = " ".join(f"{k}={v:.3f}" for k, v in rms.items() if v is not None)
     state = f"FELL at {m.survived_s:.2f} s ({m.fall_reason})" if m.fell else "no fall"
     print(f"{state}; survived {m.survived_s:.2f}/{m.duration_s:.2f} s; rms {parts}")
+    compiling = (f" (of the loop's {m.wall_s:.1f} s, {m.compile_s:.1f} s compiled numba kernels:"
+                 " a machine's first run; the next runs load them)"
+                 if m.compile_s >= COMPILE_NOTE_S else "")
     print(f"solve ms median {m.solve_ms.median:.2f} p90 {m.solve_ms.p90:.2f}"
-          f" max {m.solve_ms.max:.2f}; realtime factor {m.realtime_factor:.2f}")
+          f" max {m.solve_ms.max:.2f}; realtime factor {m.realtime_factor:.2f}{compiling}")
     print(f"wrote {out}")

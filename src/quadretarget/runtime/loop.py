@@ -37,6 +37,7 @@ import numpy as np
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
+from quadretarget.core.jit import CompileClock
 from quadretarget.core.log import ClosedLoopLog, LogWriter
 from quadretarget.core.perturb import Perturbations
 from quadretarget.core.state import EUL_0, PITCH, ROLL, VEL_0, YAW
@@ -275,47 +276,48 @@ class Runner:
         wall0 = _time.perf_counter()
         self.sensing = sensing = Sensing(self.robot, settings.state, dt, self.perturbations)
         pushes = sorted(self.perturbations.pushes, key=lambda p: p.time)
-        for k in range(n_all):
-            if pushes and k >= self.n_stand:
-                pushes = self._push(k - self.n_stand, pushes)
-            if timer is not None:
-                c0 = _time.perf_counter()
-                if k == 0:
-                    timer.first_tick = c0
-                timer.begin()
-            state = sim.state()
-            seen = state if sensing.is_truth else sensing.read(state, self._scheduled_stance(k))
-            if timer is not None:
-                timer.add(TickTimer.STATE, _time.perf_counter() - c0)
-            if k < self.n_stand:
-                tau = self.low.stand_torque(k * dt, seen, q_start)
-                reason = detect_fall(state, self.robot.nominal_height, settings.fall,
-                                     check_height=False) or ""
-            else:
-                tau_or_none, reason = self._track(k - self.n_stand, seen, rec,
-                                                  None if seen is state else state)
-                if tau_or_none is None:
+        with CompileClock() as compiling:  # a machine's first run compiles in the loop
+            for k in range(n_all):
+                if pushes and k >= self.n_stand:
+                    pushes = self._push(k - self.n_stand, pushes)
+                if timer is not None:
+                    c0 = _time.perf_counter()
+                    if k == 0:
+                        timer.first_tick = c0
+                    timer.begin()
+                state = sim.state()
+                seen = state if sensing.is_truth else sensing.read(state, self._scheduled_stance(k))
+                if timer is not None:
+                    timer.add(TickTimer.STATE, _time.perf_counter() - c0)
+                if k < self.n_stand:
+                    tau = self.low.stand_torque(k * dt, seen, q_start)
+                    reason = detect_fall(state, self.robot.nominal_height, settings.fall,
+                                         check_height=False) or ""
+                else:
+                    tau_or_none, reason = self._track(k - self.n_stand, seen, rec,
+                                                      None if seen is state else state)
+                    if tau_or_none is None:
+                        fell = True
+                        break
+                    tau = tau_or_none
+                if reason:
                     fell = True
                     break
-                tau = tau_or_none
-            if reason:
-                fell = True
-                break
-            if not _all_finite(tau):
-                tau = tau_prev
-            tau_prev = tau
-            for obs in self.observers:
-                obs.on_tick(k, n_all, state)
-            if timer is None:
-                sim.step(tau)
-            else:
-                c1 = _time.perf_counter()
-                sim.step(tau)
-                c2 = _time.perf_counter()
-                timer.add(TickTimer.SIM, c2 - c1)
-                timer.end(k, c2 - c0)
+                if not _all_finite(tau):
+                    tau = tau_prev
+                tau_prev = tau
+                for obs in self.observers:
+                    obs.on_tick(k, n_all, state)
+                if timer is None:
+                    sim.step(tau)
+                else:
+                    c1 = _time.perf_counter()
+                    sim.step(tau)
+                    c2 = _time.perf_counter()
+                    timer.add(TickTimer.SIM, c2 - c1)
+                    timer.end(k, c2 - c0)
         wall = _time.perf_counter() - wall0
-        log = self._log(rec, fell, reason, total, wall)
+        log = self._log(rec, fell, reason, total, wall, compiling.seconds)
         for obs in self.observers:
             obs.on_end(log)
         return log
@@ -346,7 +348,7 @@ class Runner:
         return pushes
 
     def _log(self, rec: LogWriter, fell: bool, reason: str, total: float,
-             wall: float) -> ClosedLoopLog:
+             wall: float, compile_s: float = 0.0) -> ClosedLoopLog:
         arrays = rec.arrays()
         dt = self.dt
         survived = float(arrays["time"][-1] + dt) if rec.n and not fell else (
@@ -357,7 +359,8 @@ class Runner:
             replan_time=np.array(self.replan_t), solve_ms=np.array(self.solve_ms),
             solve_ok=np.array(self.solve_ok, dtype=bool),
             fell=fell, fall_reason=reason or "", survived_s=survived, duration_s=total,
-            wall_s=wall, sim_s=self.sim.time, mass_kg=float(self.robot.total_mass),
+            wall_s=wall, sim_s=self.sim.time, compile_s=compile_s,
+            mass_kg=float(self.robot.total_mass),
             torque_limits=np.asarray(self.sim.torque_limits, dtype=float).copy(),
         )
 
