@@ -225,3 +225,76 @@ def test_swing_feedforward_kernel_is_the_mass_block_through_the_jacobian():
     tau = np.ones(3)
     _feedforward(np.eye(3), np.zeros((3, 3)), np.eye(3), np.ones(3), tau)
     assert np.array_equal(tau, np.ones(3))
+
+
+def test_the_capture_offset_moves_every_swing_target():
+    """The runner's capture-point offset (data.capture_offset, world m) moves the swing
+    targets horizontally by itself, never their height; zero: the MPC's footholds."""
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    state, ref, plan, times = _trot_inputs(robot, 150)
+    model = LowLevelModel(robot, settings)
+    plain, moved = model.create_data(), model.create_data()
+    moved.capture_offset[:] = (0.03, -0.02, 0.5)
+    for t in times:
+        model.track_torque(plain, t, state, plan, ref.contact_at(t))
+        model.track_torque(moved, t, state, plan, ref.contact_at(t))
+    swung = ~np.asarray(ref.contact_at(times[-1]), dtype=bool)
+    d = moved.last_swing_target[swung] - plain.last_swing_target[swung]
+    np.testing.assert_allclose(d, np.tile([0.03, -0.02, 0.0], (int(swung.sum()), 1)), atol=1e-12)
+
+
+def test_the_capture_offset_is_the_velocity_error_s_capture_point():
+    """gain x e sqrt(z_ref / g), e = v - v_ref less the dead band, horizontal, its length
+    clipped to capture_max."""
+    from types import SimpleNamespace
+
+    from quadretarget.core.state import POS_0, VEL_0
+    from quadretarget.runtime.loop import Runner
+
+    settings = load_control_settings()
+    sw = settings.swing
+    off = np.zeros(3)
+    fake = SimpleNamespace(settings=settings, _capture_gain=sw.capture_gain,
+                           low=SimpleNamespace(data=SimpleNamespace(capture_offset=off)))
+    ref_x = np.zeros(24)
+    ref_x[POS_0 + 2] = 0.25
+    ref_x[VEL_0] = 0.5
+    e = np.array([0.3, -0.4])  # 0.5 m/s off the reference
+    Runner._capture(fake, ref_x, np.array([0.5 + e[0], e[1], 0.3]))
+    k = sw.capture_gain * np.sqrt(0.25 / 9.81) * (0.5 - sw.capture_deadband) / 0.5
+    np.testing.assert_allclose(off, [k * e[0], k * e[1], 0.0], atol=1e-12)
+    Runner._capture(fake, ref_x, np.array([0.6, 0.1, 0.0]))  # within the dead band: none
+    np.testing.assert_array_equal(off, 0.0)
+    Runner._capture(fake, ref_x, np.array([5.5, 0.0, 0.0]))  # a big push: clipped
+    np.testing.assert_allclose(off, [sw.capture_max, 0.0, 0.0], atol=1e-12)
+
+
+def test_the_swing_rises_on_rough_ground_only():
+    """Stance feet at one height (flat ground): no extra swing height; feet standing
+    centimetres above and below each other: extra height, within rough_max."""
+    import math
+    from types import SimpleNamespace
+
+    from quadretarget.runtime.loop import ROUGH_TICKS, Runner
+
+    settings = load_control_settings()
+    sw = settings.swing
+
+    def strides(heights):
+        off = np.zeros(3)
+        fake = SimpleNamespace(settings=settings, _rough_gain=sw.rough_gain,
+                               _stance_ticks=[0] * 4, _stance_z=[math.nan] * 4, _rough=0.0,
+                               low=SimpleNamespace(data=SimpleNamespace(capture_offset=off)))
+        for k, z in enumerate(heights):  # trot pairs, ROUGH_TICKS + 5 ticks each
+            pair = np.array([1, 0, 0, 1] if k % 2 == 0 else [0, 1, 1, 0], dtype=bool)
+            feet = np.zeros((4, 3))
+            feet[:, 2] = z
+            for _ in range(ROUGH_TICKS + 5):
+                Runner._rough_ground(fake, SimpleNamespace(foot_pos=feet), pair)
+        return off[2]
+
+    assert strides([0.02] * 12) == 0.0
+    rng = np.random.default_rng(0)
+    rough = strides(0.02 + 0.03 * rng.standard_normal(12))
+    assert 0.0 < rough <= sw.rough_max

@@ -56,6 +56,32 @@ def test_defaults_are_no_perturbation() -> None:
     assert q.pushes == (Push(1.0, 0.5, 90.0),) and q.label() == "pushes=0.5m/s@90deg,t=1"
 
 
+def test_a_push_at_a_stride_phase_comes_after_the_next_touchdown() -> None:
+    """``phase`` times a push within the stride after ``time``: from the first stepping
+    leg's next touchdown, in shares of the time to its touchdown after that."""
+    from quadretarget.core.perturb import stride_after
+    from quadretarget.reference.gait import make_gait
+
+    ref = make_gait(get_robot(ROBOT), "trot", speed=0.5, duration=4.0)
+    first, second = stride_after(ref.schedule, 3.0)
+    c, start = ref.schedule.contacts, ref.schedule.start
+    downs = start[1:][c[1:, 0] & ~c[:-1, 0]]  # FR's touchdowns
+    later = downs[downs >= 3.0]
+    assert (first, second) == (later[0], later[1])
+    assert abs((second - first) - 2 * 0.176) < 0.012  # the trot's stride, two half periods
+    times = [Push(3.0, 0.5, 90.0, phase=ph).at(ref.schedule) for ph in (0.0, 0.25, 0.5, 0.75)]
+    np.testing.assert_allclose(np.diff(times), 0.25 * (second - first))
+    assert times[0] == first and Push(3.0, 0.5).at(ref.schedule) == 3.0
+    assert Push(3.0, 0.5, phase=0.5).at(None) == 3.0  # no schedule: at its time
+    stand = make_gait(get_robot(ROBOT), "trot", duration=1.0, stand_time=0.5)
+    assert stride_after(stand.schedule, 0.9) is None
+    q = perturbations_from_dict({"push": {"time": 3, "dv": 0.5, "direction": 90, "phase": 0.25}})
+    assert q.pushes[0].phase == 0.25 and q.label() == "pushes=0.5m/s@90deg,t=3,phase=0.25"
+    for bad in (1.0, -0.1, "x"):
+        with pytest.raises(QuadretargetError, match="phase"):
+            perturbations_from_dict({"push": {"time": 3, "dv": 0.5, "phase": bad}})
+
+
 @pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
 def test_push_motor_strength_and_damping_in_the_simulator(kind) -> None:
     robot = get_robot(ROBOT)

@@ -128,8 +128,10 @@ def test_lead_in_stand_then_blend(trot):
     )
 
     mc = get_robot("mini_cheetah")
+    # the blend as built (balance_time 0: test_reference_balance checks the balancing)
     opts = reference_options(level_body=False, blend_out_time=0.0, end_stand_time=0.0,
-                             velocity_scale=1.0, max_height=None, time_scale=1.0)
+                             velocity_scale=1.0, max_height=None, time_scale=1.0,
+                             balance_time=0.0)
     ref, info = from_rollout_info(trot, mc, opts)
     n_lead = int(round(opts.stand_time / ref.dt))
     assert info.lead_time == pytest.approx(n_lead * ref.dt)
@@ -232,7 +234,7 @@ def test_schedule_cleanup_and_reach_on_trot(trot):
     mc = get_robot("mini_cheetah")
     opts = reference_options()
     ref, info = from_rollout_info(trot, mc, opts)
-    n_lead = int(round(opts.stand_time / ref.dt))
+    n_lead = int(round(info.lead_time / ref.dt))  # the stand and the weight shift
     after = schedule_stats(ref.contact[n_lead:], ref.dt, opts.min_phase)
     assert after == info.schedule_after
     d = ref.schedule.end - ref.schedule.start
@@ -293,7 +295,7 @@ def _rz(eul):
 def test_level_body_is_the_authors_post_processing(trot):
     """level_body: roll and pitch zero, velocity along the heading, one CoM height after
     the blend; positions still integrate the velocities; yaw and the schedule as without."""
-    no_out = dict(blend_out_time=0.0, end_stand_time=0.0)
+    no_out = dict(blend_out_time=0.0, end_stand_time=0.0, balance_time=0.0)  # as blended
     ref = from_rollout(trot, "mini_cheetah", level_body=True, **no_out)
     raw = from_rollout(trot, "mini_cheetah", **no_out)
     assert np.all(ref.eul[:, 1:] == 0) and np.all(ref.omega[:, :2] == 0)
@@ -449,3 +451,39 @@ def test_node_grid_comes_from_the_mpc_preset(tmp_path, trot):
     other.write_text(yaml.safe_dump(bad))
     with pytest.raises(QuadretargetError, match="min_phase_nodes"):
         node_timing(str(other))
+
+
+def test_dropped_stances_come_back_where_fewer_than_two_legs_stand() -> None:
+    """The 1 kHz raw contacts held at least min_phase inside a debounced flight or one-foot
+    phase are stances again; grazes, and contacts where two legs already stand, are not."""
+    from types import SimpleNamespace
+
+    from quadretarget.reference.from_rollout import restore_dropped_stances
+
+    sub_dt, steps, rep = 0.001, 12, 33
+    sub_time = (np.arange(steps * rep) + 1) * sub_dt
+    raw = np.zeros((steps * rep, 4), dtype=bool)
+    raw[50:80, 0] = True  # FR down 30 ms in a debounced flight: a stance
+    raw[100:110, 3] = True  # HL grazes 10 ms: chatter
+    raw[200:240, 1] = True  # FL down 40 ms while FR and HR stand (debounced): kept out
+    ro = SimpleNamespace(dt=rep * sub_dt, sub_dt=sub_dt, steps=steps, sub_time=sub_time,
+                         sub_contact=raw)
+    debounced = [[[0.19, 0.3]], [], [[0.19, 0.3]], []]
+    out, added = restore_dropped_stances(ro, debounced, 0.0, 0.396, 0.022)
+    assert added == 1
+    np.testing.assert_allclose(out[0], [[0.05, 0.08], [0.19, 0.3]], atol=1e-12)
+    assert out[1] == [] and out[2] == [[0.19, 0.3]] and out[3] == []
+    # without the 1 kHz record: as they were
+    bare = SimpleNamespace(dt=0.033, sub_dt=0.0, steps=steps, sub_time=np.zeros(0),
+                           sub_contact=np.zeros((0, 4), dtype=bool))
+    assert restore_dropped_stances(bare, debounced, 0.0, 0.396, 0.022) == (debounced, 0)
+
+
+def test_a_hop_s_one_foot_stance_between_flights_stays() -> None:
+    """max_single_stance merges a one-leg phase into a neighbour with more legs only."""
+    from quadretarget.reference.from_rollout import clean_schedule
+
+    F, T = False, True
+    c = np.array([[T, F, F, T]] * 4 + [[F, F, F, F]] * 4 + [[T, F, F, F]] * 4
+                 + [[F, F, F, F]] * 4 + [[T, F, F, T]] * 4)
+    np.testing.assert_array_equal(clean_schedule(c, 2, single_nodes=5), c)

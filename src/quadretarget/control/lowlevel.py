@@ -171,17 +171,21 @@ def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
 
 
 @numba.njit(cache=True, fastmath=False)
-def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: no cover
+def _swing_target(foothold, p0, touchdown_z, buf, n, restart, capture, out):  # pragma: no cover
     """A swing's target ``out`` (3,) world m: the moving average of the leg's MPC
-    footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,), its
-    lift-off point ``p0`` where not finite; height ``touchdown_z``); ``n`` written so far
-    this swing, ``restart``: the buffer then holds this one only. Returns the new count."""
+    footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,) plus the
+    horizontal ``capture`` offset (3,), its lift-off point ``p0`` where not finite; height
+    ``touchdown_z``); ``n`` written so far this swing, ``restart``: the buffer then holds
+    this one only. Returns the new count."""
     target = np.empty(3)
     finite = True
     for i in range(3):
         finite = finite and np.isfinite(foothold[i])
     for i in range(3):
         target[i] = foothold[i] if finite else p0[i]
+    if finite:  # the horizontal offset (its third entry is the curve's extra height)
+        target[0] += capture[0]
+        target[1] += capture[1]
     target[2] = touchdown_z
     if restart or n == 0:
         for k in range(buf.shape[0]):
@@ -228,10 +232,11 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
 
 
 @numba.njit(cache=True, fastmath=False)
-def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                  control_dt, target, des):  # pragma: no cover
+def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, touchdown_z,
+                  height, control_dt, target, des):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
-    foothold, :func:`_swing_target` of ``footholds[leg]``) and its curve's position,
+    foothold, :func:`_swing_target` of ``footholds[leg]`` and ``capture``, whose third
+    entry adds to the curve's ``height``) and its curve's position,
     velocity and acceleration ``des[leg]`` (3, 3) at ``t`` (:func:`swing_curve` from the
     lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``)."""
     for leg in range(4):
@@ -239,10 +244,10 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
             continue
         restart = fh_n[leg] == 0 or t <= t0[leg] + 1e-12
         fh_n[leg] = _swing_target(footholds[leg], p0[leg], touchdown_z, fh_buf[leg],
-                                  fh_n[leg], restart, target[leg])
+                                  fh_n[leg], restart, capture, target[leg])
         duration = max(t1[leg] - t0[leg], control_dt)
-        swing_curve(p0[leg], target[leg], height, duration, t - t0[leg], des[leg, 0],
-                    des[leg, 1], des[leg, 2])
+        swing_curve(p0[leg], target[leg], height + capture[2], duration, t - t0[leg],
+                    des[leg, 0], des[leg, 1], des[leg, 2])
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -264,7 +269,8 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
                  friction_velocity,
-                 p0, t0, t1, fh_buf, fh_n, target, des, swing, mass, grav, no_mass, no_grav,
+                 p0, t0, t1, fh_buf, fh_n, capture, target, des, swing, mass, grav, no_mass,
+                 no_grav,
                  t, footholds, R, base_pos, base_vel, w, qd, q, pos, jac, plan_forces,
                  correction, corrected, foot_contact, force_scale, tau):  # pragma: no cover
     """A walking tick's second part: :func:`_swing_points` for the swinging legs, the legs'
@@ -278,8 +284,8 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
     for leg in range(4):
         any_swing = any_swing or swing[leg]
     if any_swing:
-        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                      control_dt, target, des)
+        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, touchdown_z,
+                      height, control_dt, target, des)
     ff = feedforward and any_swing
     if gravity_on or ff:
         leg_terms_kernel(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature,
@@ -466,9 +472,14 @@ class LowLevelData:
         self.no_gravity = np.zeros(12)
         self.no_correction = np.zeros((4, 3))
         # _legs_torque's arguments after the model's: these arrays, changed in place
+        # (3,) m: added to every swing target (world x, y; runtime: the capture-point
+        # step adjustment) and to the swing curve's height (runtime: the rough-ground
+        # adjustment); zeros: none
+        self.capture_offset = np.zeros(3)
         self.torque_args: tuple[Any, ...] = (self.p0, self.t0, self.t1, self.fh_buf, self.fh_n,
-                            self.last_swing_target, self.swing_des, self.swing_now, self.mass,
-                            self.gravity, self.no_mass, self.no_gravity)
+                            self.capture_offset, self.last_swing_target, self.swing_des,
+                            self.swing_now, self.mass, self.gravity, self.no_mass,
+                            self.no_gravity)
 
     def padded_intervals(self, schedule: ContactSchedule) -> tuple[np.ndarray, np.ndarray]:
         """``schedule``'s swing windows for the kernels: (4, K, 2) [lift-off, touchdown] s,

@@ -50,12 +50,30 @@ class SwingSettings:
     # add the leg's inertia (joint-space mass block, rotors included) times the curve's
     # acceleration: tau += M_l J_l^-1 R^T a_des
     feedforward: bool
+    # capture-point step adjustment (runtime.loop): every swing target moves horizontally
+    # by capture_gain x e sqrt(z_ref / g), e the CoM velocity's error from the reference's
+    # less capture_deadband (m/s) in length, at most capture_max m (gain 0: off)
+    capture_gain: float
+    capture_deadband: float  # m/s
+    capture_max: float  # m
+    # rough ground (runtime.loop): the curve's height grows by rough_gain x (r - rough_deadband),
+    # at most rough_max m, r the running mean of how far each stance foot stands above or
+    # below the others (m; 0 on flat ground); gain 0: off
+    rough_gain: float
+    rough_deadband: float  # m
+    rough_max: float  # m
 
     def __post_init__(self) -> None:
         _triple("kp", self.kp)
         _triple("kd", self.kd)
         if not 0.0 < self.height < 0.5:
             raise ValueError("swing height must be in (0, 0.5) m")
+        if not (0.0 <= self.capture_gain <= 5.0 and 0.0 <= self.capture_max <= 0.5
+                and 0.0 <= self.capture_deadband <= 5.0 and 0.0 <= self.rough_gain <= 20.0
+                and 0.0 <= self.rough_deadband <= 0.2 and 0.0 <= self.rough_max <= 0.2):
+            raise ValueError("swing capture_gain must be in [0, 5], capture_deadband in [0, 5] m/s,"
+                             " capture_max in [0, 0.5] m, rough_gain in [0, 20], rough_deadband"
+                             " and rough_max in [0, 0.2] m")
 
 
 @dataclass(frozen=True)

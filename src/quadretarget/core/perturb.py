@@ -23,9 +23,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 
 from quadretarget.errors import QuadretargetError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.core.schedule import ContactSchedule
 
 MAX_PUSH = 5.0  # m/s, the largest base velocity change accepted
 MAX_TERRAIN_RMS = 0.1  # m
@@ -36,11 +41,41 @@ MAX_NOISE = 100.0  # multiple of the sensors preset's noise
 class Push:
     """A push: at reference time ``time`` s the base's velocity changes by ``dv`` m/s
     horizontally, towards ``direction`` degrees in the robot's heading frame (0 forward, 90
-    left, 180 backward, 270 right) at that moment."""
+    left, 180 backward, 270 right) at that moment.
+
+    ``phase`` (in [0, 1), None: none) times the push within a stride of the reference
+    instead: it comes at ``t_d + phase T``, where ``t_d`` is the first touchdown at or
+    after ``time`` of the first leg (FR, FL, HR, HL order) that has two touchdowns after
+    ``time`` in the schedule, and ``T`` the time to that leg's next touchdown (one stride);
+    without such a leg (a stand) at ``time`` (:meth:`at`)."""
 
     time: float
     dv: float
     direction: float = 0.0
+    phase: float | None = None
+
+    def at(self, schedule: ContactSchedule | None) -> float:
+        """The push's reference time, s, on ``schedule`` (None, or no phase: ``time``)."""
+        if self.phase is None or schedule is None:
+            return self.time
+        stride = stride_after(schedule, self.time)
+        if stride is None:
+            return self.time
+        return stride[0] + self.phase * (stride[1] - stride[0])
+
+
+def stride_after(schedule: ContactSchedule, t: float) -> tuple[float, float] | None:
+    """(first, next) touchdown times, s, of the first leg (FR, FL, HR, HL order) with two
+    touchdowns (swing -> stance phase switches) at or after ``t``; None without one."""
+    c = np.asarray(schedule.contacts, dtype=bool)
+    start = np.asarray(schedule.start, dtype=float)
+    for leg in range(c.shape[1]):
+        down = np.flatnonzero(c[1:, leg] & ~c[:-1, leg]) + 1
+        times = start[down]
+        times = times[times >= t - 1e-12]
+        if len(times) >= 2:
+            return float(times[0]), float(times[1])
+    return None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,6 +100,10 @@ class Perturbations:
             _finite("push time", p.time, lo=0.0)
             _finite("push dv", p.dv, lo=0.0, hi=MAX_PUSH)
             _finite("push direction", p.direction)
+            if p.phase is not None:
+                _finite("push phase", p.phase, lo=0.0, hi=1.0)
+                if p.phase >= 1.0:
+                    raise QuadretargetError(f"push phase must be in [0, 1), got {p.phase!r}")
         if self.payload_kg is not None:
             _finite("payload_kg", self.payload_kg, lo=0.0)
         if len(self.payload_offset) != 3:
@@ -102,7 +141,8 @@ class Perturbations:
             if v == getattr(base, f.name):
                 continue
             if f.name == "pushes":
-                v = ";".join(f"{p.dv:g}m/s@{p.direction:g}deg,t={p.time:g}" for p in v)
+                v = ";".join(f"{p.dv:g}m/s@{p.direction:g}deg,t={p.time:g}"
+                             + ("" if p.phase is None else f",phase={p.phase:g}") for p in v)
             parts.append(f"{f.name}={v}")
         return " ".join(parts) or "none"
 
@@ -128,17 +168,21 @@ FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Perturbations
 
 
 def push_from_dict(data: Any, where: str = "push") -> Push:
-    """A :class:`Push` from ``{time, dv, direction}`` (direction optional, degrees)."""
+    """A :class:`Push` from ``{time, dv, direction, phase}`` (direction optional, degrees;
+    phase optional, the share of a stride after ``time``'s next touchdown)."""
     if not isinstance(data, dict):
         raise QuadretargetError(f"{where} must be a mapping with time, dv, direction; got {data!r}")
-    unknown = sorted(set(data) - {"time", "dv", "direction"})
+    unknown = sorted(set(data) - {"time", "dv", "direction", "phase"})
     if unknown or "time" not in data or "dv" not in data:
         raise QuadretargetError(
-            f"{where} needs keys time, dv (and optionally direction), got {sorted(data)}")
+            f"{where} needs keys time, dv (and optionally direction, phase), got {sorted(data)}")
     for k in data:
-        _finite(f"{where} {k}", data[k])
+        if not (k == "phase" and data[k] is None):
+            _finite(f"{where} {k}", data[k])
+    phase = data.get("phase")
     return Push(time=float(data["time"]), dv=float(data["dv"]),
-                direction=float(data.get("direction", 0.0)))
+                direction=float(data.get("direction", 0.0)),
+                phase=None if phase is None else float(phase))
 
 
 def perturbations_from_dict(data: Any, where: str = "perturbations") -> Perturbations:

@@ -438,6 +438,13 @@ def _push_table(ok: pd.DataFrame) -> str:
         allv = [s for a, _, s in rows if a == dv]
         cells.append(f"{100.0 * sum(allv) / len(allv):.0f} %")
         lines.append(f"| {dv:g} | " + " | ".join(cells) + " |")
+    cells = []
+    for d in dirs:
+        hit = [s for _, b, s in rows if b == d]
+        cells.append(f"{sum(hit)}/{len(hit)}")
+    held = sum(s for _, _, s in rows)
+    cells.append(f"{held}/{len(rows)} ({100.0 * held / len(rows):.1f} %)")
+    lines.append(f"| all up to {max(dvs):g} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 

@@ -83,6 +83,20 @@ swing:
   # 0.19 -> 0.077 (passes); A1 left turn fell at 2-5 s -> runs 20 s (roll 0.079/0.090,
   # vy 0.168/0.157); Laikago pace roll 0.125/0.148 -> 0.099/0.123
   feedforward: true
+  # Capture-point step adjustment: each swing target moves by capture_gain x sqrt(z_ref / g)
+  # x the CoM velocity's error from the reference's less capture_deadband (the error's
+  # capture point), at most capture_max, so a pushed body steps under where it is going;
+  # within the dead band (a learned motion's usual tracking error) the MPC's footholds
+  # are kept. A1 trot roll-out with no dead band: fell at 1.6 s.
+  capture_gain: 1.0
+  capture_deadband: 0.25      # m/s
+  capture_max: 0.1            # m
+  # Rough ground: the swing curve's height grows by rough_gain x (r - rough_deadband), at
+  # most rough_max, where r is the running mean of how far each stance foot, 20 ms into
+  # its stance, stands above or below the other feet's last stances (0 on flat ground).
+  rough_gain: 2.0
+  rough_deadband: 0.005       # m
+  rough_max: 0.06             # m
 stance:
   kd: [15.0, 15.0, 15.0]      # N s/m (facts 7)
   joint_damping: 0.0          # N m s/rad

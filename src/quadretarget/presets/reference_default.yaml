@@ -25,6 +25,10 @@ max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in st
 max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
 blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in place (reference.leadout)
 end_stand_time: 1.0        # s, lead-out: the final four-leg stand held (0: no lead-out)
+balance_time: 0.3          # s after the blend-in: over the stand, the blend and this long the
+                           # horizontal CoM is made balanceable (its zero-moment point on each
+                           # phase's support: a pace's sway, reference.balance) and joins the
+                           # reference's (0: as blended)
 # Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
 # sway or bounce; one CoM height). Not used by any shipped experiment.
 level_body: false

@@ -94,6 +94,9 @@ def add_reference_options(parser: argparse.ArgumentParser | argparse._ArgumentGr
     parser.add_argument("--end-stand-time", type=_SECONDS, default=d.end_stand_time,
                         help="lead-out: the final four-leg stand held, s (default: %(default)s;"
                              " 0: no lead-out)")
+    parser.add_argument("--balance-time", type=_SECONDS, default=d.balance_time,
+                        help="lead-in: its horizontal CoM made balanceable up to this long"
+                             " after the blend, s (default: %(default)s; 0: as blended)")
     parser.add_argument("--min-phase", type=_SECONDS, default=None,
                         help="shorter contact phases are merged, s (default: the shortest"
                              f" phase of {d.mpc_preset} in node steps, {d.min_phase:g} s)")
@@ -133,6 +136,7 @@ def options_from_args(args: argparse.Namespace):
         blend_time=args.blend_time,
         blend_out_time=args.blend_out_time,
         end_stand_time=args.end_stand_time,
+        balance_time=args.balance_time,
         min_phase=args.min_phase,
         max_single_stance=args.max_single_stance,
         max_leg_extension=args.max_leg_extension,

@@ -23,8 +23,11 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    threshold 0.5). With ``substep_timing`` (default) each debounced touchdown and
    lift-off is placed at the 1 kHz raw contact change inside the policy step where it
    happened (the 30 Hz flags alone quantize every phase to 33 ms, turning a 7 ms offset
-   between the two legs of a trot pair into a 33 ms single-leg phase). The flags are then
-   sampled at the reference nodes (node intervals' midpoints).
+   between the two legs of a trot pair into a 33 ms single-leg phase). Where the debounced
+   flags leave fewer than two legs down, the raw 1 kHz contacts held at least
+   ``min_phase`` are stances again (:func:`restore_dropped_stances`: the debounce's window
+   is longer than a fast hop's stance). The flags are then sampled at the reference nodes
+   (node intervals' midpoints).
 2. Schedule clean-up (``min_phase``, default the MPC preset's ``min_phase_nodes`` node
    steps, 2 x 0.011 s; ``dt`` likewise its node step): per leg, swing gaps and
    stances shorter than ``min_phase`` (double taps and grazes that survive the debounce)
@@ -32,7 +35,8 @@ Steps, all in the conventions of :mod:`quadretarget.reference.types`:
    (two legs' transitions a node apart) takes the flags of the neighbouring phase with
    more stance legs (the earlier one on a tie), i.e. the two transitions are snapped
    together on the side of more support; so does every one-leg phase up to
-   ``max_single_stance`` long.
+   ``max_single_stance`` long next to a phase with more legs (one between two flights is
+   a hop's stance: it stays).
 3. Body state: Euler angles and body angular velocity as the source did them; CoM height
    scaled by ``height_scale`` (default: the target's nominal CoM height over the
    source's, both from the robot registry) and capped at ``max_height``; horizontal CoM
@@ -81,6 +85,7 @@ from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule, node_timing, true_runs
 from quadretarget.errors import QuadretargetError
+from quadretarget.reference.balance import WEIGHT_SHIFT, balance_lead_in
 from quadretarget.reference.checks import leg_extension
 from quadretarget.reference.leadout import add_lead_out, smoothstep
 from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
@@ -117,8 +122,10 @@ class RolloutReferenceOptions:
     max_single_stance: s, one-leg phases up to this long join the
     neighbour with more stance legs. blend_out_time: s, the motion blended out before
     the final stand; end_stand_time: s, the final four-leg stand held (0: no lead-out;
-    :mod:`.leadout`). level_body: experimental (off), the authors' post-processing: no
-    roll/pitch, sway or bounce.
+    :mod:`.leadout`). balance_time: s after the blend over which the lead-in's horizontal
+    CoM is made balanceable and joins the reference's (0: not; :mod:`.balance`).
+    level_body: experimental (off), the authors' post-processing: no roll/pitch, sway or
+    bounce.
     """
 
     mpc_preset: str
@@ -139,6 +146,7 @@ class RolloutReferenceOptions:
     max_single_stance: float
     blend_out_time: float
     end_stand_time: float
+    balance_time: float
     level_body: bool
 
     def __post_init__(self) -> None:
@@ -160,7 +168,8 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"max height must be 'auto' or positive, got {self.max_height!r}")
         if not (np.isfinite(self.start_time) and self.start_time >= 0):
             raise QuadretargetError(f"start time must be >= 0, got {self.start_time}")
-        for name in ("stand_time", "blend_time", "min_phase", "blend_out_time", "end_stand_time"):
+        for name in ("stand_time", "blend_time", "min_phase", "blend_out_time", "end_stand_time",
+                     "balance_time"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
                 raise QuadretargetError(f"{name.replace('_', ' ')} must be >= 0, got {v}")
@@ -281,6 +290,41 @@ def stance_intervals(ro, idx: np.ndarray, contact_src: np.ndarray, substep: bool
     return out
 
 
+def restore_dropped_stances(ro, intervals: list[list], t_lo: float, t_hi: float,
+                            min_phase: float) -> tuple[list[list], int]:
+    """``intervals`` (per leg [t_down, t_up) s, :func:`stance_intervals`) with every raw
+    1 kHz contact run of at least ``min_phase`` s that falls where the debounced flags have
+    fewer than two legs in stance (a flight or one foot) within [t_lo, t_hi] added as a
+    stance; and how many were added.
+
+    The debounce's look-ahead (5 policy steps, 165 ms) is longer than a fast gait's stance:
+    the A1 pace_03 policy hops at 7.5 Hz (66 ms on the ground, 66 ms in the air), and the
+    debounce dropped whole stances, leaving "flights" of up to 0.36 s in which the source's
+    CoM moved 2 cm (a ballistic 0.36 s flight rises 16 cm) and one-foot hops where the
+    source stood on three (debounced: 6.7 % of the time on three feet, 16 % on one; the
+    1 kHz contacts: 32 % and 10 %). A flight or a one-foot balance the source did not make
+    is one no target can; a contact held that long is not chatter. Without the 1 kHz record
+    (``sub_contact``) the intervals come back unchanged."""
+    rep = int(round(ro.dt / ro.sub_dt)) if ro.sub_dt > 0 else 0
+    if rep <= 0 or len(ro.sub_contact) != ro.steps * rep or min_phase <= 0:
+        return intervals, 0
+    mid = np.asarray(ro.sub_time, dtype=float) - 0.5 * ro.sub_dt  # each sub-step's middle
+    inside = (mid >= t_lo) & (mid < t_hi)
+    weak = inside & (_flags_at(intervals, mid).sum(axis=1) < 2)
+    if not weak.any():
+        return intervals, 0
+    need = int(np.ceil(min_phase / ro.sub_dt - 1e-9))
+    out = [list(map(list, ivs)) for ivs in intervals]
+    added = 0
+    for leg in range(4):
+        for j0, j1 in true_runs(weak & np.asarray(ro.sub_contact[:, leg], dtype=bool)):
+            if j1 - j0 >= need:
+                out[leg].append([float(mid[j0] - 0.5 * ro.sub_dt), float(mid[j1 - 1] + 0.5 * ro.sub_dt)])
+                added += 1
+        out[leg].sort()
+    return out, added
+
+
 def _flags_at(intervals: list[list], tau: np.ndarray) -> np.ndarray:
     c = np.zeros((len(tau), 4), dtype=bool)
     for leg, ivs in enumerate(intervals):
@@ -311,7 +355,8 @@ def clean_schedule(contact: np.ndarray, min_nodes: int, first: int = 0,
         lengths = np.diff(bounds)
         legs = np.array([c[b].sum() for b in bounds[:-1]])
         cand = [i for i in range(len(lengths)) if bounds[i] >= first and 0 < i < len(lengths) - 1
-                and (lengths[i] < min_nodes or (legs[i] == 1 and lengths[i] <= single_nodes))]
+                and (lengths[i] < min_nodes or (legs[i] == 1 and lengths[i] <= single_nodes
+                                                and max(legs[i - 1], legs[i + 1]) > 1))]
         if not cand:
             return c
         i = min(cand, key=lambda j: (lengths[j], j))
@@ -438,6 +483,9 @@ def _source_samples(ro: Rollout, opts: RolloutReferenceOptions, where: str) -> _
     if not contact_src.any():
         raise QuadretargetError(f"{where}: no foot is ever in contact after debouncing")
     intervals = stance_intervals(ro, idx, contact_src, opts.substep_timing)
+    if opts.substep_timing:
+        intervals, _ = restore_dropped_stances(ro, intervals, float(t_src[0]),
+                                               float(t_src[-1] + ro.dt), opts.min_phase)
     return _Source(ro, idx, t_src, contact_src, intervals)
 
 
@@ -447,7 +495,8 @@ def _clock(s: _Source, opts: RolloutReferenceOptions, where: str) -> _Clock:
     t_end = float(s.t_src[-1])
     tau0 = _choose_start(s.intervals, float(s.t_src[0]), t_end - 1.0 * dt, opts.min_support,
                          max(opts.min_phase, dt))
-    n_lead = int(round(opts.stand_time / dt))
+    shift = WEIGHT_SHIFT if opts.balance_time > 0 and opts.stand_time > 0 else 0.0
+    n_lead = int(round((opts.stand_time + shift) / dt))
     sigma = float(opts.time_scale)  # "auto" is resolved before (_resolve_auto)
     n_gait = int(np.floor((t_end - tau0) * sigma / dt + 1e-9)) + 1
     if n_gait < 2:
@@ -664,11 +713,15 @@ def from_rollout_info(
         + (f" time_scale={k.sigma:.4g}" if k.sigma != 1.0 else "")
         + f" stand={k.t_lead:.3f}s blend={opts.blend_time:g}s source_start={k.tau0:.3f}s"
     )
-    ref = add_lead_out(Reference(
+    ref = Reference(
         robot=tgt.name, time=k.time, eul=eul, pos=pos, omega=omega, vel=vel,
         joint=joint.reshape(k.n, 12), foot_rel=feet, contact=contact, schedule=schedule,
         source=desc,
-    ), tgt, opts.blend_out_time, opts.end_stand_time)
+    )
+    if opts.balance_time > 0 and k.n_lead > 0:
+        ref = balance_lead_in(ref, tgt, opts.stand_time, k.t_lead + opts.blend_time,
+                              opts.balance_time)
+    ref = add_lead_out(ref, tgt, opts.blend_out_time, opts.end_stand_time)
     info = RolloutReferenceInfo(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
         blend_time=opts.blend_time, schedule_before=before,

@@ -183,16 +183,25 @@ def _check(ref: Reference, robot: Robot, what: str, **times: float) -> None:
             raise QuadretargetError(f"{what} {name.replace('_', ' ')} must be >= 0, got {v}")
 
 
-def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: float) -> Reference:
+def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: float,
+                balance_time: float = 0.0) -> Reference:
     """``ref`` opening with a four-leg stand at rest for ``stand_time`` s at its first CoM
     position and heading, then its own motion blended in over ``blend_time`` s (the
-    mirror of :func:`add_lead_out`; the lead-in of :mod:`.from_rollout` for any reference).
+    mirror of :func:`add_lead_out`; the lead-in of :mod:`.from_rollout` for any reference);
+    with ``balance_time`` > 0 the stand lasts ``WEIGHT_SHIFT`` s longer and the horizontal
+    CoM from ``stand_time`` s on is made balanceable up to ``balance_time`` s after the
+    blend (:func:`quadretarget.reference.balance.balance_lead_in`): the body shifts its
+    weight on four feet before the first step.
     A reference that already starts with such a stand is returned unchanged."""
-    _check(ref, robot, "lead-in", stand_time=stand_time, blend_time=blend_time)
+    _check(ref, robot, "lead-in", stand_time=stand_time, blend_time=blend_time,
+           balance_time=balance_time)
     if stand_time == 0 or starts_in_stand(ref, stand_time):
         return ref
+    from quadretarget.reference.balance import WEIGHT_SHIFT, balance_lead_in
+
     dt, n0 = ref.dt, len(ref.time)
-    n_s = int(round(stand_time / dt))
+    shift = WEIGHT_SHIFT if balance_time > 0 else 0.0  # four feet, the body free to move
+    n_s = int(round((stand_time + shift) / dt))
     n = n_s + n0
     time = ref.time[0] + np.arange(n) * dt
     src = np.maximum(np.arange(n) - n_s, 0)
@@ -213,12 +222,16 @@ def add_lead_in(ref: Reference, robot: Robot, stand_time: float, blend_time: flo
             km = 0 if k0 < n_s else (k0 + k1 - 1) // 2
             foothold = _foothold(ref, robot, b.pos[km], b.eul[km], int(src[km]), float(w[km]), leg)
             feet[k0:k1, leg] = foothold[None, :] - b.pos[k0:k1]
-    return Reference(
+    out = Reference(
         robot=ref.robot, time=time, eul=b.eul, pos=b.pos, omega=b.omega, vel=b.vel,
         joint=b.joint.reshape(n, 12), foot_rel=feet, contact=contact,
         schedule=ContactSchedule.from_samples(time, contact),
         source=ref.source + f" lead_in={stand_time:g}s+{blend_time:g}s",
     )
+    if balance_time > 0:
+        t_blend = float(time[n_s] - time[0])
+        out = balance_lead_in(out, robot, stand_time, t_blend + blend_time, balance_time)
+    return out
 
 
 def add_lead_out(

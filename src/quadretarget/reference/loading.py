@@ -29,7 +29,7 @@ def with_lead_in_and_out(ref: Reference, robot: Robot) -> Reference:
     from quadretarget.reference.leadout import add_lead_in, add_lead_out
 
     o = reference_options()
-    ref = add_lead_in(ref, robot, o.stand_time, o.blend_time)
+    ref = add_lead_in(ref, robot, o.stand_time, o.blend_time, o.balance_time)
     return add_lead_out(ref, robot, o.blend_out_time, o.end_stand_time)
 
 

@@ -34,13 +34,14 @@ from typing import TYPE_CHECKING, Any
 import numba
 import numpy as np
 
+from quadretarget.constants import GRAVITY
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
 from quadretarget.core.jit import CompileClock
 from quadretarget.core.log import ClosedLoopLog, LogWriter
 from quadretarget.core.perturb import Perturbations
-from quadretarget.core.state import EUL_0, PITCH, ROLL, VEL_0, YAW
+from quadretarget.core.state import EUL_0, PITCH, POS_0, ROLL, VEL_0, YAW
 from quadretarget.runtime.estimator import Sensing
 from quadretarget.runtime.load import LoadEstimator
 from quadretarget.runtime.measure import (
@@ -51,6 +52,9 @@ from quadretarget.runtime.measure import (
     start_pose,
 )
 from quadretarget.runtime.observers import TickTimer
+
+ROUGH_TICKS = 10  # control ticks into a stance at which its foot's height is taken (20 ms)
+ROUGH_WEIGHT = 0.3  # of each new stance in the running mean of the ground's roughness
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.core.controller import Controller
@@ -108,6 +112,12 @@ class Runner:
         self.timer: TickTimer | None = next(
             (o for o in self.observers if isinstance(o, TickTimer)), None)
         self.low = LowLevelController(robot, settings)
+        self._capture_gain = float(settings.swing.capture_gain)
+        self._rough_gain = float(settings.swing.rough_gain)
+        # rough ground: ticks each leg has stood, its last stance's height (m), roughness (m)
+        self._stance_ticks = [0, 0, 0, 0]
+        self._stance_z = [math.nan] * 4
+        self._rough = 0.0
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
@@ -174,6 +184,48 @@ class Runner:
             self.pending = (t + lag, t, new)
         return ""
 
+    def _capture(self, ref_x: np.ndarray, vel: np.ndarray) -> None:
+        """The swing targets' capture-point offset (the low level's ``capture_offset``,
+        world m): gain x e sqrt(z_ref / g) horizontally, ``e`` the CoM velocity's error
+        (v - v_ref) shortened by the preset's ``capture_deadband``; its length at most
+        ``capture_max``."""
+        sw = self.settings.swing
+        ex = vel.item(0) - ref_x.item(VEL_0)
+        ey = vel.item(1) - ref_x.item(VEL_0 + 1)
+        err = math.hypot(ex, ey)
+        off = self.low.data.capture_offset
+        if err <= sw.capture_deadband:
+            off[0] = off[1] = 0.0
+            return
+        k = self._capture_gain * math.sqrt(max(ref_x.item(POS_0 + 2), 0.0) / GRAVITY)
+        step = min(k * (err - sw.capture_deadband), sw.capture_max) / err
+        off[0], off[1] = ex * step, ey * step
+
+    def _rough_ground(self, state: SimState, stance: np.ndarray) -> None:
+        """The swing curve's extra height (the low level's ``capture_offset[2]``, m) from the
+        ground's roughness: each stance foot's height ``ROUGH_TICKS`` ticks into its
+        stance, against the mean of the other feet's last ones, into a running mean of the
+        absolute difference ``r`` (weight ``ROUGH_WEIGHT`` per stance); extra height
+        ``rough_gain`` x (r - ``rough_deadband``), within [0, ``rough_max``]."""
+        sw = self.settings.swing
+        ticks = self._stance_ticks
+        for leg in range(4):
+            if not stance[leg]:
+                ticks[leg] = 0
+                continue
+            ticks[leg] += 1
+            if ticks[leg] != ROUGH_TICKS:
+                continue
+            z = float(state.foot_pos[leg][2])
+            last = self._stance_z
+            others = [last[j] for j in range(4) if j != leg and not math.isnan(last[j])]
+            if others:
+                d = abs(z - sum(others) / len(others))
+                self._rough = (1.0 - ROUGH_WEIGHT) * self._rough + ROUGH_WEIGHT * d
+            last[leg] = z
+        extra = self._rough_gain * (self._rough - sw.rough_deadband)
+        self.low.data.capture_offset[2] = min(max(extra, 0.0), sw.rough_max)
+
     def _integrate_velocity(self, ref_x: np.ndarray, vel: np.ndarray) -> None:
         """bias += (v_ref - v) dt / time, forward and left in the reference's heading."""
         vi = self.settings.velocity_integral
@@ -230,10 +282,14 @@ class Runner:
         stance = np.asarray(plan.schedule.contact_at(t), dtype=bool)
         if self.settings.plan_feedback:
             self.low.data.force_correction = plan_feedback(plan, t, state, com, vel)
+        ref_x = self.reference.state24_at(t)
+        if self._capture_gain > 0.0:
+            self._capture(ref_x, vel)
+        if self._rough_gain > 0.0:
+            self._rough_ground(state, stance)
         tau = self.low.track_torque(t, state, plan, stance)
         if self.load is not None:
             self.low.data.force_scale = self.load.update(self.low.data.applied_fz, vel[2])
-        ref_x = self.reference.state24_at(t)
         if self.settings.velocity_integral.enabled:
             self._integrate_velocity(ref_x, vel)
         if self.settings.attitude_integral.enabled:
@@ -263,6 +319,10 @@ class Runner:
         self._vb = (0.0, 0.0)
         self._ab = (0.0, 0.0)
         self.low.data.force_scale = 1.0
+        self.low.data.capture_offset[:] = 0.0
+        self._stance_ticks = [0, 0, 0, 0]
+        self._stance_z = [math.nan] * 4
+        self._rough = 0.0
         self.load = (LoadEstimator(settings.load, self.robot.total_mass, dt)
                      if settings.load.enabled else None)
         self.replan_t, self.solve_ms, self.solve_ok = [], [], []
@@ -275,7 +335,9 @@ class Runner:
         c0 = 0.0
         wall0 = _time.perf_counter()
         self.sensing = sensing = Sensing(self.robot, settings.state, dt, self.perturbations)
-        pushes = sorted(self.perturbations.pushes, key=lambda p: p.time)
+        # each push at its reference time (a stride phase: on the reference's schedule)
+        pushes = sorted(((p.at(self.reference.schedule), p) for p in self.perturbations.pushes),
+                        key=lambda tp: tp[0])
         with CompileClock() as compiling:  # a machine's first run compiles in the loop
             for k in range(n_all):
                 if pushes and k >= self.n_stand:
@@ -341,8 +403,8 @@ class Runner:
     def _push(self, i: int, pushes: list[Any]) -> list[Any]:
         """Apply the pushes due by tracking tick ``i``; returns those still to come."""
         t = i * self.dt
-        while pushes and pushes[0].time <= t + 1e-12:
-            p = pushes.pop(0)
+        while pushes and pushes[0][0] <= t + 1e-12:
+            p = pushes.pop(0)[1]
             yaw = float(self.sim.state().eul[0]) + np.deg2rad(p.direction)
             self.sim.push(p.dv * np.array([np.cos(yaw), np.sin(yaw), 0.0]))
         return pushes
