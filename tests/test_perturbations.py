@@ -202,3 +202,34 @@ def test_retarget_refuses_bad_perturbation_flags(tmp_path, capsys, trot_npz) -> 
         err = capsys.readouterr().err
         assert rc == 2 and word in err and len(err.strip().splitlines()) == 1, err
         assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_pushed_run_with_flights_recovers_on_support(shared_dir) -> None:
+    """The authors' A1 trot (66 ms flights between its pairs) pushed 0.5 m/s left in mid
+    stance: with the recovery on the MPC switches to the reference without flights for a
+    while and the run holds; with it off, it falls in the next flight."""
+    import dataclasses
+
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.mpc import HKDMPC, load_mpc_settings
+    from quadretarget.reference import load_reference
+    from quadretarget.runtime.loop import Runner
+
+    robot = get_robot(ROBOT)
+    ref = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", robot)
+    p = Perturbations(pushes=(Push(time=3.0, dv=0.5, direction=90.0, phase=0.25),))
+    settings = load_control_settings()
+    out = {}
+    for on in (True, False):
+        s = dataclasses.replace(settings, recovery=dataclasses.replace(settings.recovery, enabled=on))
+        sim = make_simulator("mujoco", robot, control_dt=s.control_dt, perturbations=p)
+        try:
+            runner = Runner(robot, ref, sim, HKDMPC(robot, ref, load_mpc_settings(s.mpc_preset)),
+                            s, latency=0.003, perturbations=p)
+            log = runner.run(4.5)
+        finally:
+            sim.close()
+        out[on] = (log.fell, runner.recoveries)
+    assert out[True][0] is False and out[True][1] >= 1
+    assert out[False] == (True, 0)

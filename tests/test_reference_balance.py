@@ -72,9 +72,12 @@ def test_a_pace_lead_in_gets_the_sway_its_supports_need(robot) -> None:
     # stance feet stay where the reference put them, in the world
     np.testing.assert_allclose((out.pos[:, None] + out.foot_rel)[out.contact],
                                (plain.pos[:, None] + plain.foot_rel)[plain.contact], atol=1e-12)
-    # velocity is the position's derivative
-    mid = (out.pos[n_still + 2 : k1, :2] - out.pos[n_still : k1 - 2, :2]) / (2 * out.dt)
-    np.testing.assert_allclose(out.vel[n_still + 1 : k1 - 1, :2], mid, atol=1e-12)
+    # the velocity changes by the position's change's derivative; forward, nothing changes
+    shift = out.pos[:, :2] - plain.pos[:, :2]
+    mid = (shift[n_still + 2 : k1] - shift[n_still : k1 - 2]) / (2 * out.dt)
+    np.testing.assert_allclose(out.vel[n_still + 1 : k1 - 1, :2] - plain.vel[n_still + 1 : k1 - 1, :2],
+                               mid, atol=1e-12)
+    np.testing.assert_array_equal(out.pos[:, 0], plain.pos[:, 0])
 
 
 def test_a_trot_lead_in_barely_moves(robot) -> None:
@@ -89,3 +92,33 @@ def test_balance_refuses_another_robot(robot) -> None:
     gait = make_gait(robot, "trot", speed=0.5, duration=3.0)
     with pytest.raises(ValueError, match="balance"):
         balance_lead_in(gait, get_robot("a1"), 0.5, 1.0)
+
+
+def test_without_flights_keeps_the_lifting_feet_down(robot) -> None:
+    """A trot with flights between its pairs: filled, every flight node carries the stance
+    before it, those feet where they stood; a reference without flights: None."""
+    from quadretarget.core.reference import Reference
+    from quadretarget.core.schedule import ContactSchedule
+    from quadretarget.reference.balance import without_flights
+
+    gait = make_gait(robot, "trot", speed=0.5, duration=3.0)
+    assert without_flights(gait) is None
+    contact = gait.contact.copy()
+    lifts = np.flatnonzero(np.any(contact[:-1] & ~contact[1:], axis=1)) + 1
+    lifts = lifts[lifts > 60][:4]
+    for k in lifts:  # the pair in stance lifts 3 nodes early: a flight before the next lands
+        contact[k - 3 : k] = False
+    run = Reference(robot=gait.robot, time=gait.time, eul=gait.eul, pos=gait.pos,
+                    omega=gait.omega, vel=gait.vel, joint=gait.joint, foot_rel=gait.foot_rel,
+                    contact=contact, schedule=ContactSchedule.from_samples(gait.time, contact),
+                    source="run")
+    out = without_flights(run)
+    assert out is not None and out.contact[1:].any(axis=1).all()
+    np.testing.assert_array_equal(out.contact, np.where(contact.any(axis=1)[:, None], contact,
+                                                        out.contact))
+    feet = out.pos[:, None] + out.foot_rel
+    for k in lifts:
+        np.testing.assert_array_equal(out.contact[k - 3 : k], np.tile(contact[k - 4], (3, 1)))
+        legs = contact[k - 4]
+        np.testing.assert_allclose(feet[k - 3 : k, legs], np.tile(feet[k - 4, legs], (3, 1, 1)),
+                                   atol=1e-12)

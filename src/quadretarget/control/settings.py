@@ -104,6 +104,21 @@ class LoadSettings:
 
 
 @dataclass(frozen=True)
+class RecoverySettings:
+    """After a disturbance (runtime.loop): while the CoM velocity is more than ``speed``
+    m/s off the reference's, and ``hold`` s after, the MPC tracks the reference with its
+    flights filled by the stance before them (reference.balance.without_flights)."""
+
+    enabled: bool
+    speed: float  # m/s
+    hold: float  # s
+
+    def __post_init__(self) -> None:
+        if not (self.speed > 0 and self.hold >= 0):
+            raise ValueError("recovery: speed > 0 and hold >= 0")
+
+
+@dataclass(frozen=True)
 class LogSettings:
     """The closed loop's per-tick log (:class:`quadretarget.core.log.LogWriter`): a run
     of up to ``in_memory_s`` s of tracking keeps it in memory; a longer one streams it to
@@ -172,6 +187,7 @@ class ControlSettings:
     stand: StandSettings
     swing: SwingSettings
     stance: StanceSettings
+    recovery: RecoverySettings
     fall: FallSettings
     log: LogSettings
 

@@ -85,10 +85,12 @@ swing:
   feedforward: true
   # Capture-point step adjustment: each swing target moves by capture_gain x sqrt(z_ref / g)
   # x the CoM velocity's error from the reference's less capture_deadband (the error's
-  # capture point), at most capture_max, so a pushed body steps under where it is going;
-  # within the dead band (a learned motion's usual tracking error) the MPC's footholds
-  # are kept. A1 trot roll-out with no dead band: fell at 1.6 s.
-  capture_gain: 1.0
+  # capture point), at most capture_max; within the dead band the MPC's footholds are
+  # kept. Off: on top of the MPC's own footholds (which follow the measured state) it
+  # stepped too far. `sweep stress`, built-in trot, pushes up to 1 m/s at four stride
+  # phases: 123/128 held without, 90/128 with gain 1 (shanks on the ground after lateral
+  # pushes); without the dead band the A1 trot roll-out fell at 1.6 s.
+  capture_gain: 0.0
   capture_deadband: 0.25      # m/s
   capture_max: 0.1            # m
   # Rough ground: the swing curve's height grows by rough_gain x (r - rough_deadband), at
@@ -100,6 +102,14 @@ swing:
 stance:
   kd: [15.0, 15.0, 15.0]      # N s/m (facts 7)
   joint_damping: 0.0          # N m s/rad
+# Step timing after a disturbance: while the CoM velocity is more than `speed` off the
+# reference's (and `hold` s after), the MPC tracks the reference with its flights filled by
+# the stance before them, so a pushed body is not thrown into a flight it cannot steer in
+# (the authors' A1 trot CSV runs with 66 ms flights; a reference without flights: no change).
+recovery:
+  enabled: true
+  speed: 0.3          # m/s
+  hold: 0.4           # s
 fall:
   max_tilt_deg: 40.0
   min_height_ratio: 0.5

@@ -1,39 +1,40 @@
-"""A reference's start made balanceable: the horizontal CoM of its lead-in moved so that
-the target's dynamics allow it (the linear inverted pendulum's zero-moment point inside
-each phase's support), :func:`balance_lead_in`.
+"""A reference's start made balanceable, :func:`balance_lead_in`: the lateral CoM of its
+lead-in moved so that the target's dynamics allow it (the cart-table model's zero-moment
+point inside each phase's support); and a reference's flights filled with support,
+:func:`without_flights` (what the closed loop's recovery steps to after a push).
 
 Why. A lead-in blends a gait in from a stand: the body's motion by a weight w (0 -> 1),
 the contact schedule at once. A pace stands on one side's pair of feet at a time: a body
 centred between them falls toward the side in the air (the zero-moment point, ZMP, cannot
-leave the support line) unless it sways, over each stance, toward the feet that carry
-it. A learned pace has that sway (times w in the blend: too little), a reference made as
-the authors' post-processing makes it (``level_body``) has none, and the MPC, whose horizon
-is 0.46 s, meets it too late: the Laikago pace made level (the CSV format) fell 1.8 s into
-its lead-in with 0.35 m/s of lateral velocity the reference did not have. The same holds
-for a bound's pitch-wise support (front pair, hind pair) and for a first phase on a
-lateral pair of feet.
+leave the support line) unless it sways, over each stance, toward the feet that carry it.
+A learned pace has that sway (times w in the blend: too little), a reference made as the
+authors' post-processing makes it (``level_body``) has none, and a first phase on one
+side's pair of feet needs the weight on that side before the step.
 
 What. A balanced lead-in's four-leg stand lasts ``WEIGHT_SHIFT`` s longer than its still
-part, so the body can shift its weight before the first step. Over the nodes from the
-still stand's end to ``k_end`` (the shift, the blend and ``settle_time`` s more) the
-horizontal CoM ``c_k`` (world x, y) is the least-squares compromise of
+part, so the body can shift its weight before the first step. From the still stand's end
+to ``k_end`` (the shift, the blend and ``settle_time`` s more) the CoM's lateral
+coordinate (the stand's heading frame) is the least-squares compromise of
 
 - the ZMP of the cart-table model, ``p_k = c_k - (z_k / g) c''_k`` (``c''`` by central
   differences, ``z_k`` the reference's CoM height), on the support of node k: the convex
   hull of its stance footholds (the reference's, fixed in the world; one foot: its point;
   in flight ``c''_k = 0``), weight 1; the support target is the projection of the current
   ZMP onto that hull, iterated (``iterations``);
-- the reference's own CoM, weight ``track_weight`` during the lead-in, rising to 1e3
-  over the last ``settle_time`` s, so the motion joins the reference's at ``k_end``
-  (position and velocity);
-- the stand's nodes and the first of the blend held (the body stands still, as
-  :func:`~quadretarget.reference.leadout.starts_in_stand` has it, and starts from there)
-  and the last two (it ends on the reference's position and velocity).
+- the reference's own CoM, weight ``track_weight`` during the lead-in, rising to 1e3 over
+  the last ``settle_time`` s so the motion joins the reference's at ``k_end``, and its
+  velocity, weight ``VELOCITY_WEIGHT`` (without it the body bought millimetres of ZMP
+  with tenths of m/s);
+- the still stand and the last two nodes held (the body stands still, as
+  :func:`~quadretarget.reference.leadout.starts_in_stand` has it, and ends on the
+  reference's position and velocity).
 
-CoM velocity is the shaped position's central difference; stance feet stay where the
-reference put them (``foot_rel`` = foothold - new CoM); swing feet keep their offset
-from the body. Nothing else changes. One (k_end x k_end) linear solve per axis and
-iteration, done once per reference (about 2 ms for 1.5 s of nodes).
+The forward coordinate stays the reference's: shaped forward, the authors' A1 trot CSV
+(its positions and velocities not each other's integral) asked 1.1 m/s of a 0.5 m/s blend
+and tracked worse (RMS vx 0.020 -> 0.049 over 8 s). CoM velocity is the reference's plus
+the shift's central difference; stance feet stay where the reference put them
+(``foot_rel`` = foothold - new CoM); swing feet keep their offset from the body. One
+banded linear solve per iteration, once per reference (tens of ms).
 """
 
 from __future__ import annotations
@@ -45,10 +46,12 @@ from scipy.linalg import solveh_banded
 from quadretarget.constants import GRAVITY
 from quadretarget.core.reference import Reference
 from quadretarget.robots import Robot
+from quadretarget.spatial import rot2
 
 WEIGHT_SHIFT = 0.2  # s, four-leg stance added to a balanced lead-in's stand, the body free
 ITERATIONS = 12
 TRACK_WEIGHT = 0.02  # on the reference's CoM during the lead-in, against 1 on the ZMP
+VELOCITY_WEIGHT = 0.01  # on the reference's CoM velocity (s^2): 0.1 m/s costs as 1 cm of ZMP
 END_WEIGHT = 1e3  # at the end of the shaped window
 HOLD_WEIGHT = 1e9  # on the first and last two nodes: held where the reference has them
 
@@ -123,6 +126,13 @@ def _node_hulls(contact: np.ndarray, feet: np.ndarray) -> list[np.ndarray]:
     return out
 
 
+def _first_difference(m: int, dt: float) -> sparse.csr_matrix:
+    """(m, m) sparse D with (D c)_k = (c_{k+1} - c_{k-1}) / (2 dt) for 0 < k < m-1 (rows 0 and
+    m-1 zero)."""
+    inner = np.r_[0.0, np.ones(m - 2), 0.0] / (2 * dt)
+    return sparse.diags([-inner[1:], inner[:-1]], [-1, 1], format="csr")
+
+
 def _second_difference(m: int, dt: float) -> sparse.csr_matrix:
     """(m, m) sparse D with (D c)_k = (c_{k+1} - 2 c_k + c_{k-1}) / dt^2 for 0 < k < m-1
     (rows 0 and m-1 zero)."""
@@ -146,9 +156,11 @@ def balance_lead_in(ref: Reference, robot: Robot, t_start: float, t_end: float,
     if m - n0 < 8 or m > len(ref.time) - 2:
         return ref
     contact = np.asarray(ref.contact[:m], dtype=bool)
-    feet = (ref.pos[:m, None, :] + ref.foot_rel[:m])[:, :, :2]  # (m, 4, 2) world
+    # in the stand's heading frame (forward, left): only the lateral part is shaped
+    head = rot2(-float(ref.eul[0, 0]))
+    feet = (ref.pos[:m, None, :2] + ref.foot_rel[:m, :, :2]) @ head.T  # (m, 4, 2)
     z = ref.pos[:m, 2]
-    r = ref.pos[:m, :2]
+    r = ref.pos[:m, :2] @ head.T
     h = sparse.diags(z / GRAVITY) @ _second_difference(m, dt)  # c'' x z / g
     a_zmp = (sparse.identity(m) - h).tocsr()  # ZMP rows
     inner = np.zeros(m, dtype=bool)
@@ -163,7 +175,10 @@ def balance_lead_in(ref: Reference, robot: Robot, t_start: float, t_end: float,
     # normal equations of sum wz |A c - target|^2 + wt |c - r|^2, A = a_zmp (stance) or h (flight)
     a = (sparse.diags(flight.astype(float)) @ h + sparse.diags((~flight).astype(float)) @ a_zmp).tocsr()
     at_w = (a.T @ sparse.diags(wz)).tocsr()
-    lhs = (at_w @ a + sparse.diags(wt)).toarray()  # symmetric, bandwidth 2
+    d1 = _first_difference(m, dt)
+    d1t_w = (d1.T @ sparse.diags(np.where(inner, VELOCITY_WEIGHT, 0.0))).tocsr()
+    lhs = (at_w @ a + d1t_w @ d1 + sparse.diags(wt)).toarray()  # symmetric, bandwidth 2
+    v_rhs = d1t_w @ (ref.vel[:m, :2] @ head.T)
     banded = np.zeros((3, m))  # the upper form of scipy.linalg.solveh_banded
     for d in range(3):
         banded[2 - d, d:] = np.diagonal(lhs, d)
@@ -174,7 +189,8 @@ def balance_lead_in(ref: Reference, robot: Robot, t_start: float, t_end: float,
         p = a_zmp @ c
         for k in np.flatnonzero(~flight):
             target[k] = _project_hull(p[k], hulls[k])
-        c_new = solveh_banded(banded, at_w @ target + wt[:, None] * r)
+        c_new = solveh_banded(banded, at_w @ target + v_rhs + wt[:, None] * r)
+        c_new[:, 0] = r[:, 0]  # forward: the reference's
         done = np.abs(c_new - c).max() < 1e-6
         c = c_new
         if done:
@@ -183,11 +199,13 @@ def balance_lead_in(ref: Reference, robot: Robot, t_start: float, t_end: float,
     c[-2:] = r[-2:]
     if np.abs(c - r).max() < 1e-9:
         return ref
+    c, r = c @ head, r @ head  # back to world axes
     pos = ref.pos.copy()
     vel = ref.vel.copy()
     shift = c - r
     pos[:m, :2] = c
-    vel[n0 + 1 : m - 1, :2] = (c[n0 + 2 :] - c[n0 : m - 2]) / (2 * dt)
+    # the reference's velocity plus the shift's (central differences)
+    vel[n0 + 1 : m - 1, :2] += (shift[n0 + 2 :] - shift[n0 : m - 2]) / (2 * dt)
     foot_rel = ref.foot_rel.copy()
     stance = contact[:, :, None] & np.array([True, True, False])
     foot_rel[:m] = np.where(stance, foot_rel[:m] - np.concatenate(
@@ -196,4 +214,33 @@ def balance_lead_in(ref: Reference, robot: Robot, t_start: float, t_end: float,
         robot=ref.robot, time=ref.time, eul=ref.eul, pos=pos, omega=ref.omega, vel=vel,
         joint=ref.joint, foot_rel=foot_rel, contact=ref.contact, schedule=ref.schedule,
         source=ref.source + " balanced_lead_in",
+    )
+
+
+def without_flights(ref: Reference) -> Reference | None:
+    """``ref`` with every flight (no leg in stance) after its first node filled with the
+    stance before it: the legs that would lift off stay where they stand until the next
+    ones land (their swings start later and are shorter, the touchdowns keep their times).
+    None if ``ref`` has no flight. What a disturbed body steps to for a while
+    (:mod:`quadretarget.runtime.loop`: the recovery), a stride with flight giving it no
+    support to recover with."""
+    contact = np.asarray(ref.contact, dtype=bool)
+    flight: np.ndarray = np.asarray(~contact.any(axis=1))
+    flight[0] = False
+    if not flight.any():
+        return None
+    contact = contact.copy()
+    foot_rel = ref.foot_rel.copy()
+    from quadretarget.core.schedule import ContactSchedule, true_runs
+
+    for k0, k1 in true_runs(flight):
+        legs = contact[k0 - 1]
+        feet = ref.pos[k0 - 1] + foot_rel[k0 - 1]  # (4, 3) world
+        contact[k0:k1] = legs
+        foot_rel[k0:k1, legs] = feet[legs][None] - ref.pos[k0:k1, None]
+    return Reference(
+        robot=ref.robot, time=ref.time, eul=ref.eul, pos=ref.pos, omega=ref.omega,
+        vel=ref.vel, joint=ref.joint, foot_rel=foot_rel, contact=contact,
+        schedule=ContactSchedule.from_samples(ref.time, contact),
+        source=ref.source + " without_flights",
     )

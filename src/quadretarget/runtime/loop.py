@@ -118,6 +118,16 @@ class Runner:
         self._stance_ticks = [0, 0, 0, 0]
         self._stance_z = [math.nan] * 4
         self._rough = 0.0
+        # recovery: the reference without flights (None: off, or it has none), whether the
+        # controller tracks it now, until when, and how many times it began in a run
+        self._no_flights: Reference | None = None
+        if settings.recovery.enabled and hasattr(controller, "reference"):
+            from quadretarget.reference.balance import without_flights
+
+            self._no_flights = without_flights(reference)
+        self._recovering = False
+        self._recover_until = -math.inf
+        self.recoveries = 0
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
@@ -200,6 +210,21 @@ class Runner:
         k = self._capture_gain * math.sqrt(max(ref_x.item(POS_0 + 2), 0.0) / GRAVITY)
         step = min(k * (err - sw.capture_deadband), sw.capture_max) / err
         off[0], off[1] = ex * step, ey * step
+
+    def _recover(self, t: float, ref_x: np.ndarray, vel: np.ndarray) -> None:
+        """The MPC's reference: the one without flights while the CoM velocity is more
+        than the preset's ``recovery.speed`` off the reference's and ``recovery.hold`` s
+        after, else the reference itself (the change takes effect at the next solve)."""
+        rec = self.settings.recovery
+        err = math.hypot(vel.item(0) - ref_x.item(VEL_0), vel.item(1) - ref_x.item(VEL_0 + 1))
+        if err > rec.speed:
+            self._recover_until = t + rec.hold
+        want = t < self._recover_until
+        if want != self._recovering and self._no_flights is not None:
+            self._recovering = want
+            self.controller.reference = (  # type: ignore[misc]
+                self._no_flights if want else self.reference)
+            self.recoveries += int(want)
 
     def _rough_ground(self, state: SimState, stance: np.ndarray) -> None:
         """The swing curve's extra height (the low level's ``capture_offset[2]``, m) from the
@@ -285,6 +310,8 @@ class Runner:
         ref_x = self.reference.state24_at(t)
         if self._capture_gain > 0.0:
             self._capture(ref_x, vel)
+        if self._no_flights is not None:
+            self._recover(t, ref_x, vel)
         if self._rough_gain > 0.0:
             self._rough_ground(state, stance)
         tau = self.low.track_torque(t, state, plan, stance)
@@ -320,6 +347,9 @@ class Runner:
         self._ab = (0.0, 0.0)
         self.low.data.force_scale = 1.0
         self.low.data.capture_offset[:] = 0.0
+        if self._recovering:
+            self.controller.reference = self.reference  # type: ignore[misc]
+        self._recovering, self._recover_until, self.recoveries = False, -math.inf, 0
         self._stance_ticks = [0, 0, 0, 0]
         self._stance_z = [math.nan] * 4
         self._rough = 0.0
