@@ -43,6 +43,7 @@ from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_curve
 from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
+from quadretarget.core.state import LEGS_0
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -232,15 +233,24 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
 
 
 @numba.njit(cache=True, fastmath=False)
-def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, touchdown_z,
-                  height, control_dt, target, des):  # pragma: no cover
+def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, held, held_pos,
+                  base_vel, touchdown_z, height, control_dt, target, des):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
     foothold, :func:`_swing_target` of ``footholds[leg]`` and ``capture``, whose third
-    entry adds to the curve's ``height``) and its curve's position,
+    entry adds to the curve's ``height``) and its curve's position (a ``held`` leg, one
+    that swings longer than ``LONG_SWING``: at ``held_pos[leg]``, moving with the base at
+    ``base_vel``),
     velocity and acceleration ``des[leg]`` (3, 3) at ``t`` (:func:`swing_curve` from the
     lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``)."""
     for leg in range(4):
         if not swing[leg]:
+            continue
+        if held[leg]:
+            for i in range(3):
+                target[leg, i] = held_pos[leg, i]
+                des[leg, 0, i] = held_pos[leg, i]
+                des[leg, 1, i] = base_vel[i]
+                des[leg, 2, i] = 0.0
             continue
         restart = fh_n[leg] == 0 or t <= t0[leg] + 1e-12
         fh_n[leg] = _swing_target(footholds[leg], p0[leg], touchdown_z, fh_buf[leg],
@@ -269,8 +279,8 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
                  friction_velocity,
-                 p0, t0, t1, fh_buf, fh_n, capture, target, des, swing, mass, grav, no_mass,
-                 no_grav,
+                 p0, t0, t1, fh_buf, fh_n, capture, held, held_pos, target, des, swing, mass,
+                 grav, no_mass, no_grav,
                  t, footholds, R, base_pos, base_vel, w, qd, q, pos, jac, plan_forces,
                  correction, corrected, foot_contact, force_scale, tau):  # pragma: no cover
     """A walking tick's second part: :func:`_swing_points` for the swinging legs, the legs'
@@ -284,8 +294,8 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
     for leg in range(4):
         any_swing = any_swing or swing[leg]
     if any_swing:
-        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, touchdown_z,
-                      height, control_dt, target, des)
+        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, held, held_pos,
+                      base_vel, touchdown_z, height, control_dt, target, des)
     ff = feedforward and any_swing
     if gravity_on or ff:
         leg_terms_kernel(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature,
@@ -378,6 +388,25 @@ class LowLevelModel:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to delete {name!r})")
 
+    def _hold_long_swings(self, data: LowLevelData, state: SimState, plan: PlanLike, idx: int,
+                          q: np.ndarray) -> None:
+        """``data.held``: the legs swinging now in a window longer than ``LONG_SWING`` s
+        (their Bezier curve would run from a lift-off point long left behind); ``held_pos``
+        their feet by FK of the plan's joints at node ``idx`` (world m). Without the plan's
+        states: none held."""
+        held = data.held
+        np.logical_and(data.swing_now, (data.t1 - data.t0) > LONG_SWING, out=held)
+        states = getattr(plan, "states", None)
+        if not held.any() or states is None:
+            held[:] = False
+            return
+        q12 = q.copy()
+        for leg in np.flatnonzero(held):
+            j = LEGS_0 + 3 * leg  # the swing leg's joints in the plan's state
+            q12[3 * leg : 3 * leg + 3] = states[min(idx, len(states) - 1), j : j + 3]
+        pos, _jac = self.kin.fk_jac(q12)
+        data.held_pos[held] = state.base_pos + pos[held] @ state.R.T
+
     def create_data(self) -> LowLevelData:
         """A fresh per-run state."""
         return LowLevelData(self.n_average)
@@ -418,6 +447,7 @@ class LowLevelModel:
             for leg in np.flatnonzero(data.new_swing):  # the lift-off points, world
                 data.p0[leg] = base_pos + R @ pos[leg]
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
+        self._hold_long_swings(data, state, plan, idx, q)
         corr = data.force_correction
         tau = np.empty(12)
         tick: tuple[Any, ...] = (
@@ -428,6 +458,9 @@ class LowLevelModel:
             tau)
         data.applied_fz = _legs_torque(*(self.torque_args + data.torque_args + tick))
         return tau
+
+
+LONG_SWING = 1.0  # s, a swing window longer than this is a leg held up, not a step
 
 
 class LowLevelData:
@@ -476,8 +509,13 @@ class LowLevelData:
         # step adjustment) and to the swing curve's height (runtime: the rough-ground
         # adjustment); zeros: none
         self.capture_offset = np.zeros(3)
+        # legs held up (a swing longer than LONG_SWING: a leg that does not land, as the A1
+        # pace_03's right hind) and where, world m: the plan's joints by FK (track_torque)
+        self.held = np.zeros(4, dtype=bool)
+        self.held_pos = np.zeros((4, 3))
         self.torque_args: tuple[Any, ...] = (self.p0, self.t0, self.t1, self.fh_buf, self.fh_n,
-                            self.capture_offset, self.last_swing_target, self.swing_des,
+                            self.capture_offset, self.held, self.held_pos,
+                            self.last_swing_target, self.swing_des,
                             self.swing_now, self.mass, self.gravity, self.no_mass,
                             self.no_gravity)
 

@@ -105,17 +105,19 @@ class LoadSettings:
 
 @dataclass(frozen=True)
 class RecoverySettings:
-    """After a disturbance (runtime.loop): while the CoM velocity is more than ``speed``
-    m/s off the reference's, and ``hold`` s after, the MPC tracks the reference with its
-    flights filled by the stance before them (reference.balance.without_flights)."""
+    """After a disturbance (runtime.loop): while the CoM velocity's error from the
+    reference's is more than ``speed`` m/s above its running mean over ``window`` s, and
+    ``hold`` s after, the MPC tracks the reference with its flights filled by the stance
+    before them (reference.balance.without_flights)."""
 
     enabled: bool
     speed: float  # m/s
+    window: float  # s
     hold: float  # s
 
     def __post_init__(self) -> None:
-        if not (self.speed > 0 and self.hold >= 0):
-            raise ValueError("recovery: speed > 0 and hold >= 0")
+        if not (self.speed > 0 and self.window > 0 and self.hold >= 0):
+            raise ValueError("recovery: speed > 0, window > 0 and hold >= 0")
 
 
 @dataclass(frozen=True)

@@ -102,13 +102,17 @@ swing:
 stance:
   kd: [15.0, 15.0, 15.0]      # N s/m (facts 7)
   joint_damping: 0.0          # N m s/rad
-# Step timing after a disturbance: while the CoM velocity is more than `speed` off the
-# reference's (and `hold` s after), the MPC tracks the reference with its flights filled by
-# the stance before them, so a pushed body is not thrown into a flight it cannot steer in
-# (the authors' A1 trot CSV runs with 66 ms flights; a reference without flights: no change).
+# Step timing after a disturbance: while the CoM velocity's error from the reference's is
+# more than `speed` above its running mean over `window` (a push, not a motion tracked
+# loosely all along), and `hold` s after, the MPC tracks the reference with its flights
+# filled by the stance before them, so a pushed body is not thrown into a flight it cannot
+# steer in (the authors' A1 trot CSV runs with 66 ms flights; a reference without flights:
+# no change). On the error itself (no mean) the A1 pace_03 was in recovery most of its
+# run and fell at 7.2 s instead of 15.9 s.
 recovery:
   enabled: true
   speed: 0.3          # m/s
+  window: 1.0         # s
   hold: 0.4           # s
 fall:
   max_tilt_deg: 40.0

@@ -127,6 +127,7 @@ class Runner:
             self._no_flights = without_flights(reference)
         self._recovering = False
         self._recover_until = -math.inf
+        self._err_mean = 0.0  # m/s, the velocity error's running mean
         self.recoveries = 0
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
         # per-run state, set by run()
@@ -212,13 +213,16 @@ class Runner:
         off[0], off[1] = ex * step, ey * step
 
     def _recover(self, t: float, ref_x: np.ndarray, vel: np.ndarray) -> None:
-        """The MPC's reference: the one without flights while the CoM velocity is more
-        than the preset's ``recovery.speed`` off the reference's and ``recovery.hold`` s
-        after, else the reference itself (the change takes effect at the next solve)."""
+        """The MPC's reference: the one without flights while the CoM velocity's error from
+        the reference's is more than the preset's ``recovery.speed`` above its own running
+        mean over ``recovery.window`` s (a disturbance, not a motion tracked loosely all
+        along) and ``recovery.hold`` s after, else the reference itself (the change takes
+        effect at the next solve)."""
         rec = self.settings.recovery
         err = math.hypot(vel.item(0) - ref_x.item(VEL_0), vel.item(1) - ref_x.item(VEL_0 + 1))
-        if err > rec.speed:
+        if err - self._err_mean > rec.speed:
             self._recover_until = t + rec.hold
+        self._err_mean += (err - self._err_mean) * min(self.dt / rec.window, 1.0)
         want = t < self._recover_until
         if want != self._recovering and self._no_flights is not None:
             self._recovering = want
@@ -350,6 +354,7 @@ class Runner:
         if self._recovering:
             self.controller.reference = self.reference  # type: ignore[misc]
         self._recovering, self._recover_until, self.recoveries = False, -math.inf, 0
+        self._err_mean = 0.0
         self._stance_ticks = [0, 0, 0, 0]
         self._stance_z = [math.nan] * 4
         self._rough = 0.0
