@@ -255,14 +255,15 @@ def test_the_capture_offset_is_the_velocity_error_s_capture_point():
     settings = load_control_settings()
     sw = settings.swing
     off = np.zeros(3)
-    fake = SimpleNamespace(settings=settings, _capture_gain=sw.capture_gain,
+    gain = 1.0  # the preset has it off (capture_gain 0): the rule itself
+    fake = SimpleNamespace(settings=settings, _capture_gain=gain,
                            low=SimpleNamespace(data=SimpleNamespace(capture_offset=off)))
     ref_x = np.zeros(24)
     ref_x[POS_0 + 2] = 0.25
     ref_x[VEL_0] = 0.5
     e = np.array([0.3, -0.4])  # 0.5 m/s off the reference
     Runner._capture(fake, ref_x, np.array([0.5 + e[0], e[1], 0.3]))
-    k = sw.capture_gain * np.sqrt(0.25 / 9.81) * (0.5 - sw.capture_deadband) / 0.5
+    k = gain * np.sqrt(0.25 / 9.81) * (0.5 - sw.capture_deadband) / 0.5
     np.testing.assert_allclose(off, [k * e[0], k * e[1], 0.0], atol=1e-12)
     Runner._capture(fake, ref_x, np.array([0.6, 0.1, 0.0]))  # within the dead band: none
     np.testing.assert_array_equal(off, 0.0)
@@ -298,3 +299,37 @@ def test_the_swing_rises_on_rough_ground_only():
     rng = np.random.default_rng(0)
     rough = strides(0.02 + 0.03 * rng.standard_normal(12))
     assert 0.0 < rough <= sw.rough_max
+
+
+def test_a_leg_that_does_not_land_is_held_at_the_plan_s_joints():
+    """A swing window longer than LONG_SWING (a leg held up for good): its target is the
+    foot of the plan's joints for it (FK, world), not a curve from where it lifted off;
+    the other legs' swings are as before."""
+    from quadretarget.control.lowlevel import LONG_SWING
+    from quadretarget.core.reference import Reference
+    from quadretarget.core.schedule import ContactSchedule
+
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    state, _ref, plan, times = _trot_inputs(robot, 60)
+    ref = make_gait(robot, "trot", duration=3.0)
+    contact = ref.contact.copy()
+    k0 = int(round(0.45 / ref.dt))
+    contact[k0:, 2] = False  # HR lifts at 0.45 s and never lands
+    hop = Reference(robot=ref.robot, time=ref.time, eul=ref.eul, pos=ref.pos, omega=ref.omega,
+                    vel=ref.vel, joint=ref.joint, foot_rel=ref.foot_rel, contact=contact,
+                    schedule=ContactSchedule.from_samples(ref.time, contact), source="hop")
+    assert ref.time[-1] - 0.45 > LONG_SWING
+    plan.schedule = hop.schedule
+    q_up = np.array([0.0, -1.2, 2.4])  # the leg tucked
+    plan.states = np.zeros((1, 24))
+    plan.states[0, 12 + 6 : 12 + 9] = q_up
+    model = LowLevelModel(robot, settings)
+    data = model.create_data()
+    for t in times:
+        model.track_torque(data, t, state, plan, hop.contact_at(t))
+    assert data.held[2] and not data.held[[0, 1, 3]].any()
+    q12 = state.q.copy()
+    q12[6:9] = q_up
+    fk, _ = model.kin.fk_jac(q12)
+    np.testing.assert_allclose(data.last_swing_target[2], state.base_pos + state.R @ fk[2], atol=1e-12)
