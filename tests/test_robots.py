@@ -156,13 +156,8 @@ def test_cli_unknown_robot(capsys):
     assert err.count("\n") == 0 and "unknown robot" in err
 
 
-def test_missing_urdf_is_one_line_error(monkeypatch, tmp_path):
-    from quadretarget.robots import registry
-
-    monkeypatch.setattr(registry, "urdf_root", lambda: tmp_path)
-    registry.get_robot.cache_clear()
-    try:
-        with pytest.raises(QuadretargetError, match="URDF of robot 'a1' not found"):
-            registry.get_robot("a1")
-    finally:
-        registry.get_robot.cache_clear()
+def test_missing_urdf_is_one_line_error(tmp_path):
+    desc = tmp_path / "r.yaml"
+    desc.write_text("urdf: r.urdf\nfoot_links: [a, b, c, d]\n")
+    with pytest.raises(QuadretargetError, match="urdf file not found: .*r.urdf"):
+        get_robot(str(desc))

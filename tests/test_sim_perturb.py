@@ -107,7 +107,7 @@ def test_standing_with_payload_sinks_a_little_and_stands(kind: str) -> None:
 @pytest.mark.parametrize("kind", SIMS)
 def test_friction_sets_the_contact_coefficient(kind: str) -> None:
     robot = get_robot("mini_cheetah")
-    preset = sim_params(robot.name).foot_friction
+    preset = sim_params(robot).foot_friction
     with make_simulator(kind, robot) as sim:
         assert sim.friction == preset
     with make_simulator(kind, robot, friction=0.37) as sim:

@@ -36,12 +36,14 @@ def _same(a, b, where: str) -> None:
 
 @pytest.mark.parametrize("name", registry.robot_names())
 def test_cached_robot_is_the_built_one(cache, name):
-    preset = registry._presets()[name]
-    urdf = registry.urdf_root() / preset.urdf
-    built = registry._build(name, urdf, preset)
-    first = registry._cached_build(name, urdf, preset)  # computed and written
+    from quadretarget.robots.build import build_robot
+    from quadretarget.robots.description import load_description
+
+    desc = load_description(registry.catalogue()[name], name)
+    built = build_robot(desc, name)
+    first = registry._cached_build(desc, name)  # computed and written
     assert len(list((cache / pincache.CACHE_SUBDIR).glob("robot-*.json"))) == 1
-    again = registry._cached_build(name, urdf, preset)  # read back
+    again = registry._cached_build(desc, name)  # read back
     _same(built, first, name)
     _same(built, again, name)
 
@@ -123,7 +125,7 @@ def test_cached_mujoco_model_is_the_compiled_one(cache):
     from quadretarget.sim.params import sim_params
 
     robot = get_robot("mini_cheetah")
-    params = sim_params(robot.name)
+    params = sim_params(robot)
     compiled, info = build_mujoco_model(robot, 0.001, params, payload=1.5)
     cached_mujoco_model(robot, 0.001, params, payload=1.5)  # compiled and written
     assert len(list((cache / "mujoco").glob("*.mjb"))) == 1

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -42,7 +43,8 @@ class LegChain:
 
 @dataclass(frozen=True)
 class Robot:
-    """A quadruped, every number from its URDF or a cited preset (presets/robots.yaml).
+    """A quadruped, every number from its URDF or its description file
+    (:mod:`quadretarget.robots.description`).
 
     Array fields are numpy float arrays; shapes in brackets, units SI, frames as noted.
     """
@@ -73,6 +75,13 @@ class Robot:
     nominal_q: np.ndarray  # [12] canonical standing pose, rad
     nominal_height: float  # m, base origin height with the feet on the ground at nominal_q
     legs: tuple[LegChain, ...] = field(repr=False)  # [4]
+    # what get_robot takes to load this robot again: a registry name or the description
+    # file's absolute path
+    spec: str = ""
+    description_path: Path | None = None  # the description file (None: none)
+    mjcf_path: Path | None = None  # the robot's own MuJoCo model, where its makers publish one
+    sim_settings: dict[str, Any] = field(default_factory=dict)  # SimParams keys -> values
+    notes: tuple[str, ...] = ()  # what was derived or defaulted, one line each
 
     def to_project(self, q_urdf: np.ndarray) -> np.ndarray:
         """URDF joint angles [12] (project leg order) -> canonical angles [12]."""
@@ -90,6 +99,7 @@ class Robot:
 
         return {
             "name": self.name,
+            "spec": self.spec or self.name,
             "urdf": str(self.urdf_path.name),
             "total_mass": round(self.total_mass, 6),
             "base_mass": round(self.base_mass, 6),

@@ -13,7 +13,11 @@ collision ``<mesh>`` is replaced by one OBJ holding the convex hull of the mesh'
 when the exact hull has more (the extreme vertices along a fixed, evenly spread set of
 directions, always including the six axis directions). Nothing else changes: inertials,
 joints, primitives (the feet are spheres already), scale attributes and origins are kept
-as written, and visual meshes point to the original files.
+as written (a link without ``<inertial>`` gets an explicit zero mass, as the other tools
+read it), and visual meshes point to the original files; a visual whose mesh file is not
+there is dropped (PyBullet refuses a URDF that names one; users' URDFs often name the
+visual meshes of a ROS package they do not have). Mesh paths, ``package://`` or relative,
+are resolved as :func:`quadretarget.robots.description.resolve_mesh` says.
 
 Why the floor contacts stay the same: self-collision is off, so the only collisions are
 link-floor. A set of points touches or penetrates the half-space below a plane exactly when
@@ -37,7 +41,6 @@ import hashlib
 import json
 import os
 import shutil
-import struct
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -47,53 +50,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from quadretarget.errors import QuadretargetError
+from quadretarget.robots.meshes import read_mesh_vertices
 
 if TYPE_CHECKING:  # pragma: no cover
     from scipy.spatial import ConvexHull
 
 MAX_HULL_VERTICES = 96  # per collision mesh; the Mini Cheetah's exact hulls have 294-672
 HULL_CACHE_SUBDIR = "hulls"
-
-
-def read_mesh_vertices(path: str | os.PathLike) -> np.ndarray:
-    """(N, 3) vertices of an OBJ (every ``v`` line, all objects) or STL (binary or ASCII)
-    file, in the file's own units."""
-    path = Path(path)
-    suffix = path.suffix.lower()
-    try:
-        if suffix == ".obj":
-            rows = []
-            with open(path, encoding="utf-8", errors="replace") as fh:
-                for line in fh:
-                    if line.startswith("v "):
-                        rows.append(line.split()[1:4])
-            verts = np.array(rows, dtype=float)
-        elif suffix == ".stl":
-            verts = _stl_vertices(path.read_bytes())
-        else:
-            raise QuadretargetError(f"unsupported collision mesh format: {path.name}")
-    except (OSError, ValueError) as exc:
-        raise QuadretargetError(f"cannot read collision mesh {path}: {exc}") from None
-    if verts.ndim != 2 or verts.shape[0] < 4 or verts.shape[1] != 3:
-        raise QuadretargetError(f"collision mesh {path} has fewer than 4 vertices")
-    if not np.all(np.isfinite(verts)):
-        raise QuadretargetError(f"collision mesh {path} has non-finite vertices")
-    return verts
-
-
-def _stl_vertices(data: bytes) -> np.ndarray:
-    if len(data) >= 84:
-        n = struct.unpack("<I", data[80:84])[0]
-        if len(data) == 84 + 50 * n:  # binary
-            rec = np.dtype([("n", "<f4", 3), ("v", "<f4", 9), ("a", "<u2")])
-            tri = np.frombuffer(data, dtype=rec, count=n, offset=84)
-            return tri["v"].reshape(-1, 3).astype(float)
-    rows = [
-        line.split()[1:4]
-        for line in data.decode("ascii", errors="replace").splitlines()
-        if line.strip().startswith("vertex")
-    ]
-    return np.array(rows, dtype=float)
 
 
 def fibonacci_directions(n: int) -> np.ndarray:
@@ -167,15 +130,19 @@ def hull_urdf(
     except (OSError, ET.ParseError) as exc:
         raise QuadretargetError(f"cannot read URDF {urdf_path}: {exc}") from None
     root = tree.getroot()
-    base = urdf_path.parent
     tmp = Path(tempfile.mkdtemp(prefix="quadretarget-urdf-", dir=parent))
     try:
         hulls: dict[str, str] = {}
         for link in root.iter("link"):
+            if link.find("inertial") is None:  # massless, as in Pinocchio and MuJoCo
+                _massless(link)
             for kind in ("visual", "collision"):
                 for elem in link.findall(kind):
                     for mesh in elem.iter("mesh"):
-                        src = _resolve(base, mesh.get("filename", ""))
+                        src = _resolve(urdf_path, mesh.get("filename", ""), kind == "collision")
+                        if src is None:  # a visual mesh that is not there: no visual
+                            link.remove(elem)
+                            break
                         if kind == "visual":
                             mesh.set("filename", str(src))
                             continue
@@ -196,16 +163,21 @@ def hull_urdf(
 def _hull_key(urdf_path: Path, max_vertices: int) -> str | None:
     """The cache key (hex) of the hull copy of ``urdf_path``; None where the URDF, a
     collision mesh or this module cannot be read (:func:`hull_urdf` then reports it)."""
+    from quadretarget.robots.description import resolve_mesh
+
     try:
         data = urdf_path.read_bytes()
         root = ET.fromstring(data)
         meshes = []
         for coll in root.iter("collision"):
             for mesh in coll.iter("mesh"):
-                src = _resolve(urdf_path.parent, mesh.get("filename", ""))
+                src = resolve_mesh(urdf_path, mesh.get("filename", ""))
+                if src is None:
+                    return None
                 st = os.stat(src)
                 meshes.append([str(src), st.st_size, st.st_mtime_ns])
-        code = Path(str(sys.modules[__name__].__file__)).read_bytes()
+        code = b"".join(Path(str(sys.modules[m].__file__)).read_bytes()
+                        for m in (__name__, read_mesh_vertices.__module__))
     except (OSError, ET.ParseError):
         return None
     h = hashlib.sha256(data)
@@ -243,8 +215,21 @@ def cached_hull_urdf(
     return out if out.is_file() else None
 
 
-def _resolve(base: Path, filename: str) -> Path:
-    if filename.startswith("package://"):
-        filename = filename[len("package://") :]
-    path = Path(filename)
-    return path if path.is_absolute() else (base / path).resolve()
+def _massless(link: ET.Element) -> None:
+    """Give ``link`` (which has no ``<inertial>``) a zero mass: PyBullet's importer would
+    give it 1 kg (the Go2's eight lower-calf collision links: 8 kg on a 15 kg robot)."""
+    inertial = ET.SubElement(link, "inertial")
+    ET.SubElement(inertial, "mass", value="0")
+    ET.SubElement(inertial, "inertia", ixx="0", ixy="0", ixz="0", iyy="0", iyz="0", izz="0")
+
+
+def _resolve(urdf: Path, filename: str, required: bool = True) -> Path | None:
+    """The mesh file ``filename`` of ``urdf`` names
+    (:func:`quadretarget.robots.description.resolve_mesh`); a missing one is an error where
+    ``required`` (a collision mesh), else None."""
+    from quadretarget.robots.description import resolve_mesh
+
+    path = resolve_mesh(urdf, filename)
+    if path is None and required:
+        raise QuadretargetError(f"{urdf.name}: collision mesh {filename!r} not found")
+    return path

@@ -205,7 +205,7 @@ def build_mujoco_model(
         if body.name == "world" or not body.explicitinertial:
             continue
         full = np.array(body.fullinertia, dtype=float)
-        if not np.any(full):  # given as principal moments + iquat
+        if not np.any(full) or not np.all(np.isfinite(full)):  # principal moments + iquat given
             continue
         good = physical_inertia(full)
         if not np.array_equal(good, full):

@@ -131,7 +131,7 @@ class MujocoSimulator(Simulator):
         payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
         terrain: Terrain | None = None,
     ) -> None:
-        params = params if params is not None else sim_params(robot.name)
+        params = params if params is not None else sim_params(robot)
         self.params = with_friction(params, friction)
         dt = self.params.mujoco_dt if physics_dt is None else float(physics_dt)
         super().__init__(robot, control_dt, dt, payload=payload)

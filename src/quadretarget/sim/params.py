@@ -1,8 +1,9 @@
-"""Per-robot simulator parameters: ``presets/robot_<name>.yaml`` -> :class:`SimParams`.
+"""Per-robot simulator parameters: the robot description's ``sim:`` -> :class:`SimParams`.
 
 The robot's hardware numbers (torque limits, rotor armature, joint damping and dry
-friction) come from the registry (``presets/robots.yaml``); these files hold only what the
-simulators add: ground contact and engine settings. :func:`check_payload` and
+friction) are the robot's own (:class:`quadretarget.robots.Robot`); these settings are only
+what the simulators add: ground contact and engine settings, the defaults below unless the
+robot's description file says otherwise. :func:`check_payload` and
 :func:`check_friction` validate the two perturbations a simulator can be built with (a
 trunk payload and a ground friction other than the preset's); the command line uses the
 same checks.
@@ -13,9 +14,20 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Any, Protocol
 
-from quadretarget.config import load_preset
+from quadretarget.config import from_dict
 from quadretarget.errors import QuadretargetError
+
+
+class _HasSimSettings(Protocol):
+    """What :func:`sim_params` reads of a :class:`quadretarget.robots.Robot`."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def sim_settings(self) -> dict[str, Any]: ...
 
 
 @dataclass(frozen=True)
@@ -65,9 +77,10 @@ class SimParams:
             raise ValueError("pybullet_solver_iterations must be >= 1")
 
 
-def sim_params(robot_name: str) -> SimParams:
-    """The packaged ``robot_<robot_name>.yaml`` preset."""
-    return load_preset(SimParams, f"robot_{robot_name}")
+def sim_params(robot: _HasSimSettings) -> SimParams:
+    """``robot``'s simulator settings: the defaults of :class:`SimParams`, changed by its
+    description's ``sim:``."""
+    return from_dict(SimParams, dict(robot.sim_settings), f"{robot.name}: sim")
 
 
 # the largest payload accepted, as a multiple of the robot's own mass

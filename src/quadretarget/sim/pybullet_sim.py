@@ -92,7 +92,7 @@ class PybulletSimulator(Simulator):
         friction: float | None = None,
     ) -> None:
         self.hull_collision = bool(hull_collision)
-        params = params if params is not None else sim_params(robot.name)
+        params = params if params is not None else sim_params(robot)
         self.params = with_friction(params, friction)
         dt = self.params.pybullet_dt if physics_dt is None else float(physics_dt)
         super().__init__(robot, control_dt, dt, payload=payload)
@@ -447,14 +447,17 @@ def _quiet_c_output():
 
 
 def _urdf_inertias(path) -> dict[str, np.ndarray]:
-    """Link name -> URDF inertia (ixx iyy izz ixy ixz iyz) for links with an <inertia>."""
+    """Link name -> URDF inertia (ixx iyy izz ixy ixz iyz) for links with a non-zero
+    <inertia> (an all-zero one is a massless link's, such as a sensor frame)."""
     out: dict[str, np.ndarray] = {}
     for link in ET.parse(path).getroot().iter("link"):
         inertia = link.find("inertial/inertia")
         if inertia is None:
             continue
         keys = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-        out[link.get("name", "")] = np.array([float(inertia.get(k, 0.0)) for k in keys])
+        full = np.array([float(inertia.get(k, 0.0)) for k in keys])
+        if np.any(full):
+            out[link.get("name", "")] = full
     return out
 
 
