@@ -203,10 +203,12 @@ def test_the_model_is_immutable():
                  "viscous", "nominal_q"):
         with pytest.raises(ValueError):
             getattr(model, name)[0] = 1.0
-    # gains are the preset's, scaled by mass
+    # gains are the preset's, scaled by the size rules (model.settings holds the scaled ones)
     s = model.settings
-    scale = robot.total_mass / s.reference_mass
-    assert np.allclose(model.stance_kd, np.array(s.stance.kd) * scale)
+    a, b = load_control_settings().size.rules["stance.kd"]
+    preset = np.array(load_control_settings().stance.kd)
+    assert np.allclose(s.stance.kd, preset * (robot.total_mass / s.size.mass) ** a)
+    assert np.array_equal(model.stance_kd, np.array(s.stance.kd))
     assert model.n_average == max(1, round(s.swing.foothold_window / s.control_dt))
 
 

@@ -65,11 +65,12 @@ def test_two_by_two_matrix_and_native_comparison(shared_dir, tmp_path):
 
 def test_bad_names_rejected(tmp_path, capsys):
     out = tmp_path / "never"
-    for args, valid in ((["--sources", "a1_trot", "nope"], source_names()),
-                        (["--targets", "mini_cheetah", "spot"], ("a1", "aliengo"))):
+    for args, valid in ((["--sources", "a1_trot", "nope"], ("valid:", *source_names())),
+                        (["--targets", "mini_cheetah", "spot"], ("known:", "a1", "go2")),
+                        (["--targets", str(tmp_path / "nope.yaml")], ("not found",))):
         rc = main(["matrix", *args, "--out", str(out)])
         err = capsys.readouterr().err.strip().splitlines()
-        assert rc == 2 and len(err) == 1 and "valid:" in err[0]
+        assert rc == 2 and len(err) == 1
         assert all(v in err[0] for v in valid)
         assert not out.exists()
     assert parse_names(None, source_names(), "source(s)", SETTINGS.sources) == list(SETTINGS.sources)

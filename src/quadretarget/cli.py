@@ -35,7 +35,8 @@ DEBUG_ENV = "QUADRETARGET_DEBUG"
 
 # command name -> (module providing add_arguments/run, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
-    "robots": ("quadretarget.robots.commands", "list the robot models and their key numbers"),
+    "robots": ("quadretarget.eval.robots",
+               "list the robots and their key numbers; `robots check ROBOT` tests one"),
     "rollout": ("quadretarget.source.commands", "roll a trained policy out on its own robot"),
     "reference": (
         "quadretarget.reference.commands",

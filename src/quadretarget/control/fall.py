@@ -9,12 +9,16 @@ from quadretarget.sim import SimState
 
 
 def detect_fall(
-    state: SimState, nominal_height: float, settings: FallSettings, check_height: bool = True
+    state: SimState, nominal_height: float, settings: FallSettings, check_height: bool = True,
+    check_contact: bool = True,
 ) -> str | None:
     """Why the robot has fallen, or None.
 
     ``state.eul`` = [yaw, pitch, roll] rad; ``nominal_height`` m, the standing base height;
-    ``check_height`` False during the stand-up, which starts below the height threshold.
+    ``check_height`` False during the stand-up, which starts below the height threshold;
+    ``check_contact`` False while it rises from its crouch, where a robot's lower legs
+    may rest on the ground beside its feet (the Go2's shins, a robot whose knees bend
+    forward).
     """
     tilt = math.radians(settings.max_tilt_deg)
     if abs(state.eul[2]) > tilt:
@@ -26,6 +30,6 @@ def detect_fall(
             f"base height {state.base_pos[2]:.3f} m below"
             f" {settings.min_height_ratio:g} x nominal {nominal_height:.3f} m"
         )
-    if settings.body_contact and state.body_contact:
+    if settings.body_contact and check_contact and state.body_contact:
         return "a non-foot body touches the ground"
     return None

@@ -18,7 +18,8 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
   about 0.8 N per stance foot off the MPC's forward force (pitch and speed drift) and holds
   the swing feet low.
 
-Gains from :class:`ControlSettings`, scaled by ``robot.total_mass / reference_mass``.
+Gains from :class:`ControlSettings`, scaled to the robot by its size rules
+(:meth:`ControlSettings.sized`).
 
 Model/Data, after Crocoddyl: :class:`LowLevelModel` is the fixed description (robot,
 settings, mass-scaled gains, leg kinematics, whole-body model) and never changes after
@@ -337,6 +338,7 @@ class LowLevelModel:
 
     def __init__(self, robot: Robot, settings: ControlSettings) -> None:
         put = super().__setattr__
+        settings = settings.sized(robot)
         put("robot", robot)
         put("settings", settings)
         put("kin", LegKinematics(robot))
@@ -346,14 +348,13 @@ class LowLevelModel:
         put("friction", _frozen(np.asarray(robot.joint_friction, dtype=float) * on))
         put("viscous", _frozen(np.asarray(robot.joint_damping, dtype=float) * on))
         put("friction_velocity", settings.friction_velocity)
-        scale = float(robot.total_mass) / settings.reference_mass
-        put("stand_kp", _frozen(np.tile(settings.stand.kp, 4) * scale))
-        put("stand_kd", _frozen(np.tile(settings.stand.kd, 4) * scale))
-        put("swing_kp", _frozen(np.array(settings.swing.kp) * scale))
-        put("swing_kd", _frozen(np.array(settings.swing.kd) * scale))
-        put("stance_kd", _frozen(np.array(settings.stance.kd) * scale))
-        put("swing_damping", settings.swing.joint_damping * scale)
-        put("stance_damping", settings.stance.joint_damping * scale)
+        put("stand_kp", _frozen(np.tile(settings.stand.kp, 4)))
+        put("stand_kd", _frozen(np.tile(settings.stand.kd, 4)))
+        put("swing_kp", _frozen(np.array(settings.swing.kp)))
+        put("swing_kd", _frozen(np.array(settings.swing.kd)))
+        put("stance_kd", _frozen(np.array(settings.stance.kd)))
+        put("swing_damping", settings.swing.joint_damping)
+        put("stance_damping", settings.stance.joint_damping)
         put("nominal_q", _frozen(np.array(robot.nominal_q, dtype=float).reshape(12)))
         put("touchdown_z", float(robot.foot_radius) - settings.swing.touchdown_depth)
         put("n_average", max(1, round(settings.swing.foothold_window / settings.control_dt)))

@@ -4,15 +4,21 @@ The preset is the only source of these numbers: no field has a default, so a set
 object built without the YAML fails instead of quietly getting other values. Code that
 needs a variant loads the preset and ``dataclasses.replace``-s what it changes.
 
-Gains are stated for a robot of ``reference_mass`` kg (the Mini Cheetah); for another
-robot every gain is multiplied by ``robot.total_mass / reference_mass``.
+The numbers are stated for one robot (the Mini Cheetah); ``size`` says how each one that
+depends on size is scaled for another robot (:mod:`quadretarget.robots.size`):
+:meth:`ControlSettings.sized` gives the settings of one robot.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from quadretarget.config import load_preset
+from quadretarget.robots.size import SizeRules, sized
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
 
 
 def _triple(name: str, v: tuple[float, ...]) -> None:
@@ -24,15 +30,17 @@ def _triple(name: str, v: tuple[float, ...]) -> None:
 class StandSettings:
     """Stand-up by joint PD from ``start_q`` to the robot's nominal pose."""
 
-    start_q: tuple[float, ...]  # crouched start pose per leg, rad
+    start_q: tuple[float, ...]  # crouched start pose, rad: per leg (3) or of each leg (12)
     duration: float  # s, interpolation time
     hold: float  # s, holding the nominal pose before the MPC starts
     kp: tuple[float, ...]  # N m / rad per joint (abad, hip, knee)
     kd: tuple[float, ...]  # N m s / rad
 
     def __post_init__(self) -> None:
-        for n in ("start_q", "kp", "kd"):
+        for n in ("kp", "kd"):
             _triple(n, getattr(self, n))
+        if len(self.start_q) not in (3, 12):
+            raise ValueError(f"start_q needs 3 or 12 joint angles, got {len(self.start_q)}")
         if self.duration <= 0 or self.hold < 0:
             raise ValueError("stand duration must be > 0 and hold >= 0")
 
@@ -131,7 +139,7 @@ class ControlSettings:
 
     control_dt: float  # s, low-level period (500 Hz)
     replan_ticks: int  # control ticks between MPC requests (22 ms)
-    reference_mass: float  # kg, the mass the gains are stated for
+    size: SizeRules  # the robot the numbers are stated for, and how they scale to another
     mpc_preset: str  # preset name of the MPC settings
     leg_gravity_compensation: bool  # add the legs' own gravity torques while walking
     # add the joints' dry friction (robot.joint_friction) and viscous damping
@@ -158,14 +166,19 @@ class ControlSettings:
     log: LogSettings
 
     def __post_init__(self) -> None:
-        if self.control_dt <= 0 or self.replan_ticks < 1 or self.reference_mass <= 0:
-            raise ValueError("control_dt, replan_ticks and reference_mass must be positive")
+        if self.control_dt <= 0 or self.replan_ticks < 1:
+            raise ValueError("control_dt and replan_ticks must be positive")
         if self.friction_velocity <= 0:
             raise ValueError("friction_velocity must be positive")
         if self.state is True:  # YAML's bare ``true``
             object.__setattr__(self, "state", "true")
         if self.state not in ("true", "estimated"):
             raise ValueError(f"state must be true or estimated, got {self.state!r}")
+
+
+    def sized(self, robot: Robot) -> ControlSettings:
+        """These settings for ``robot``: every number ``size.rules`` names scaled."""
+        return sized(self, self.size, robot)
 
 
 def load_control_settings(name: str = "control_default") -> ControlSettings:

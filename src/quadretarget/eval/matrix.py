@@ -125,6 +125,17 @@ def parse_names(given: list[str] | tuple[str, ...] | None, valid: tuple[str, ...
     return list(dict.fromkeys(names))
 
 
+def parse_targets(targets: list[str] | None) -> list[str]:
+    """The target robots (None: the preset's): registry names or robot description
+    files, each checked, in order, without repeats."""
+    from quadretarget.robots.registry import check_robot_spec
+
+    names = list(SETTINGS.targets) if targets is None else list(targets)
+    if not names:
+        raise QuadretargetError("no target robot given")
+    return list(dict.fromkeys(check_robot_spec(t) for t in names))
+
+
 # --------------------------------------------------------------------------- arguments
 
 
@@ -138,7 +149,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         + " ".join(st.sources) + "); valid: " + ", ".join(source_names()))
     parser.add_argument("--targets", nargs="+", default=None, metavar="ROBOT",
                         help="target robots (default: " + " ".join(st.targets)
-                        + "); valid: " + ", ".join(robot_names()))
+                        + "): " + ", ".join(robot_names()) + ", or robot description files")
     add_source_run_arguments(parser, "quadretarget-matrix", st.duration)
     parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -211,10 +222,11 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     from quadretarget.runtime.experiment import run
     from quadretarget.source.baseline import run_baseline
 
+    robot = get_robot(target)
+    target = robot.name  # a description file's robot by its name from here on
     name = f"{case.name}-{target}"
     folder = out / name
     folder.mkdir(parents=True, exist_ok=True)
-    robot = get_robot(target)
     opts = reference_options(velocity_scale=case.velocity_scale,
                              height_scale=case.height_scale, max_height=case.max_height)
     try:
@@ -249,7 +261,7 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     b_reason: str | None = None
     if case.source != target:
         res = run_baseline(inputs.policy_path, inputs.motion_path, duration=baseline_s,
-                           target=target, source=case.source, stop_on_fall=True)
+                           target=robot.spec or target, source=case.source, stop_on_fall=True)
         b_fell, b_s, b_reason = bool(res.fell), round(float(res.survived_s), 4), res.fell_reason
         (folder / "baseline.json").write_text(json.dumps(json_safe(res.summary()), indent=2)
                                               + "\n")
@@ -548,13 +560,16 @@ def matrix(
     (None: the preset's); ``duration``: s of source motion; ``latency``: fixed lag, s."""
     from quadretarget.eval.reproduce import CATALOGUE, _rollout_steps, checked_run_inputs
     from quadretarget.reference.from_rollout import reference_options
-    from quadretarget.robots import robot_names
+    from quadretarget.robots import get_robot
     from quadretarget.source.env import env_config
     from quadretarget.source.rollout import run_rollout
 
     t0 = _time.perf_counter()
     srcs = parse_names(sources, source_names(), "source(s)", SETTINGS.sources)
-    tgts = parse_names(targets, robot_names(), "target(s)", SETTINGS.targets)
+    specs = parse_targets(targets)
+    tgts = [get_robot(t).name for t in specs]  # loaded (and checked) before anything runs
+    if len(set(tgts)) != len(tgts):
+        raise QuadretargetError(f"two target robots share a name: {', '.join(tgts)}")
     out, dur, latency, data_dir, inputs = checked_run_inputs(
         out, SETTINGS.duration if duration is None else duration, latency, data, srcs)
     nat = SETTINGS.native
@@ -579,9 +594,9 @@ def matrix(
                                  cfg=cfg)
                 rollouts[sname] = (ro, opts.start_time)
                 wall = _time.perf_counter() - w0
-                for tname in tgts:
+                for tname, spec in zip(tgts, specs):
                     bar.doing(f"{sname} -> {tname}")
-                    res, log = run_pair(case, inputs[sname], ro, tname, tmp, latency,
+                    res, log = run_pair(case, inputs[sname], ro, spec, tmp, latency,
                                         SETTINGS.baseline_duration, wall)
                     results.append(res)
                     if sname in (nat.source, nat.retargeted) and tname == native_robot:
@@ -589,7 +604,7 @@ def matrix(
                     bar.done()
             pairs = [r.entry() for r in results]
             native = native_rows(results, rollouts, logs)
-            head = {"command": _command_line(srcs, tgts, dur, latency),
+            head = {"command": _command_line(srcs, specs, dur, latency),
                     "data": os.path.relpath(data_dir),
                     "duration": dur, "latency": latency, "sim": SETTINGS.sim,
                     "baseline_duration": SETTINGS.baseline_duration,

@@ -164,12 +164,13 @@ def _check_value(key: str, v: Any, where: str) -> Any:
 def _check_names(values: dict[str, list[Any]], base_dir: Path, where: str) -> None:
     """Targets, presets and reference paths exist (cheap checks before anything runs)."""
     from quadretarget.config import preset_path
-    from quadretarget.robots.registry import robot_names
+    from quadretarget.robots.registry import check_robot_spec
 
-    known = robot_names()
-    for t in values["target"]:
-        if t not in known:
-            raise _fail(where, f"unknown target {t!r} (known: {', '.join(known)})")
+    for i, t in enumerate(values["target"]):
+        try:  # a description file's path is taken from the spec's folder
+            values["target"][i] = check_robot_spec(t, base_dir)
+        except QuadretargetError as exc:
+            raise _fail(where, str(exc)) from None
     for p in values["preset"]:
         preset_path(p)
     for r in values["reference"]:

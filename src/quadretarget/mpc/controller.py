@@ -107,7 +107,8 @@ class MPCModel:
 
     @classmethod
     def build(cls, robot: Robot, settings: MPCSettings) -> MPCModel:
-        s = settings
+        """The model of ``robot`` with ``settings`` scaled to it (:meth:`MPCSettings.sized`)."""
+        s = settings.sized(robot)
         model_robot = _rigid_body_robot(robot, s.body_inertia)
         w, tm = s.weights, s.terminal
         wbody = pack_body(w.eul, w.pos, w.omega, w.vel)
@@ -133,7 +134,7 @@ class MPCModel:
             wu=_frozen(np.concatenate([np.full(12, w.force), np.full(12, w.joint_velocity)])),
             ws=_frozen(np.concatenate([np.full(12, w.smooth_force),
                                        np.full(12, w.smooth_joint_velocity)])),
-            q_default=_frozen(np.tile(np.asarray(s.q_default, float), 4)),
+            q_default=_frozen(np.resize(np.asarray(s.q_default, float), 12)),  # 3: every leg
             penalties=_frozen(pen), weight=float(robot.total_mass * GRAVITY),
         )
 

@@ -2,16 +2,23 @@
 
 The preset is the only source of these numbers: no field of :class:`MPCSettings`,
 :class:`Weights`, :class:`Terminal` or :class:`Constraints` has a default. Code that needs a
-variant loads the preset and ``dataclasses.replace``-s what it changes.
+variant loads the preset and ``dataclasses.replace``-s what it changes. The numbers are
+stated for one robot (the Mini Cheetah); ``size`` scales them to another
+(:mod:`quadretarget.robots.size`, :meth:`MPCSettings.sized`).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import TYPE_CHECKING
 
 from quadretarget.config import load_preset
 from quadretarget.hkd.problem import PenaltyRules
+from quadretarget.robots.size import SizeRules, sized
 from quadretarget.solver.ddp import DDPSettings
+
+if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.robots import Robot
 
 Vec3 = tuple[float, float, float]
 
@@ -78,7 +85,7 @@ class MPCSettings:
     # controlled legs, robots.inertia.articulated_inertia) or "composite" (legs welded,
     # robot.lumped_inertia)
     body_inertia: str
-    q_default: Vec3  # swing joints after lift-off (canonical, rad)
+    q_default: tuple[float, ...]  # swing joints after lift-off (canonical, rad): 3 or 12
     # horizontal force reference: "static" zero (paper era) or "accelerating", the
     # reference's own m a_xy over the stance feet (quadretarget.mpc.forces)
     force_reference: str
@@ -87,6 +94,7 @@ class MPCSettings:
     constraints: Constraints
     solver: DDPSettings
     first_solver: DDPSettings  # the first (cold) solve's budget
+    size: SizeRules  # the robot the numbers are stated for, and how they scale to another
 
     def __post_init__(self) -> None:
         if not (self.dt > 0 and self.nodes >= 2):
@@ -99,6 +107,12 @@ class MPCSettings:
             raise ValueError(f"force_reference must be static or accelerating, got {self.force_reference!r}")
         if len(self.terminal.body_scale) != 12:
             raise ValueError("terminal.body_scale needs 12 entries")
+        if len(self.q_default) not in (3, 12):
+            raise ValueError("q_default needs 3 or 12 joint angles")
+
+    def sized(self, robot: Robot) -> MPCSettings:
+        """These settings for ``robot``: every number ``size.rules`` names scaled."""
+        return sized(self, self.size, robot)
 
     @property
     def horizon(self) -> float:

@@ -1,9 +1,23 @@
 # Low-level controller (500 Hz) and receding-horizon loop for HKD-MPC closed loop.
-# Numbers from shared/facts/hkd-mpc.md, "Low-level controller" and "MPC timing"; gains are
-# stated for the Mini Cheetah (reference_mass) and scaled by mass for other robots.
+# Numbers from shared/facts/hkd-mpc.md, "Low-level controller" and "MPC timing", stated for
+# the Mini Cheetah; `size` scales them to any other robot (quadretarget.robots.size).
 control_dt: 0.002        # s, 500 Hz
 replan_ticks: 11         # MPC request every 11 ticks = 22 ms (~50 Hz)
-reference_mass: 8.9      # kg
+# One preset for every robot: a number named here is multiplied by (m / mass)^a (l / l_ref)^b,
+# [a, b] as given (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's);
+# `pose`: joint by joint x the robot's standing pose / the Mini Cheetah's (0, -0.8, 1.6).
+size:
+  robot: mini_cheetah
+  mass: 8.9              # kg (the Mini Cheetah's 8.85)
+  rules:
+    stand.start_q: pose
+    stand.kp: [1, 0]
+    stand.kd: [1, 0]
+    swing.kp: [1, 0]
+    swing.kd: [1, 0]
+    swing.joint_damping: [1, 0]
+    stance.kd: [1, 0]
+    stance.joint_damping: [1, 0]
 mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
 # The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
 # torques (Pinocchio, URDF masses), else the feet push harder than planned.

@@ -84,3 +84,11 @@ first_solver:             # first solve: 15 outer x 10 inner
   max_inner: 10
   alphas: [1.0, 0.1, 0.01, 0.001]
   armijo: 0.01
+# One preset for every robot: a number named here is multiplied by (m / mass)^a (l / l_ref)^b,
+# [a, b] as given (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's);
+# `pose`: joint by joint x the robot's standing pose / the Mini Cheetah's (0, -0.8, 1.6).
+size:
+  robot: mini_cheetah
+  mass: 8.9              # kg (the Mini Cheetah's 8.85)
+  rules:
+    q_default: pose

@@ -369,7 +369,12 @@ def _derived_nominal(stub: Any, lower: np.ndarray, upper: np.ndarray, chains: li
                 break
             jac = foot_jacobian(cast(Robot, stub), leg, q3)[:, 1:]  # abad stays at zero
             q3[1:] += np.linalg.lstsq(jac, err, rcond=None)[0]
-        q[s] = np.clip(q3, lower[s], upper[s])
+        if np.any(q3 < lower[s] - 1e-9) or np.any(q3 > upper[s] + 1e-9) or err @ err > 1e-12:
+            raise QuadretargetError(
+                f"cannot derive a standing pose for leg {LEG_NAMES[leg]} within its joint limits"
+                f" (its foot under its hip at {extension:.2f} of the leg's length needs canonical"
+                f" {np.round(q3, 3).tolist()}): give nominal_q in the robot description")
+        q[s] = q3
     return q
 
 

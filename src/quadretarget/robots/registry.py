@@ -63,26 +63,38 @@ def is_robot_path(spec: str | Path) -> bool:
     return s.endswith(_SUFFIXES) or os.sep in s or "/" in s
 
 
+def check_robot_spec(spec: str | Path, base_dir: Path | None = None) -> str:
+    """``spec`` as :func:`get_robot` takes it, checked cheaply (nothing is built): a known
+    name, or the absolute path of an existing description file (a relative one taken from
+    ``base_dir``, default the working folder). Raises :class:`QuadretargetError`."""
+    if isinstance(spec, Path) or is_robot_path(spec):
+        path = Path(spec).expanduser()
+        if base_dir is not None and not path.is_absolute():
+            path = base_dir / path
+        if not path.is_file():
+            raise QuadretargetError(f"robot description not found: {path}")
+        return str(path.resolve())
+    known = catalogue()
+    if spec not in known:
+        raise QuadretargetError(f"unknown robot {spec!r} (known: {', '.join(known)};"
+                                " or give a robot description file's path)")
+    return str(spec)
+
+
 def get_robot(spec: str | Path) -> Robot:
     """The robot ``spec``: a registry name (:func:`robot_names`) or a description file's path.
 
     Cached: every caller gets the same :class:`Robot`, so its arrays are read-only (copy
     one to change it, or build a variant with ``dataclasses.replace``)."""
+    checked = check_robot_spec(spec)
     if isinstance(spec, Path) or is_robot_path(spec):
-        path = Path(spec).expanduser()
-        if not path.is_file():
-            raise QuadretargetError(f"robot description not found: {path}")
-        return _robot_from_file(str(path.resolve()))
-    return _robot_by_name(str(spec))
+        return _robot_from_file(checked)
+    return _robot_by_name(checked)
 
 
 @functools.lru_cache(maxsize=None)
 def _robot_by_name(name: str) -> Robot:
-    known = catalogue()
-    if name not in known:
-        raise QuadretargetError(f"unknown robot {name!r} (known: {', '.join(known)};"
-                                " or give a robot description file's path)")
-    desc = load_description(known[name], name)
+    desc = load_description(catalogue()[name], name)
     return _read_only(_cached_build(desc, name))
 
 

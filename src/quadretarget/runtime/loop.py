@@ -108,7 +108,9 @@ class Runner:
         self.timer: TickTimer | None = next(
             (o for o in self.observers if isinstance(o, TickTimer)), None)
         self.low = LowLevelController(robot, settings)
+        self.settings = settings = self.low.settings  # scaled to the robot (its size rules)
         self.n_stand = int(round((settings.stand.duration + settings.stand.hold) / self.dt))
+        self.n_rise = int(round(settings.stand.duration / self.dt))  # then the hold
         # per-run state, set by run()
         self.load: LoadEstimator | None = None
         self.sensing: Sensing | None = None
@@ -256,7 +258,7 @@ class Runner:
         total = float(self.reference.duration) if duration is None else float(duration)
         n_track = int(round(total / dt))
         n_all = self.n_stand + n_track
-        q_start = np.tile(np.asarray(settings.stand.start_q, dtype=float), 4)
+        q_start = np.resize(np.asarray(settings.stand.start_q, dtype=float), 12)  # 3: every leg
         base_pos, eul = start_pose(self.robot, self.reference, q_start)
         sim.reset(base_pos, eul, q_start)
         self.plan, self.plan_t, self.pending = None, 0.0, None
@@ -292,7 +294,8 @@ class Runner:
                 if k < self.n_stand:
                     tau = self.low.stand_torque(k * dt, seen, q_start)
                     reason = detect_fall(state, self.robot.nominal_height, settings.fall,
-                                         check_height=False) or ""
+                                         check_height=False,
+                                         check_contact=k >= self.n_rise) or ""
                 else:
                     tau_or_none, reason = self._track(k - self.n_stand, seen, rec,
                                                       None if seen is state else state)

@@ -102,10 +102,12 @@ def _mesh_files(urdf: Path) -> list[list[Any]]:
         names = sorted({el.get("filename", "") for el in ET.parse(urdf).getroot().iter("mesh")})
     except (ET.ParseError, OSError):
         return out  # the compilation reports it
+    from quadretarget.robots.description import resolve_mesh
+
     for name in names:
-        path = urdf.parent / name
+        path = resolve_mesh(urdf, name)
         try:
-            st = os.stat(path)
+            st = os.stat(path if path is not None else urdf.parent / name)
             out.append([name, st.st_size, st.st_mtime_ns])
         except OSError:
             out.append([name, None, None])
@@ -170,6 +172,32 @@ def cached_mujoco_model(
     return model, info
 
 
+def _resolved_urdf_text(urdf: Path) -> str | None:
+    """The URDF's text with every mesh path made absolute and its visual elements dropped,
+    where a collision mesh is named by a ``package://`` path or otherwise not relative to
+    the URDF's folder (MuJoCo's importer reads neither); None where MuJoCo reads it as it
+    is. A collision mesh that is not there is an error."""
+    from quadretarget.robots.description import resolve_mesh
+
+    try:
+        root = ET.parse(urdf).getroot()
+    except (ET.ParseError, OSError):
+        return None  # MuJoCo reports it
+    meshes = [m for c in root.iter("collision") for m in c.iter("mesh")]
+    if all((urdf.parent / m.get("filename", "")).is_file()
+           and "://" not in m.get("filename", "") for m in meshes):
+        return None
+    for mesh in meshes:
+        path = resolve_mesh(urdf, mesh.get("filename", ""))
+        if path is None:
+            raise QuadretargetError(f"{urdf.name}: collision mesh {mesh.get('filename')!r} not found")
+        mesh.set("filename", str(path))
+    for link in root.iter("link"):
+        for vis in link.findall("visual"):
+            link.remove(vis)
+    return ET.tostring(root, encoding="unicode")
+
+
 def _prune(folder: Path) -> None:
     """Keep the :data:`MAX_CACHED_MODELS` newest compiled models of ``folder``."""
     models = sorted(folder.glob("*.mjb"), key=lambda p: p.stat().st_mtime_ns, reverse=True)
@@ -186,7 +214,9 @@ def build_mujoco_model(
     """Compile the MuJoCo model of ``robot`` (see the module docstring); ``payload`` kg
     on the base at its CoM (+ ``payload_offset``); ``terrain``: a height-field floor."""
     try:
-        spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
+        text = _resolved_urdf_text(Path(robot.urdf_path))
+        spec = (mujoco.MjSpec.from_file(str(robot.urdf_path)) if text is None
+                else mujoco.MjSpec.from_string(text))
     except Exception as exc:  # mujoco raises ValueError with a multi-line text
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise QuadretargetError(f"MuJoCo cannot load {robot.urdf_path}: {msg}") from None

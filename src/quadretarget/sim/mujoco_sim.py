@@ -151,15 +151,18 @@ class MujocoSimulator(Simulator):
         self._foot_index = np.full(self.model.ngeom, -1)
         self._foot_index[self.info.foot_geoms] = np.arange(4)
         self._ctrl = np.zeros(self.model.nu)
+        # a body welded to another (no joint between) moves with it: a contact of any body
+        # welded to a calf (the calf, its foot, a lower-calf shape) is a contact of that calf
+        weld = self.model.body_weldid
         foot_bodies = self.model.geom_bodyid[self.info.foot_geoms]
-        self._calf_bodies = self.model.body_parentid[foot_bodies]
+        self._calf_bodies = weld[self.model.body_parentid[foot_bodies]]
         # views of MjData's own arrays (they stay where they are), for the per-tick reads
         self._warnings = self.data.warning.number
         c = np.ascontiguousarray
         self._qpos_adr = c(self.info.qpos_adr, dtype=np.int64)
         self._dof_adr = c(self.info.dof_adr, dtype=np.int64)
         self._foot_geoms = c(self.info.foot_geoms, dtype=np.int64)
-        self._geom_body = c(self.model.geom_bodyid)
+        self._geom_body = c(weld[self.model.geom_bodyid])  # each geom's welded body
         self._zone = FOOT_ZONE * self.robot.foot_radius
         self._bad_warnings = np.array([int(k) for k, _ in _BAD_WARNINGS], dtype=np.int64)
 
@@ -185,8 +188,9 @@ class MujocoSimulator(Simulator):
 
     def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
         """The state and the contacts (:func:`_read_state`). A contact of a foot's parent
-        link (the calf) within FOOT_ZONE foot radii of the foot centre counts as that
-        foot's: some calf meshes (Mini Cheetah) end at the foot sphere; any other
+        link (the calf, or a body welded to it) within FOOT_ZONE foot radii of the foot
+        centre counts as that foot's: some calf meshes (Mini Cheetah) end at the foot
+        sphere, some robots' lower calves are shapes of their own (Go2); any other
         robot-floor contact is a body contact."""
         d, info = self.data, self.info
         foot_contact = np.zeros(4, dtype=bool)

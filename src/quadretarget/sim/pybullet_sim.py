@@ -172,6 +172,8 @@ class PybulletSimulator(Simulator):
         self._feet = [by_link[n] for n in self.robot.foot_links]
         self._calves = np.array([c.getJointInfo(rid, f)[16] for f in self._feet])
         self._calf_list = self._calves.tolist()
+        # each link welded to a calf (fixed joints up to it: the foot, lower-calf shapes)
+        self._calf_of_link = _welded_to(c, rid, self._calf_list)
         self._leg_of_foot = {link: leg for leg, link in enumerate(self._feet)}
         self._links = list(range(c.getNumJoints(rid)))
         self._link_names = {i: name for name, i in by_link.items()}
@@ -298,13 +300,13 @@ class PybulletSimulator(Simulator):
         return self._contacts(feet)
 
     def _contacts(self, feet: list[tuple[float, float, float]]) -> tuple[np.ndarray, bool]:
-        """Foot contacts (4,) and whether a non-foot link touches the floor; a calf contact
-        within FOOT_ZONE foot radii of its foot centre (``feet``, world) counts as the
-        foot's (the first such leg's)."""
+        """Foot contacts (4,) and whether a non-foot link touches the floor; a contact of a
+        calf (or a link welded to it) within FOOT_ZONE foot radii of its foot centre
+        (``feet``, world) counts as the foot's."""
         foot_contact = np.zeros(4, dtype=bool)
         body_contact = False
         zone = self._zone
-        leg_of_foot, calves = self._leg_of_foot, self._calf_list
+        leg_of_foot, calf_of_link = self._leg_of_foot, self._calf_of_link
         for pt in pybullet.getContactPoints(bodyA=self._robot_id, bodyB=self._plane,
                                             physicsClientId=self._cid):
             if pt[8] > 0.0:  # positive distance: not touching
@@ -312,15 +314,13 @@ class PybulletSimulator(Simulator):
             link = pt[3]
             leg = leg_of_foot.get(link, -1)
             if leg < 0:
-                x, y, z = pt[5]
-                for k in range(4):
-                    if calves[k] != link:
-                        continue
+                k = calf_of_link.get(link, -1)
+                if k >= 0:
+                    x, y, z = pt[5]
                     f = feet[k]
                     d0, d1, d2 = f[0] - x, f[1] - y, f[2] - z
                     if math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) <= zone:
                         leg = k
-                        break
             if leg >= 0:
                 foot_contact[leg] = True
             else:
@@ -444,6 +444,24 @@ def _quiet_c_output():
         os.dup2(saved[1], 2)
         for fd in (*saved, devnull):
             os.close(fd)
+
+
+def _welded_to(client, rid: int, calves: list[int]) -> dict[int, int]:
+    """Link index -> leg, for every link joined to leg ``k``'s calf ``calves[k]`` by fixed
+    joints only (the calf itself included)."""
+    out = {link: k for k, link in enumerate(calves)}
+    for i in range(client.getNumJoints(rid)):
+        link, chain = i, []
+        while link not in out and link >= 0:
+            info = client.getJointInfo(rid, link)
+            if info[2] != pybullet.JOINT_FIXED:
+                link = -1
+                break
+            chain.append(link)
+            link = info[16]  # the parent link
+        if link >= 0:
+            out.update({c: out[link] for c in chain})
+    return out
 
 
 def _urdf_inertias(path) -> dict[str, np.ndarray]:

@@ -134,6 +134,27 @@ def _urdf_up_rotation(source: str, target: str) -> np.ndarray | None:
     return None if np.allclose(q0, quat.IDENTITY) else q0
 
 
+def _env_urdf(robot) -> Path:
+    """The URDF the environment loads for ``robot``: its path inside ``pybullet_data``
+    where it is one of that package's, else PyBullet's copy of it (visuals whose meshes are
+    missing dropped, ``package://`` paths resolved: :func:`quadretarget.sim.collision.
+    cached_hull_urdf`), an absolute path."""
+    import pybullet_data
+
+    from quadretarget.sim.collision import cached_hull_urdf
+
+    urdf = Path(robot.urdf_path)
+    try:
+        return urdf.relative_to(Path(pybullet_data.getDataPath()))
+    except ValueError:
+        pass
+    copy = cached_hull_urdf(urdf)
+    if copy is None:
+        raise QuadretargetError(f"cannot prepare {urdf.name} for PyBullet: the cache folder"
+                                " cannot be written")
+    return copy
+
+
 def baseline_env(motion_path: str | Path, target: str = "mini_cheetah",
                  source: str = "a1") -> SourceEnv:
     """The ``source`` policy's environment with ``target``'s body (see the module
@@ -146,7 +167,7 @@ def baseline_env(motion_path: str | Path, target: str = "mini_cheetah",
     src, tgt = get_robot(source), get_robot(target)
     scfg = env_config(source)
     direction, offset = joint_map(source, target)
-    rel_urdf = Path(tgt.urdf_path).relative_to(Path(src.urdf_path).parents[1])
+    rel_urdf = _env_urdf(tgt)
     src_urdf = scfg.per_joint(scfg.init_motor_angles) * np.asarray(scfg.motor_direction) \
         + scfg.per_joint(scfg.motor_offset)  # the start pose in the source's URDF, motor order
     default_joints = np.empty(12)

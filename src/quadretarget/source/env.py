@@ -61,7 +61,7 @@ class SourceEnvConfig:
     convention, rad; gains in N m/rad and N m s/rad; links by URDF name."""
 
     robot: str
-    urdf: str  # path inside pybullet_data
+    urdf: str  # path inside pybullet_data (or an absolute path)
     init_position: tuple[float, ...]  # (3,) m
     init_orientation: tuple[float, ...]  # (4,) xyzw
     init_motor_angles: tuple[float, ...]  # (3,)
