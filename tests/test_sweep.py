@@ -64,6 +64,32 @@ def test_product_list_and_expansion(tmp_path) -> None:
         ("pace:0.3", "none"), ("trot", "motor_strength=0.9")]
     stress = load_spec("stress")
     assert len(stress.cases) >= 50 and {c.state for c in stress.cases} == {"estimated"}
+    # every push at four phases of one stride; height fields up to 4 cm
+    pushes = [c.perturbation.perturbations.pushes for c in stress.cases
+              if c.perturbation.perturbations.pushes]
+    by_push: dict = {}
+    for (p,) in pushes:
+        by_push.setdefault((p.time, p.dv, p.direction), set()).add(p.phase)
+    assert len(by_push) == 32 and all(v == {0.0, 0.25, 0.5, 0.75} for v in by_push.values())
+    rms = {c.perturbation.perturbations.terrain_rms for c in stress.cases}
+    assert {0.03, 0.04} <= rms
+
+
+def test_the_push_table_counts_every_push(tmp_path) -> None:
+    """summary.md's push table: per dv and direction, and a last row over all pushes."""
+    import json
+
+    import pandas as pd
+
+    from quadretarget.eval.sweep import _push_table
+
+    rows = [{"perturbation_spec": json.dumps({"push": {"time": 3, "dv": dv, "direction": d,
+                                                        "phase": ph}}),
+             "fell": dv == 1.0 and d == 90 and ph == 0.25}
+            for dv in (0.5, 1.0) for d in (0, 90) for ph in (0.0, 0.25)]
+    table = _push_table(pd.DataFrame(rows))
+    assert "| 1 | 2/2 | 1/2 | 75 % |" in table
+    assert table.splitlines()[-1] == "| all up to 1 | 4/4 | 3/4 | 7/8 (87.5 %) |"
 
 
 def test_ray_gets_the_costliest_cases_first(tmp_path) -> None:
