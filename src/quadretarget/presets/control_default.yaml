@@ -125,7 +125,7 @@ stance:
 # run and fell at 7.2 s instead of 15.9 s.
 recovery:
   enabled: true
-  speed: 0.3          # m/s
+  speed: 0.4          # m/s
   window: 1.0         # s
   hold: 0.4           # s
 fall:

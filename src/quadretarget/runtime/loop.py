@@ -214,19 +214,20 @@ class Runner:
         step = min(k * (err - sw.capture_deadband), sw.capture_max) / err
         off[0], off[1] = ex * step, ey * step
 
-    def _recover(self, t: float, ref_x: np.ndarray, vel: np.ndarray) -> None:
+    def _recover(self, t: float, ref_x: np.ndarray, vel: np.ndarray, standing: bool) -> None:
         """The MPC's reference: the one without flights while the CoM velocity's error from
         the reference's is more than the preset's ``recovery.speed`` above its own running
         mean over ``recovery.window`` s (a disturbance, not a motion tracked loosely all
         along) and ``recovery.hold`` s after, else the reference itself (the change takes
-        effect at the next solve)."""
+        effect at the next solve); it changes only while some leg stands (``standing``: in
+        a flight the legs in the air would be told to stand)."""
         rec = self.settings.recovery
         err = math.hypot(vel.item(0) - ref_x.item(VEL_0), vel.item(1) - ref_x.item(VEL_0 + 1))
         if err - self._err_mean > rec.speed:
             self._recover_until = t + rec.hold
         self._err_mean += (err - self._err_mean) * min(self.dt / rec.window, 1.0)
         want = t < self._recover_until
-        if want != self._recovering and self._no_flights is not None:
+        if want != self._recovering and standing and self._no_flights is not None:
             self._recovering = want
             self.controller.reference = (  # type: ignore[misc]
                 self._no_flights if want else self.reference)
@@ -317,7 +318,7 @@ class Runner:
         if self._capture_gain > 0.0:
             self._capture(ref_x, vel)
         if self._no_flights is not None:
-            self._recover(t, ref_x, vel)
+            self._recover(t, ref_x, vel, bool(stance.any()))
         if self._rough_gain > 0.0:
             self._rough_ground(state, stance)
         tau = self.low.track_torque(t, state, plan, stance)
