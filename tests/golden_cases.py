@@ -34,7 +34,7 @@ def _reference(name: str, shared: Path):
     # the options as they were when the logs were recorded (the size adaptation's "auto"
     # came later): unscaled velocities, the nominal-height ratio, no cap
     opts = reference_options(velocity_scale=1.0, height_scale=None, max_height=None,
-                             time_scale=1.0)
+                             time_scale=1.0, balance_time=0.0, restore_stances=False)
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)
@@ -58,7 +58,9 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
         base, latency_compensation=False, plan_feedback=False, state="true",
         load=dataclasses.replace(base.load, enabled=False),
         velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False),
-        attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False))
+        attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False),
+        swing=dataclasses.replace(base.swing, rough_gain=0.0),  # later: rough ground,
+        recovery=dataclasses.replace(base.recovery, enabled=False))  # the recovery
     # the force reference as then: no horizontal part (force_reference came later); the
     # lateral velocity weight and the friction cone as then
     mpc_settings = load_mpc_settings(settings.mpc_preset)

@@ -19,6 +19,9 @@ stand_time: 0.5            # s, lead-in standing still on four feet (0: none)
 blend_time: 0.75           # s, source motion blended in after the stand (0: a step)
 min_support: 2             # stance legs in the first phase taken from the source
 substep_timing: true       # contact changes timed by the 1 kHz raw contacts (false: 30 Hz steps)
+restore_stances: true      # 1 kHz contacts >= min_phase the debounce dropped where fewer than two
+                           # legs stand are stances again (A1 pace_03: 0.36 s "flights" of the
+                           # debounce, 73 ms at most in the 1 kHz contacts)
 min_phase: null            # s, shorter contact phases are merged (0: no clean-up); null: the
                            # MPC preset's min_phase_nodes node steps
 max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in stance

@@ -115,7 +115,9 @@ class RolloutReferenceOptions:
     (None: none). debounce_window: policy steps; debounce_threshold: on their mean.
     stand_time: s, lead-in on four feet (0: none). blend_time: s, source motion blended in
     after the stand (0: a step). min_support: stance legs in the first source phase.
-    substep_timing: transitions timed by the 1 kHz raw contacts. min_phase: s, shorter
+    substep_timing: transitions timed by the 1 kHz raw contacts. restore_stances: with it,
+    the 1 kHz contacts the debounce dropped where fewer than two legs stand are stances
+    again (:func:`restore_dropped_stances`). min_phase: s, shorter
     phases are merged (0: no clean-up; None: the MPC preset's ``min_phase_nodes`` node
     steps). dt and min_phase are resolved on construction: the options hold numbers.
     max_leg_extension: hip-to-foot distance / (thigh + calf) in stance.
@@ -141,6 +143,7 @@ class RolloutReferenceOptions:
     blend_time: float
     min_support: int
     substep_timing: bool
+    restore_stances: bool
     min_phase: float  # None on input: the MPC preset's (resolved in __post_init__)
     max_leg_extension: float
     max_single_stance: float
@@ -483,7 +486,7 @@ def _source_samples(ro: Rollout, opts: RolloutReferenceOptions, where: str) -> _
     if not contact_src.any():
         raise QuadretargetError(f"{where}: no foot is ever in contact after debouncing")
     intervals = stance_intervals(ro, idx, contact_src, opts.substep_timing)
-    if opts.substep_timing:
+    if opts.substep_timing and opts.restore_stances:
         intervals, _ = restore_dropped_stances(ro, intervals, float(t_src[0]),
                                                float(t_src[-1] + ro.dt), opts.min_phase)
     return _Source(ro, idx, t_src, contact_src, intervals)
