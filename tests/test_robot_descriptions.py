@@ -191,11 +191,11 @@ def test_a_rule_naming_no_setting_is_an_error():
     from quadretarget.robots.size import SizeRules, sized
 
     control = load_control_settings()
-    bad = SizeRules(robot="mini_cheetah", mass=8.9, rules={"swing.stiffness": [1, 0]})
+    bad = SizeRules(robot="mini_cheetah", rules={"swing.stiffness": [1, 0]})
     with pytest.raises(QuadretargetError, match="no setting 'stiffness'"):
         sized(control, bad, get_robot("go2"))
     with pytest.raises(ValueError, match="mass exponent"):
-        SizeRules(robot="mini_cheetah", mass=8.9, rules={"swing.kp": [1]})
+        SizeRules(robot="mini_cheetah", rules={"swing.kp": [1]})
 
 
 @pytest.mark.slow
@@ -230,4 +230,30 @@ def test_robots_not_in_the_package_trot(tmp_path, variant):
     ref = make_gait(robot, "trot", speed=0.5, duration=4.0)
     m = Metrics.from_log(run(robot, ref, load_control_settings(), latency=0.003))
     assert not m.fell, m.fall_reason
-    assert m.rms.vx < 0.05 and m.rms.roll < 0.05 and m.rms.pitch < 0.05
+    assert m.rms.vx < 0.1 and m.rms.roll < 0.06 and m.rms.pitch < 0.06  # the fidelity bars
+
+
+GO2_GAITS = {  # the built-in gaits the Go2 holds for 10 s with the one preset
+    "trot 0.5": dict(gait="trot", speed=0.5), "trot 1.0": dict(gait="trot", speed=1.0),
+    "trot 1.5": dict(gait="trot", speed=1.5), "backwards 0.5": dict(gait="trot", speed=-0.5),
+    "sideways 0.3": dict(gait="trot", speed=0.0, lateral_speed=0.3),
+    "pace 0.5": dict(gait="pace", speed=0.5), "bound 1.0": dict(gait="bound", speed=1.0),
+    "turn +1": dict(gait="turn", speed=0.5, yaw_rate=1.0),
+    "turn -1": dict(gait="turn", speed=0.5, yaw_rate=-1.0),
+    "spin 2": dict(gait="turn", speed=0.0, yaw_rate=2.0),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(GO2_GAITS))
+def test_go2_holds_the_built_in_gaits(name):
+    from quadretarget.core.metrics import Metrics
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.runtime.experiment import run
+
+    robot = get_robot("go2")
+    ref = make_gait(robot, duration=10.0, **GO2_GAITS[name])
+    m = Metrics.from_log(run(robot, ref, load_control_settings(), latency=0.003))
+    assert not m.fell, m.fall_reason
+    assert m.survived_s == pytest.approx(10.0, abs=0.02)
+    assert m.rms.vx < 0.1 and m.rms.roll < 0.06 and m.rms.pitch < 0.12

@@ -130,7 +130,8 @@ def parse_targets(targets: list[str] | None) -> list[str]:
     files, each checked, in order, without repeats."""
     from quadretarget.robots.registry import check_robot_spec
 
-    names = list(SETTINGS.targets) if targets is None else list(targets)
+    given = list(SETTINGS.targets) if targets is None else list(targets)
+    names = [n for item in given for n in item.split(",") if n]  # "a1,go2" as "a1 go2"
     if not names:
         raise QuadretargetError("no target robot given")
     return list(dict.fromkeys(check_robot_spec(t) for t in names))

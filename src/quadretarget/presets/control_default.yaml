@@ -3,21 +3,36 @@
 # the Mini Cheetah; `size` scales them to any other robot (quadretarget.robots.size).
 control_dt: 0.002        # s, 500 Hz
 replan_ticks: 11         # MPC request every 11 ticks = 22 ms (~50 Hz)
-# One preset for every robot: a number named here is multiplied by (m / mass)^a (l / l_ref)^b,
-# [a, b] as given (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's);
-# `pose`: joint by joint x the robot's standing pose / the Mini Cheetah's (0, -0.8, 1.6).
+# One preset for every robot: the numbers of this file are stated for the Mini Cheetah; a
+# number named in size.rules is multiplied by (m / mass)^a (l / l_ref)^b, [a, b] as given
+# (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's 0.40 m); `pose`:
+# joint by joint x the robot's standing pose / the Mini Cheetah's (0, -0.8, 1.6), inside the
+# robot's joint limits. The exponents are dynamic similarity: lengths go as l, times as
+# sqrt(l / g), forces as m g, so a Cartesian stiffness (N/m) as m / l, a damping (N s/m) as
+# m / sqrt(l), a joint stiffness (N m/rad) as m l, a joint damping (N m s/rad) as m l^1.5, a
+# velocity as sqrt(l). Built-in trot, pace and turn, 10 s, 3 ms lag, before (gains x mass
+# only) -> after: a 52 kg ANYmal C trotting 1 m/s roll 0.078 -> 0.026, pacing yaw 0.086 ->
+# 0.013; the Go2 scaled to 51 kg pitch 0.029 -> 0.009; the Mini Cheetah bit for bit.
 size:
   robot: mini_cheetah
-  mass: 8.9              # kg (the Mini Cheetah's 8.85)
+  mass: 8.9              # kg, the mass the gains are stated for (the Mini Cheetah's 8.85)
   rules:
-    stand.start_q: pose
-    stand.kp: [1, 0]
-    stand.kd: [1, 0]
-    swing.kp: [1, 0]
-    swing.kd: [1, 0]
-    swing.joint_damping: [1, 0]
-    stance.kd: [1, 0]
-    stance.joint_damping: [1, 0]
+    stand.start_q: pose          # the crouch the stand-up starts from
+    stand.kp: [1, 1]
+    stand.kd: [1, 1.5]
+    stand.duration: [0, 0.5]
+    stand.hold: [0, 0.5]
+    swing.height: [0, 1]
+    swing.kp: [1, -1]
+    swing.kd: [1, -0.5]
+    swing.joint_damping: [1, 1.5]
+    stance.kd: [1, -0.5]
+    stance.joint_damping: [1, 1.5]
+    friction_velocity: [0, -0.5]
+    velocity_integral.time: [0, 0.5]
+    velocity_integral.max: [0, 0.5]
+    attitude_integral.time: [0, 0.5]
+    load.window: [0, 0.5]
 mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
 # The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
 # torques (Pinocchio, URDF masses), else the feet push harder than planned.

@@ -3,7 +3,7 @@
 # cases of reproduce_cases.yaml (their policy, motion, source robot and scales: auto);
 # targets are registry robots (presets/robots.yaml).
 sources: [a1_trot, a1_left_turn, laikago_pace, mc_trot]
-targets: [mini_cheetah, a1, laikago, aliengo]
+targets: [mini_cheetah, a1, laikago, aliengo, go2]
 sim: mujoco              # the closed loops' simulator
 duration: 20.0           # s of source motion each roll-out carries after the policy's warm-up
                          # (--duration); the closed loop tracks the whole reference made from it

@@ -84,11 +84,25 @@ first_solver:             # first solve: 15 outer x 10 inner
   max_inner: 10
   alphas: [1.0, 0.1, 0.01, 0.001]
   armijo: 0.01
-# One preset for every robot: a number named here is multiplied by (m / mass)^a (l / l_ref)^b,
-# [a, b] as given (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's);
-# `pose`: joint by joint x the robot's standing pose / the Mini Cheetah's (0, -0.8, 1.6).
+# One preset for every robot: the numbers of this file are stated for the Mini Cheetah; a
+# number named in size.rules is multiplied by (m / mass)^a (l / l_ref)^b, [a, b] as given
+# (m: the robot's mass, l: its thigh + calf, l_ref: the Mini Cheetah's); `pose`: joint by
+# joint x the robot's standing pose / the Mini Cheetah's, inside its joint limits. Each
+# weight keeps its term's share of the cost under dynamic similarity (lengths as l, times
+# as sqrt(l / g), forces as m g): a weight on a squared force goes as m^-2, on a squared
+# position as l^-2, on a squared velocity as 1/l, on a squared angular or joint velocity as
+# l; the barriers' relaxations are in N (x m) and m (x l), the touchdown penalty in m^-2.
 size:
-  robot: mini_cheetah
-  mass: 8.9              # kg (the Mini Cheetah's 8.85)
+  robot: mini_cheetah    # its own mass and leg length: every rule is exactly 1 on it
   rules:
     q_default: pose
+    weights.force: [-2, 0]
+    weights.pos: [0, -2]
+    weights.vel: [0, -1]
+    weights.omega: [0, 1]
+    weights.foot: [0, -2]
+    weights.joint_velocity: [0, 1]
+    constraints.friction_delta: [1, 0]
+    constraints.clearance_delta: [0, 1]
+    constraints.touchdown_sigma: [0, -2]
+    constraints.rules.touchdown_tol: [0, 1]

@@ -6,7 +6,7 @@ changes for another robot::
 
     size:
       robot: mini_cheetah   # the robot the numbers are stated for
-      mass: 8.9             # kg, the mass they are stated for
+      mass: 8.9             # kg, the mass they are stated for (default: that robot's)
       rules:
         swing.kp: [1, -1]   # value x (m / mass)^1 x (l / l_ref)^-1
         stand.start_q: pose # a pose: joint by joint x the robot's standing pose / the reference's
@@ -46,11 +46,11 @@ class SizeRules:
     """A preset's ``size:`` block (module docstring)."""
 
     robot: str  # the reference robot's registry name
-    mass: float  # kg, the mass the preset's numbers are stated for
     rules: dict[str, Any]  # field path -> [mass exponent, leg exponent] or "pose"
+    mass: float | None = None  # kg, the mass the numbers are stated for (None: the robot's)
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.mass) and self.mass > 0):
+        if self.mass is not None and not (math.isfinite(self.mass) and self.mass > 0):
             raise ValueError(f"size.mass must be a positive mass, got {self.mass}")
         for key, rule in self.rules.items():
             if rule == POSE:
@@ -80,7 +80,7 @@ def sized(settings: T, rules: SizeRules, robot: Robot) -> T:
     from quadretarget.robots.registry import get_robot
 
     reference = get_robot(rules.robot)
-    m = float(robot.total_mass) / rules.mass
+    m = float(robot.total_mass) / (reference.total_mass if rules.mass is None else rules.mass)
     length = leg_length(robot) / leg_length(reference)
     pose = _pose_ratio(robot, reference)
     out = settings
