@@ -33,6 +33,13 @@ size:
     velocity_integral.max: [0, 0.5]
     attitude_integral.time: [0, 0.5]
     load.window: [0, 0.5]
+    swing.capture_deadband: [0, 0.5]
+    swing.capture_max: [0, 1]
+    swing.rough_deadband: [0, 1]
+    swing.rough_max: [0, 1]
+    recovery.speed: [0, 0.5]
+    recovery.window: [0, 0.5]
+    recovery.hold: [0, 0.5]
 mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
 # The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
 # torques (Pinocchio, URDF masses), else the feet push harder than planned.
