@@ -294,13 +294,13 @@ class _Archive:
                 errors="replace").strip()
         if order not in ("little", "big"):
             raise QuadretargetError(f"{where}: byteorder {order[:20]!r} is neither little nor big")
-        self.byteorder = "<" if order == "little" else ">"
+        self.big_endian = order == "big"
         self._code: dict[str, str] = {}
 
     def storage(self, key: str, type_name: str, numel: int) -> np.ndarray:
         dtype = np.dtype(_STORAGE_DTYPES[type_name])
         if dtype.itemsize > 1:
-            dtype = dtype.newbyteorder(self.byteorder)
+            dtype = dtype.newbyteorder(">" if self.big_endian else "<")
         nbytes = numel * dtype.itemsize
         if numel < 0 or nbytes > MAX_STORAGE_BYTES or self.total + nbytes > MAX_TOTAL_BYTES:
             raise QuadretargetError(f"{self.where}: storage {key!r} of {numel} elements is"
