@@ -51,6 +51,8 @@ class Rollout:
       joint_work [T] J: sum over joints of |tau qd| dt accumulated since the reset, at each
         sample (the environment's own 1 kHz torques and velocities); None in files written
         before it was recorded.
+      commands [T,3] the velocity command (vx, vy m/s heading frame, wz rad/s) a command
+        policy followed at each sample; None for a motion-imitation roll-out.
     """
 
     robot: str
@@ -82,6 +84,7 @@ class Rollout:
     obs: np.ndarray
     ref_pos: np.ndarray
     joint_work: np.ndarray | None = None
+    commands: np.ndarray | None = None
 
     @property
     def steps(self) -> int:
@@ -105,8 +108,8 @@ class Rollout:
             raise QuadretargetError(f"{p} is not a quadretarget roll-out ({FORMAT})")
         kw: dict[str, Any] = {}
         for f in fields(cls):
-            if f.name == "joint_work" and f.name not in d:
-                continue  # older files: not recorded
+            if f.name in ("joint_work", "commands") and f.name not in d:
+                continue  # older files, motion-imitation roll-outs: not recorded
             if f.name not in d:
                 raise QuadretargetError(f"roll-out file {p} lacks the field {f.name!r}")
             v = d[f.name]
@@ -148,6 +151,10 @@ class Rollout:
             if w.shape != (n,) or not np.all(np.isfinite(w)) or np.any(np.diff(w) < 0):
                 raise QuadretargetError(f"{where}: field joint_work must be {n} finite,"
                                         " non-decreasing numbers")
+        if self.commands is not None:
+            c = np.asarray(self.commands)
+            if c.shape != (n, 3) or not np.all(np.isfinite(c)):
+                raise QuadretargetError(f"{where}: field commands must be {n} x 3 finite numbers")
 
     # -- analysis ---------------------------------------------------------------------
     def debounced_contact(self, window: int = 5, threshold: float = 0.5) -> np.ndarray:
