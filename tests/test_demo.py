@@ -336,4 +336,6 @@ def test_wheel_holds_the_presets_and_the_default_policy(tmp_path):
     presets = {f"quadretarget/presets/{p.name}" for p in (root / "src/quadretarget/presets").glob("*.yaml")}
     assert presets and presets <= names
     assert {f"quadretarget/data/{n}" for n in (POLICY, MOTION, "NOTICE.md", "LICENSE-Apache-2.0")} <= names
+    assert {f"quadretarget/data/policies/Go2/{n}" for n in ("motion.pt", "go2.yaml", "LICENSE",
+                                                            "README.md")} <= names
     assert any(n.endswith("licenses/src/quadretarget/data/NOTICE.md") for n in names)

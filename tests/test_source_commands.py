@@ -39,6 +39,14 @@ def _project_cfg(**over) -> dict:
 # --------------------------------------------------------------------------- descriptions
 
 
+def test_packaged_go2_is_the_shared_original(shared_dir):
+    data = packaged_data_dir() / "policies/Go2"
+    assert (data / "motion.pt").read_bytes() == (shared_dir / GO2_POLICY).read_bytes()
+    assert (data / "LICENSE").read_text() == (shared_dir / "data/policies/Go2/LICENSE").read_text()
+    assert "BSD 3-Clause" in (packaged_data_dir() / "NOTICE.md").read_text()
+    assert "a1a6e8d" in (data / "README.md").read_text()
+
+
 def test_packaged_description_is_the_deploy_yaml(shared_dir):
     mine = load_policy_config(PACKAGED)
     theirs = load_policy_config(shared_dir / GO2_DEPLOY, robot="go2")
