@@ -333,3 +333,116 @@ def test_schedule_yaml_text_example(tmp_path):
     """))
     s = parse_commands(p)
     assert s.duration == 6.0 and s.spec == str(p)
+
+
+# --------------------------------------------------------------------------- the command line
+
+
+def _mc_policy(tmp_path: Path, layers=None, **over) -> tuple[Path, Path]:
+    """A synthetic command policy for the Mini Cheetah (its URDF's model): a small random
+    MLP of 45 observations that stands, and its description."""
+    import yaml
+
+    from quadretarget.robots import get_robot
+
+    mc = get_robot("mini_cheetah")
+    if layers is None:
+        layers = random_mlp(np.random.default_rng(0), [45, 32, 12], ("Tanh", {}))
+        layers[-1][1][:] *= 0.01
+        layers[-1][2][:] = 0
+    cfg = {"robot": "mini_cheetah", "default_pose": mc.to_urdf(mc.nominal_q).round(4).tolist(),
+           "sim_dt": 0.002, "decimation": 10, "action": {"scale": 0.25},
+           "pd": {"kp": 30.0, "kd": 1.0},
+           "observation": {"terms": ["ang_vel", "gravity_vec", "commands", "dof_pos", "dof_vel",
+                                     "actions"]}}
+    cfg.update(over)
+    (tmp_path / "mc.yaml").write_text(yaml.safe_dump(cfg))
+    return write_torchscript(tmp_path / "p.pt", layers), tmp_path / "mc.yaml"
+
+
+def _exit2(capsys, argv: list[str], words: str, out: Path) -> None:
+    from quadretarget.cli import main
+
+    rc = main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc == 2, err
+    assert err.startswith("quadretarget: error:") and "\n" not in err, err
+    assert words in err, err
+    assert not out.exists()
+
+
+def test_command_rollout_of_a_synthetic_policy(tmp_path, capsys):
+    import json
+
+    from quadretarget.cli import main
+    from quadretarget.core.rollout import Rollout
+
+    pol, cfg = _mc_policy(tmp_path)
+    out = tmp_path / "ro"
+    assert main(["rollout", "--policy", str(pol), "--policy-config", str(cfg), "--commands",
+                 "0.3,0,0", "--duration", "1", "--out", str(out), "--quiet"]) == 0
+    ro = Rollout.load_npz(out)
+    assert ro.robot == "mini_cheetah" and ro.steps == 50 and ro.dt == pytest.approx(0.02)
+    assert ro.commands is not None and np.allclose(ro.commands, [0.3, 0, 0])
+    assert ro.sub_contact.shape == (500, 4) and not ro.fell
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["command_tracking"]["segments"][0]["command"] == [0.3, 0.0, 0.0]
+    line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert line["steps"] == 50
+
+
+def _conv_layers():
+    layers = random_mlp(np.random.default_rng(2), [45, 16, 12])
+    layers.insert(1, ("Conv1d", {"weight": np.ones((4, 2, 3), np.float32)}))
+    return layers
+
+
+@pytest.mark.parametrize("case,words", [
+    ("conv", "layer 1 is a Conv1d"),
+    ("lstm", "is a LSTM"),
+    ("obs size", "takes observations of size 48, but"),
+    ("unknown term", "unknown observation term 'foot_contacts'"),
+    ("nan scale", "must be a finite number, got nan"),
+    ("joint names", "FL_knee not in robot 'mini_cheetah'"),
+    ("truncated", "not a zip archive"),
+    ("negative duration", "duration must be positive"),
+    ("non-finite speed", "non-finite speed"),
+    ("motion and config", "--motion"),
+])
+def test_command_rollout_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, case, words):
+    from quadretarget.robots import get_robot
+
+    over: dict = {}
+    layers = None
+    commands = "0.3,0,0"
+    extra: list[str] = []
+    if case == "conv":
+        layers = _conv_layers()
+    elif case == "lstm":
+        layers = random_mlp(np.random.default_rng(2), [45, 16, 12])
+        layers.insert(2, ("LSTM", {"weight_ih_l0": np.ones((64, 16), np.float32)}))
+    elif case == "obs size":
+        layers = random_mlp(np.random.default_rng(2), [48, 16, 12])
+    elif case == "unknown term":
+        over = {"observation": {"terms": ["ang_vel", "foot_contacts"]}}
+    elif case == "nan scale":
+        over = {"observation": {"terms": [{"name": "ang_vel", "scale": float("nan")}, "gravity_vec",
+                                          "commands", "dof_pos", "dof_vel", "actions"]}}
+    elif case == "joint names":
+        names = list(get_robot("mini_cheetah").joint_names)
+        names[5] = "FL_knee"
+        over = {"joint_names": names}
+    elif case in ("negative duration", "non-finite speed"):
+        seg = "{duration: -2, vx: 0.5}" if case == "negative duration" else "{duration: 2, vx: .inf}"
+        (tmp_path / "s.yaml").write_text(f"- {seg}\n")
+        commands = str(tmp_path / "s.yaml")
+    elif case == "motion and config":
+        (tmp_path / "clip.txt").write_text("{}")
+        extra = ["--motion", str(tmp_path / "clip.txt")]
+    pol, cfg = _mc_policy(tmp_path, layers, **over)
+    if case == "truncated":
+        data = pol.read_bytes()
+        pol.write_bytes(data[: len(data) // 3])
+    out = tmp_path / "out"
+    _exit2(capsys, ["rollout", "--policy", str(pol), "--policy-config", str(cfg), "--commands",
+                    commands, "--out", str(out), *extra], words, out)

@@ -1,10 +1,12 @@
 """``quadretarget retarget``: run HKD-MPC on a target robot along a reference.
 
 ``--reference FILE_OR_DIR`` tracks a reference made before; ``--policy ZIP --motion CLIP
---source ROBOT`` instead rolls the policy out on its own robot, makes the reference for
-``--target`` and tracks it, in one command (what ``rollout``, ``reference`` and
-``retarget --reference`` do, by the same functions), and also writes ``DIR/rollout/``
-(``rollout.npz``, ``summary.json``) and ``DIR/reference.npz``.
+--source ROBOT`` (a motion-imitation policy) or ``--policy FILE --policy-config FILE.yaml
+[--commands SPEC] [--source ROBOT]`` (a velocity-command policy, TorchScript or ONNX)
+instead rolls the policy out on its own robot, makes the reference for ``--target`` and
+tracks it, in one command (what ``rollout``, ``reference`` and ``retarget --reference``
+do, by the same functions), and also writes ``DIR/rollout/`` (``rollout.npz``,
+``summary.json``) and ``DIR/reference.npz``.
 
 ``--payload KG`` and ``--friction MU`` perturb the simulated target only (a mass on the
 trunk, the ground's friction); ``metrics.json`` records them as ``payload_kg`` and
@@ -73,7 +75,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output directory")
     policy = parser.add_argument_group(
         "one command from a policy (instead of --reference)",
-        "--policy ZIP --motion CLIP --source ROBOT: roll the policy out on its own robot"
+        "--policy ZIP --motion CLIP --source ROBOT, or --policy FILE --policy-config YAML"
+        " [--commands SPEC]: roll the policy out on its own robot"
         " (as `quadretarget rollout`), make the reference for --target (as `quadretarget"
         " reference`, with its options below) and run it; DIR/rollout/ and"
         " DIR/reference.npz are written as well")
@@ -350,7 +353,9 @@ def _refuse_policy_options(args: argparse.Namespace) -> None:
     from quadretarget.reference.from_rollout import reference_options
     from quadretarget.source.commands import ROLLOUT_STEPS
 
-    given = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is not None]
+    given = [o for o, v in (("--motion", args.motion), ("--source", args.source),
+                            ("--policy-config", args.policy_config), ("--commands", args.commands))
+             if v is not None]
     if args.steps != ROLLOUT_STEPS:
         given.append("--steps")
     if options_from_args(args) != reference_options():
@@ -368,15 +373,13 @@ def retarget_policy(
     summary.json) and ``reference.npz``, and gets nothing unless every stage succeeds."""
     from quadretarget.reference.commands import options_from_args
     from quadretarget.reference.from_rollout import from_rollout_info
-    from quadretarget.source.commands import roll_out
+    from quadretarget.source.commands import policy_mode, roll_out_from_args
     from quadretarget.source.rollout import write_rollout_dir
 
-    missing = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is None]
-    if missing:
-        raise QuadretargetError(f"--policy needs {' and '.join(missing)}")
+    policy_mode(args, "--source")  # the options of one kind of policy
     opts = options_from_args(args)
     check_out_dir(args.out)
-    ro = roll_out(args.policy, args.motion, args.source, args.steps)  # inputs checked first
+    ro, tracking = roll_out_from_args(args, "--source")  # inputs checked first
     if ro.fell:
         print(f"note: the policy fell on its own robot at step {ro.fell_step} ({ro.fell_reason})",
               file=sys.stderr)
@@ -385,7 +388,8 @@ def retarget_policy(
     check_run_length(reference.duration, args.duration, args.allow_long,
                      f"the reference from {args.policy}")
     with staged_dir(args.out) as stage:  # renamed onto --out at the end, removed on failure
-        write_rollout_dir(ro, stage / "rollout")
+        write_rollout_dir(ro, stage / "rollout",
+                          extra=None if tracking is None else {"command_tracking": tracking})
         ref.save_npz(stage / "reference.npz")
         metrics = execute(robot, reference, stage, **run_opts)
     return metrics

@@ -223,10 +223,12 @@ def run_rollout(
     return ro
 
 
-def write_rollout_dir(ro: Rollout, out: str | Path) -> tuple[Path, Path]:
-    """``out/rollout.npz`` and ``out/summary.json`` (both written atomically)."""
+def write_rollout_dir(ro: Rollout, out: str | Path, extra: dict | None = None) -> tuple[Path, Path]:
+    """``out/rollout.npz`` and ``out/summary.json`` (both written atomically); ``extra``:
+    more keys of the summary (a command roll-out's ``command_tracking``)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     npz = ro.save_npz(out / "rollout.npz")
-    js = write_text_atomic(out / "summary.json", json.dumps(ro.summary(), indent=2) + "\n")
+    summary = {**ro.summary(), **(extra or {})}
+    js = write_text_atomic(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     return npz, js
