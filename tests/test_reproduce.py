@@ -289,7 +289,7 @@ def test_reproduce_stretch_case_short(tmp_path: Path, shared_dir: Path, capsys) 
 def test_catalogue_holds_the_papers_cases_and_thresholds() -> None:
     cat = load_catalogue()
     assert cat.names == ("a1_trot", "laikago_pace", "a1_left_turn", "a1_pace", "mc_trot",
-                         "baseline")
+                         "go2_walk", "baseline")
     for case in cat.cases:  # every case sizes itself by default
         assert (case.velocity_scale, case.height_scale, case.max_height) == ("auto", None, "auto")
     pace = cat.case("laikago_pace").paper  # the paper's Laikago adjustment

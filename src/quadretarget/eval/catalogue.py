@@ -34,21 +34,32 @@ class PaperScales:
 class Case:
     """One policy retargeted onto the target robot.
 
-    source: the source robot (registry name); policy, motion: paths relative to the data
-    folder; velocity_scale (a number or ``"auto"``); height_scale (None: target / source
-    nominal CoM height); max_height: CoM height cap, m (a number, ``"auto"`` or None:
-    none); paper: the paper's values (None: not a case of the paper).
+    source: the source robot (registry name); policy: path relative to the data folder;
+    a motion-imitation policy gives ``motion`` (its clip), a velocity-command policy
+    ``policy_config`` (its description) and ``commands`` (a SPEC of
+    :mod:`quadretarget.source.command_schedule`; None: ``demo``), paths relative to the
+    data folder or, where it lacks them, to the packaged data; velocity_scale (a number or
+    ``"auto"``); height_scale (None: target / source nominal CoM height); max_height: CoM
+    height cap, m (a number, ``"auto"`` or None: none); paper: the paper's values (None:
+    not a case of the paper).
     """
 
     name: str
     source: str
     policy: str
-    motion: str
     title: str
     velocity_scale: float | str
     height_scale: float | None
     max_height: float | str | None
+    motion: str | None = None
+    policy_config: str | None = None
+    commands: str | None = None
     paper: PaperScales | None = None
+
+    @property
+    def is_command(self) -> bool:
+        """A velocity-command policy (run in MuJoCo on its robot), not a motion-imitation one."""
+        return self.policy_config is not None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -241,6 +252,11 @@ def _case(where: str, cname: Any, raw: Any) -> Case:
                   height_scale=paper.height_scale, max_height=paper.max_height)
         if paper.velocity_scale is None:
             raise QuadretargetError(f"{w} paper: velocity_scale must be a positive number")
+    if (case.motion is None) == (case.policy_config is None):
+        raise QuadretargetError(f"{w}: give motion (a motion-imitation policy) or policy_config"
+                                " (a command policy), one of them")
+    if case.commands is not None and case.policy_config is None:
+        raise QuadretargetError(f"{w}: commands need a policy_config")
     _positive(w, height_scale=case.height_scale)
     velocity_scale = _scale(w, "velocity_scale", case.velocity_scale, none_ok=False)
     assert velocity_scale is not None
@@ -320,12 +336,42 @@ def resolve_data_dir(data: str | Path | None) -> Path:
 
 @dataclasses.dataclass
 class Inputs:
-    """A case's loaded policy (callable obs -> action) and motion clip, and their paths."""
+    """A case's loaded policy (callable obs -> action) and motion clip, and their paths;
+    a command policy's :class:`~quadretarget.source.command_source.CommandSource` in
+    ``command`` (its clip None, its ``motion_path`` the description's)."""
 
     policy: Any
     clip: Any
     policy_path: Path
     motion_path: Path
+    command: Any = None
+
+    @property
+    def motion_label(self) -> str:
+        """What the policy followed: the clip's path, or ``commands <SPEC>``."""
+        return str(self.motion_path) if self.command is None else f"commands {self.command.commands}"
+
+
+def data_file(data: Path, rel: str) -> Path:
+    """``data/rel``, or the packaged data's ``rel`` where ``data`` lacks it (the packaged
+    policies' descriptions)."""
+    p = data / rel
+    if p.exists():
+        return p
+    packaged = packaged_data_dir() / rel
+    return packaged if packaged.exists() else p
+
+
+def _command_inputs(case: Case, data: Path) -> Inputs:
+    from quadretarget.source.command_source import load_command_source
+
+    assert case.policy_config is not None
+    pol, cfg = data_file(data, case.policy), data_file(data, case.policy_config)
+    for what, p in (("policy", pol), ("policy description", cfg)):
+        if not p.is_file():
+            raise QuadretargetError(f"{case.name}: {what} file not found: {p}")
+    src = load_command_source(pol, cfg, robot=case.source, commands=case.commands)
+    return Inputs(src.policy, None, pol, cfg, command=src)
 
 
 def load_inputs(cat: Catalogue, data: Path, names: list[str]) -> dict[str, Inputs]:
@@ -340,6 +386,10 @@ def load_inputs(cat: Catalogue, data: Path, names: list[str]) -> dict[str, Input
         if name not in names:
             continue
         case = cat.entry(name)
+        if isinstance(case, Case) and case.is_command:
+            out[case.name] = _command_inputs(case, data)
+            continue
+        assert case.motion is not None
         pol, mot = data / case.policy, data / case.motion
         for what, p in (("policy", pol), ("motion", mot)):
             if not p.is_file():

@@ -36,6 +36,7 @@ class CaseNotes:
     size_adaptation: str = ""
     reference_checks: str = ""
     margins: dict[str, Metrics] = dataclasses.field(default_factory=dict)
+    direct_transfer: str = ""
 
 
 def summary_entry(m: Metrics | BaselineMetrics) -> dict[str, Any]:
@@ -222,6 +223,8 @@ def _case_section(cat: Catalogue, i: int, name: str, e: dict[str, Any], m: Metri
         lines.append(_timeline_line(notes))
     if notes is not None and notes.reference_checks:
         lines.append(f"- reference checks: {notes.reference_checks}")
+    if notes is not None and notes.direct_transfer:
+        lines.append(f"- direct transfer: {notes.direct_transfer}")
     else:
         lines.append(f"- the reference opens with a {info.lead_time_s:.2f} s stand and blend-in")
     lines += [

@@ -98,9 +98,11 @@ from quadretarget.runtime.observers import Observer
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
+    from quadretarget.core.rollout import Rollout
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.eval.video import VideoRecorder
     from quadretarget.reference import Reference
+    from quadretarget.robots import Robot
     from quadretarget.sim import SimState, Simulator
 
 __all__ = ["CATALOGUE", "add_arguments", "default_data_dir", "reproduce", "run",
@@ -197,17 +199,22 @@ def run_case(
     folder.mkdir(parents=True, exist_ok=True)
     opts = reference_options(velocity_scale=case.velocity_scale,
                              height_scale=case.height_scale, max_height=case.max_height)
-    cfg = env_config(case.source)
-    steps = _rollout_steps(duration, opts.start_time, cfg.dt)
-
-    prog.say(index, case.name, f"roll-out of the {case.source} policy ({steps} steps, PyBullet)")
     w0 = _time.perf_counter()
-    if cache:
+    sim_label = "MuJoCo" if inputs.command is not None else "PyBullet"
+    if inputs.command is not None:
+        ro = command_rollout(inputs, duration, opts.start_time, prog, index, case.name)
+    elif cache:
+        cfg = env_config(case.source)
+        steps = _rollout_steps(duration, opts.start_time, cfg.dt)
+        prog.say(index, case.name, f"roll-out of the {case.source} policy ({steps} steps, PyBullet)")
         ro, hit = cached_rollout(inputs.policy_path, inputs.motion_path, case.source, steps,
                                  cfg, progress=not prog.quiet)
         prog.say(index, case.name, "roll-out read from the cache" if hit else
                  f"roll-out done in {_time.perf_counter() - w0:.1f} s, cached for the next run")
     else:
+        cfg = env_config(case.source)
+        steps = _rollout_steps(duration, opts.start_time, cfg.dt)
+        prog.say(index, case.name, f"roll-out of the {case.source} policy ({steps} steps, PyBullet)")
         ro = run_rollout(inputs.policy, inputs.clip, case.source, steps,
                          progress=not prog.quiet, cfg=cfg)
     rollout_wall = _time.perf_counter() - w0
@@ -246,14 +253,14 @@ def run_case(
     try:
         metrics = track_reference(
             reference, folder, case.name, case.title, None, video, prog, index,
-            source=(replay, to_source, f"source: {case.source} (PyBullet)"), latency=latency,
+            source=(replay, to_source, f"source: {case.source} ({sim_label})"), latency=latency,
             **track,
         )
     finally:
         replay.close()
     metrics = dataclasses.replace(metrics, case=CaseInfo(
         case=case.name, source=case.source,
-        policy=str(inputs.policy_path), motion=str(inputs.motion_path),
+        policy=str(inputs.policy_path), motion=inputs.motion_label,
         velocity_scale=float(info.velocity_scale), height_scale=float(info.height_scale),
         max_height=None if info.max_height is None else float(info.max_height),
         lead_time_s=float(info.lead_time),
@@ -261,11 +268,48 @@ def run_case(
         source_offset_s=src_offset,
     ))
     write_metrics(folder / "metrics.json", metrics)
+    if inputs.command is not None:
+        notes.direct_transfer = command_direct_transfer(inputs, target, folder, duration, prog,
+                                                        index, case.name)
     if margins:
         for margin in CATALOGUE.margins:
             notes.margins[margin.name] = run_margin(reference, folder, case.name, margin, prog,
                                                     index, latency)
     return metrics, notes
+
+
+def command_rollout(inputs: Inputs, duration: float, start_time: float, prog: Progress,
+                    index: int, name: str) -> Rollout:
+    """A command case's roll-out on its own robot (MuJoCo): its schedule, cut to the
+    warm-up plus ``duration`` s where that is shorter."""
+    from quadretarget.source.command_source import roll_out_commands
+
+    src = inputs.command
+    if src.schedule.duration > start_time + duration:
+        src = dataclasses.replace(src, schedule=src.schedule.with_duration(start_time + duration))
+    prog.say(index, name, f"roll-out of the {src.robot.name} command policy ({src.commands},"
+             f" {src.schedule.duration:g} s, MuJoCo)")
+    ro = roll_out_commands(src, progress=not prog.quiet)
+    return dataclasses.replace(ro, motion=inputs.motion_label)
+
+
+def command_direct_transfer(inputs: Inputs, target: Robot, folder: Path, duration: float,
+                            prog: Progress, index: int, name: str) -> str:
+    """The command policy run directly on ``target`` (its schedule, at most the warm-up
+    plus ``duration`` s): ``folder/baseline.json`` and the report's line."""
+    import json
+
+    from quadretarget.eval.checks import json_safe
+    from quadretarget.source.command_source import run_command_baseline
+
+    src = inputs.command
+    res = run_command_baseline(src, target, duration=min(src.schedule.duration, duration + 0.25))
+    (folder / "baseline.json").write_text(json.dumps(json_safe(res.summary()), indent=2) + "\n")
+    text = (f"falls at {res.survived_s:.2f} s ({res.fell_reason})" if res.fell
+            else f"holds {res.duration_s:.2f} s")
+    prog.say(index, name, f"direct transfer onto {target.name}: {text}")
+    return (f"the {src.robot.name} policy directly on the {target.name} (MuJoCo, joints by leg"
+            f" and type): {text}")
 
 
 def run_margin(
@@ -589,6 +633,8 @@ def reproduce(
             e = entries[name] = summary_entry(metrics[name])
             if margins and name in notes:
                 e["margins"] = margins_entry(notes[name].margins)
+            if name in notes and notes[name].direct_transfer:
+                e["direct_transfer"] = notes[name].direct_transfer
             prog.say(i, name, f"fell={e['fell']} survived={e['survived_s']:.2f} s rms="
                      + " ".join(f"{k}:{fmt(v)}" for k, v in e["rms"].items() if v is not None))
         (tmp / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")

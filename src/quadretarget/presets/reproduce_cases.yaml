@@ -81,6 +81,17 @@ cases:
     height_scale: null
     max_height: auto
     paper: null          # not in the paper
+  go2_walk:              # a velocity-command policy (unitree_rl_gym's Go2, TorchScript), run in
+    source: go2          #   MuJoCo on the Go2's own model along the demonstration schedule
+    policy: policies/Go2/motion.pt
+    policy_config: policies/Go2/go2.yaml   # the packaged description where --data lacks it
+    commands: demo       # stand 1 s, 0.5 m/s 4 s, 1.0 m/s 4 s, turn 1 rad/s at 0.5 m/s 4 s,
+                         # sideways 0.3 m/s 3 s, stop 2 s
+    title: "Go2 walk (command policy) -> Mini Cheetah"
+    velocity_scale: auto
+    height_scale: null
+    max_height: auto
+    paper: null          # not in the paper
 baseline:              # paper Fig. 4: the source policy directly on the target (PyBullet)
   name: baseline
   source: a1

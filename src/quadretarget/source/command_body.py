@@ -255,7 +255,7 @@ def _robot_model(robot: Robot, sim_dt: float) -> tuple[mujoco.MjModel, str]:
     from quadretarget.sim.mjcf import cached_mujoco_model
     from quadretarget.sim.params import sim_params
 
-    model, _ = cached_mujoco_model(robot, sim_dt, sim_params(robot.name))
+    model, _ = cached_mujoco_model(robot, sim_dt, sim_params(robot))
     return model, f"{robot.name} (its URDF)"
 
 
