@@ -210,6 +210,7 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     from quadretarget.robots import get_robot
     from quadretarget.runtime.experiment import run
     from quadretarget.source.baseline import run_baseline
+    from quadretarget.source.command_source import run_command_baseline
 
     name = f"{case.name}-{target}"
     folder = out / name
@@ -234,7 +235,7 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
                       latency_s=latency),
         case=CaseInfo(
             case=case.name, source=case.source, policy=str(inputs.policy_path),
-            motion=str(inputs.motion_path), velocity_scale=float(info.velocity_scale),
+            motion=inputs.motion_label, velocity_scale=float(info.velocity_scale),
             height_scale=float(info.height_scale),
             max_height=None if info.max_height is None else float(info.max_height),
             lead_time_s=float(info.lead_time), rollout_steps=int(ro.steps),
@@ -248,8 +249,11 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     b_s: float | None = None
     b_reason: str | None = None
     if case.source != target:
-        res = run_baseline(inputs.policy_path, inputs.motion_path, duration=baseline_s,
-                           target=target, source=case.source, stop_on_fall=True)
+        if inputs.command is not None:  # a command policy: MuJoCo, joints by leg and type
+            res = run_command_baseline(inputs.command, robot, duration=baseline_s, stop_on_fall=True)
+        else:
+            res = run_baseline(inputs.policy_path, inputs.motion_path, duration=baseline_s,
+                               target=target, source=case.source, stop_on_fall=True)
         b_fell, b_s, b_reason = bool(res.fell), round(float(res.survived_s), 4), res.fell_reason
         (folder / "baseline.json").write_text(json.dumps(json_safe(res.summary()), indent=2)
                                               + "\n")
@@ -546,7 +550,12 @@ def matrix(
     """Run every (source, target) pair and write the matrix; returns ``matrix.json``'s
     dictionary. ``sources``: ``reproduce`` case names; ``targets``: registry robots
     (None: the preset's); ``duration``: s of source motion; ``latency``: fixed lag, s."""
-    from quadretarget.eval.reproduce import CATALOGUE, _rollout_steps, checked_run_inputs
+    from quadretarget.eval.reproduce import (
+        CATALOGUE,
+        _rollout_steps,
+        checked_run_inputs,
+        command_rollout,
+    )
     from quadretarget.reference.from_rollout import reference_options
     from quadretarget.robots import robot_names
     from quadretarget.source.env import env_config
@@ -569,14 +578,17 @@ def matrix(
             logs: dict[str, ClosedLoopLog] = {}
             for sname in srcs:
                 case = CATALOGUE.case(sname)
-                cfg = env_config(case.source)
                 opts = reference_options(velocity_scale=case.velocity_scale,
                                          height_scale=case.height_scale, max_height=case.max_height)
                 bar.doing(f"{sname}: roll-out")
                 w0 = _time.perf_counter()
-                ro = run_rollout(inputs[sname].policy, inputs[sname].clip, case.source,
-                                 _rollout_steps(dur, opts.start_time, cfg.dt), progress=False,
-                                 cfg=cfg)
+                if inputs[sname].command is not None:
+                    ro = command_rollout(inputs[sname], dur, opts.start_time)
+                else:
+                    cfg = env_config(case.source)
+                    ro = run_rollout(inputs[sname].policy, inputs[sname].clip, case.source,
+                                     _rollout_steps(dur, opts.start_time, cfg.dt), progress=False,
+                                     cfg=cfg)
                 rollouts[sname] = (ro, opts.start_time)
                 wall = _time.perf_counter() - w0
                 for tname in tgts:

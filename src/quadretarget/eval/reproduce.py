@@ -202,7 +202,8 @@ def run_case(
     w0 = _time.perf_counter()
     sim_label = "MuJoCo" if inputs.command is not None else "PyBullet"
     if inputs.command is not None:
-        ro = command_rollout(inputs, duration, opts.start_time, prog, index, case.name)
+        ro = command_rollout(inputs, duration, opts.start_time, not prog.quiet,
+                             lambda text: prog.say(index, case.name, text))
     elif cache:
         cfg = env_config(case.source)
         steps = _rollout_steps(duration, opts.start_time, cfg.dt)
@@ -278,18 +279,19 @@ def run_case(
     return metrics, notes
 
 
-def command_rollout(inputs: Inputs, duration: float, start_time: float, prog: Progress,
-                    index: int, name: str) -> Rollout:
+def command_rollout(inputs: Inputs, duration: float, start_time: float, progress: bool = False,
+                    say: Callable[[str], None] | None = None) -> Rollout:
     """A command case's roll-out on its own robot (MuJoCo): its schedule, cut to the
-    warm-up plus ``duration`` s where that is shorter."""
+    warm-up plus ``duration`` s where that is shorter; ``say`` hears what runs."""
     from quadretarget.source.command_source import roll_out_commands
 
     src = inputs.command
     if src.schedule.duration > start_time + duration:
         src = dataclasses.replace(src, schedule=src.schedule.with_duration(start_time + duration))
-    prog.say(index, name, f"roll-out of the {src.robot.name} command policy ({src.commands},"
-             f" {src.schedule.duration:g} s, MuJoCo)")
-    ro = roll_out_commands(src, progress=not prog.quiet)
+    if say is not None:
+        say(f"roll-out of the {src.robot.name} command policy ({src.commands},"
+            f" {src.schedule.duration:g} s, MuJoCo)")
+    ro = roll_out_commands(src, progress=progress)
     return dataclasses.replace(ro, motion=inputs.motion_label)
 
 

@@ -2,7 +2,7 @@
 # Loaded by quadretarget.eval.matrix (unknown keys are errors). Sources are retargeted
 # cases of reproduce_cases.yaml (their policy, motion, source robot and scales: auto);
 # targets are registry robots (presets/robots.yaml).
-sources: [a1_trot, a1_left_turn, laikago_pace, mc_trot]
+sources: [a1_trot, a1_left_turn, laikago_pace, mc_trot, go2_walk]  # go2_walk: a command policy (MuJoCo)
 targets: [mini_cheetah, a1, laikago, aliengo]
 sim: mujoco              # the closed loops' simulator
 duration: 20.0           # s of source motion each roll-out carries after the policy's warm-up
