@@ -446,3 +446,77 @@ def test_command_rollout_bad_input_exits_2_and_writes_nothing(tmp_path, capsys, 
     out = tmp_path / "out"
     _exit2(capsys, ["rollout", "--policy", str(pol), "--policy-config", str(cfg), "--commands",
                     commands, "--out", str(out), *extra], words, out)
+
+
+# --------------------------------------------------------------------------- reproduce, matrix
+
+
+def test_go2_walk_is_a_command_case(tmp_path):
+    import yaml
+
+    from quadretarget.eval.catalogue import data_file, load_catalogue, load_inputs
+
+    cat = load_catalogue()
+    case = cat.case("go2_walk")
+    assert case.is_command and case.source == "go2" and case.motion is None
+    # the description is found in the packaged data where --data lacks it
+    assert data_file(tmp_path, case.policy_config) == PACKAGED
+    inputs = load_inputs(cat, packaged_data_dir(), ["go2_walk"])["go2_walk"]
+    assert inputs.command is not None and inputs.motion_label == "commands demo"
+    assert inputs.command.schedule.duration == pytest.approx(18.0)
+    raw = yaml.safe_load((Path(__file__).parents[1] / "src/quadretarget/presets/reproduce_cases.yaml"
+                          ).read_text())
+    bad = dict(raw)
+    bad["cases"] = {"both": {**raw["cases"]["go2_walk"], "motion": "motions/A1/trot.txt"}}
+    (tmp_path / "cat.yaml").write_text(yaml.safe_dump(bad))
+    with pytest.raises(QuadretargetError, match="give motion .* or policy_config"):
+        load_catalogue(tmp_path / "cat.yaml")
+
+
+@pytest.mark.slow
+def test_reproduce_go2_walk_and_its_direct_transfer(shared_dir, tmp_path):
+    import json
+
+    from quadretarget.eval.reproduce import reproduce
+
+    entries = reproduce(tmp_path / "rep", data=shared_dir / "data", duration=2.0,
+                        cases=["go2_walk"], quiet=True, latency=0.003)
+    e = entries["go2_walk"]
+    assert e["duration_s"] > 2.0 and not e["fell"]
+    assert "directly on the mini_cheetah" in e["direct_transfer"]
+    folder = tmp_path / "rep/go2_walk"
+    for name in ("metrics.json", "log.npz", "reference.npz", "snapshots.png", "baseline.json"):
+        assert (folder / name).is_file(), name
+    metrics = json.loads((folder / "metrics.json").read_text())
+    assert metrics["case"]["motion"] == "commands demo"
+    assert "- direct transfer:" in (tmp_path / "rep/report.md").read_text()
+
+
+@pytest.mark.slow
+def test_matrix_takes_the_go2_policy_as_a_source(shared_dir, tmp_path):
+    from quadretarget.eval.matrix import matrix
+
+    doc = matrix(tmp_path / "mx", sources=["go2_walk"], targets=["a1"], duration=2.0,
+                 latency=0.003, data=shared_dir / "data", quiet=True)
+    (pair,) = doc["pairs"]
+    assert pair["source_robot"] == "go2" and pair["target"] == "a1"
+    assert pair["baseline_survived_s"] is not None  # the direct transfer ran
+    assert (tmp_path / "mx/go2_walk-a1/baseline.json").is_file()
+
+
+def test_packaged_go2_rollout_is_a_reference_source(tmp_path, capsys):
+    """The packaged Go2 policy on the packaged Go2 (its own MJCF): what `reference`,
+    `retarget --reference` and a sweep's reference axis read."""
+    from quadretarget.cli import main
+    from quadretarget.reference import load_reference
+
+    d = packaged_data_dir() / "policies/Go2"
+    out = tmp_path / "go2"
+    assert main(["rollout", "--policy", str(d / "motion.pt"), "--policy-config", str(d / "go2.yaml"),
+                 "--commands", "0.5,0,0", "--duration", "3", "--out", str(out), "--quiet"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert '"fell": false' in line
+    ref = load_reference(out, "a1")
+    assert ref.robot == "a1" and "rollout:go2" in ref.source and ref.duration > 2.0
+    assert main(["reference", "--rollout", str(out), "--target", "mini_cheetah", "--out",
+                 str(tmp_path / "ref.npz")]) == 0
