@@ -389,6 +389,14 @@ def test_command_rollout_of_a_synthetic_policy(tmp_path, capsys):
     assert summary["command_tracking"]["segments"][0]["command"] == [0.3, 0.0, 0.0]
     line = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert line["steps"] == 50
+    # the same network as ONNX: the same roll-out to float32 rounding
+    layers = random_mlp(np.random.default_rng(0), [45, 32, 12], ("Tanh", {}))
+    layers[-1][1][:] *= 0.01
+    layers[-1][2][:] = 0
+    onnx_path = write_onnx(tmp_path / "p.onnx", layers)
+    assert main(["rollout", "--policy", str(onnx_path), "--policy-config", str(cfg), "--commands",
+                 "0.3,0,0", "--duration", "1", "--out", str(tmp_path / "ro2"), "--quiet"]) == 0
+    np.testing.assert_allclose(Rollout.load_npz(tmp_path / "ro2").joint, ro.joint, atol=1e-5)
 
 
 def _conv_layers():
