@@ -496,7 +496,7 @@ def test_reproduce_go2_walk_and_its_direct_transfer(shared_dir, tmp_path):
     for name in ("metrics.json", "log.npz", "reference.npz", "snapshots.png", "baseline.json"):
         assert (folder / name).is_file(), name
     metrics = json.loads((folder / "metrics.json").read_text())
-    assert metrics["case"]["motion"] == "commands demo"
+    assert metrics["case"] == "go2_walk" and metrics["motion"] == "commands demo"
     assert "- direct transfer:" in (tmp_path / "rep/report.md").read_text()
 
 
