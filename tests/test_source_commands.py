@@ -353,8 +353,9 @@ def _mc_policy(tmp_path: Path, layers=None, **over) -> tuple[Path, Path]:
     cfg = {"robot": "mini_cheetah", "default_pose": mc.to_urdf(mc.nominal_q).round(4).tolist(),
            "sim_dt": 0.002, "decimation": 10, "action": {"scale": 0.25},
            "pd": {"kp": 30.0, "kd": 1.0},
-           "observation": {"terms": ["ang_vel", "gravity_vec", "commands", "dof_pos", "dof_vel",
-                                     "actions"]}}
+           "observation": {"terms": ["ang_vel", "gravity_vec",
+                                     {"name": "commands", "scale": [2.0, 2.0, 0.25]}, "dof_pos",
+                                     "dof_vel", "actions"]}}
     cfg.update(over)
     (tmp_path / "mc.yaml").write_text(yaml.safe_dump(cfg))
     return write_torchscript(tmp_path / "p.pt", layers), tmp_path / "mc.yaml"
@@ -528,3 +529,24 @@ def test_packaged_go2_rollout_is_a_reference_source(tmp_path, capsys):
     assert ref.robot == "a1" and "rollout:go2" in ref.source and ref.duration > 2.0
     assert main(["reference", "--rollout", str(out), "--target", "mini_cheetah", "--out",
                  str(tmp_path / "ref.npz")]) == 0
+
+
+def test_heading_commands(tmp_path):
+    """``yaw: heading``: the schedule's yaw rate moves a heading target; the policy sees
+    clip(gain * wrap(target - yaw), +-max_yaw_rate) as its third command."""
+    from quadretarget.robots import get_robot
+    from quadretarget.source.command_body import body_for_robot
+    from quadretarget.source.command_rollout import run_commands
+    from quadretarget.source.torchscript import load_torchscript
+
+    pol, cfg_path = _mc_policy(tmp_path, commands={"yaw": "heading", "heading_gain": 2.0,
+                                                   "max_yaw_rate": 0.5})
+    cfg = load_policy_config(cfg_path)
+    body = body_for_robot(get_robot("mini_cheetah"), cfg.sim_dt, cfg.joint_names)
+    run = run_commands(load_torchscript(pol), cfg, body, parse_commands("0,0,0.8", duration=1.0))
+    target = np.concatenate([[0.0], np.cumsum(0.8 * cfg.policy_dt * np.ones(run.steps - 1))])
+    yaw = np.arctan2(run.base_rot[:, 1, 0], run.base_rot[:, 0, 0])
+    want = np.clip(2.0 * ((target - yaw + np.pi) % (2 * np.pi) - np.pi), -0.5, 0.5)
+    np.testing.assert_allclose(run.obs_command[:, 2], want, atol=1e-12)
+    np.testing.assert_allclose(run.obs[:, 8], 0.25 * want, atol=1e-12)  # commands' third, x0.25
+    assert np.all(run.command[:, 2] == 0.8)
