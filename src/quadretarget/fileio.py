@@ -50,17 +50,62 @@ MAX_TEXT_BYTES = 64 * MiB  # a text table (the CSV reference files)
 STAGE_PREFIX = ".quadretarget-"  # temporary siblings of outputs
 
 
-def user_cache_dir() -> Path:
-    """The user's cache folder for quadretarget: ``$QUADRETARGET_CACHE``, else
-    ``$XDG_CACHE_HOME/quadretarget`` (default ``~/.cache/quadretarget``); not created here.
-    It holds the compiled libraries (:mod:`quadretarget.native`), the demo's policy
-    roll-outs, the robots' Pinocchio numbers (``robots/``), the compiled MuJoCo models
-    (``mujoco/``) and PyBullet's hull copies of the URDFs (``hulls/``)."""
+def configured_cache_dir() -> Path:
+    """The cache folder the environment names: ``$QUADRETARGET_CACHE``, else
+    ``$XDG_CACHE_HOME/quadretarget`` (default ``~/.cache/quadretarget``)."""
     env = os.environ.get("QUADRETARGET_CACHE")
     if env:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
     return Path(base) / "quadretarget"
+
+
+_WRITABLE: dict[Path, Path] = {}  # configured folder -> the folder used (itself or a temporary one)
+_NOTED: list[str] = []  # what the no-cache note said, once a process
+
+
+def note_no_cache(what: str) -> None:
+    """Say once per process, on stderr, that nothing is cached for the next run (``what``:
+    why). A second call says nothing."""
+    if _NOTED:
+        return
+    _NOTED.append(what)
+    import sys
+
+    print(f"quadretarget: note: {what}; compiling in memory and in a temporary folder,"
+          " nothing is cached for the next run", file=sys.stderr)
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=folder):
+            return True
+    except OSError:
+        return False
+
+
+def user_cache_dir() -> Path:
+    """The user's cache folder for quadretarget: :func:`configured_cache_dir` where it can
+    be created and written; otherwise (a read-only install, no writable home) a private
+    temporary folder, removed when the process ends, and a note says once that nothing
+    is cached. It holds the compiled libraries (:mod:`quadretarget.native`), the demo's
+    policy roll-outs, the robots' Pinocchio numbers (``robots/``), the compiled MuJoCo
+    models (``mujoco/``) and PyBullet's hull copies of the URDFs (``hulls/``)."""
+    want = configured_cache_dir()
+    got = _WRITABLE.get(want)
+    if got is not None:
+        return got
+    if _writable(want):
+        got = want
+    else:
+        import atexit
+
+        got = Path(tempfile.mkdtemp(prefix="quadretarget-cache-"))
+        atexit.register(shutil.rmtree, got, True)
+        note_no_cache(f"the cache folder {want} cannot be written")
+    _WRITABLE[want] = got
+    return got
 
 
 # --------------------------------------------------------------------------- writing

@@ -9,16 +9,16 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
 from quadretarget.control.small3 import leg_chain, mv
+from quadretarget.core.jit import njit
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def fk_jac_kernel(rot, trans, axis, foot, sign, zero, q, pos_out, jac_out):  # pragma: no cover
     """:meth:`LegKinematics.fk_jac` into ``pos_out`` (4, 3), ``jac_out`` (4, 3, 3), from
     the chain's numbers (``LegKinematics.args``) and ``q`` (12,)."""

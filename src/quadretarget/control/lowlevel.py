@@ -36,13 +36,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Protocol
 
-import numba
 import numpy as np
 
 from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_curve
 from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
+from quadretarget.core.jit import njit
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -89,7 +89,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correction,
                   corrected, foot_contact, force_scale, swing, des, swing_kp, swing_kd,
                   stance_kd, swing_damping, stance_damping, feedforward, mass, gravity,
@@ -149,14 +149,14 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     return applied_fz
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _rt_mul(R, v, out):  # pragma: no cover
     """``out = R^T v`` (3,)."""
     for i in range(3):
         out[i] = R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
     """``tau_leg += M J^-1 R^T a_world``: a swing foot's acceleration through the leg's mass
     block (nothing where ``J`` is singular)."""
@@ -170,7 +170,7 @@ def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
         tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: no cover
     """A swing's target ``out`` (3,) world m: the moving average of the leg's MPC
     footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,), its
@@ -198,7 +198,7 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     return n
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma: no cover
     """Per leg: whether it swings at ``t`` s (``swing`` (4,)), ``stance`` (4,) the scheduled
     stance, in its swing windows ``iv[leg, :iv_n[leg]]`` ([lift-off, touchdown] s, in
@@ -227,7 +227,7 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
         swing[leg] = on
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
                   control_dt, target, des):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
@@ -245,7 +245,7 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
                     des[leg, 1], des[leg, 2])
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swinging, t0, t1,
                 pos, jac, swing, new):  # pragma: no cover
     """A walking tick's first part: the feet ``pos`` (4, 3) and Jacobians ``jac`` (body
@@ -259,7 +259,7 @@ def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swin
     return began
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
@@ -291,7 +291,7 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
                          viscous, friction_velocity, tau)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _safe_torque(tau, limits, qd, damping, out):  # pragma: no cover
     """:func:`safe_torque` into ``out``."""
     for j in range(tau.shape[0]):

@@ -3,11 +3,12 @@
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from quadretarget.core.jit import njit
 
-@numba.njit(cache=True, fastmath=False)
+
+@njit(fastmath=False)
 def axis_rotation(a, ang, out):  # pragma: no cover
     """``out`` (3,3): rotation by ``ang`` rad about the unit axis ``a`` (3,)."""
     c, s = np.cos(ang), np.sin(ang)
@@ -24,7 +25,7 @@ def axis_rotation(a, ang, out):  # pragma: no cover
     out[2, 2] = c + z * z * t
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def mm(A, B, out):  # pragma: no cover
     """``out = A B`` (3,3)."""
     for i in range(3):
@@ -32,14 +33,14 @@ def mm(A, B, out):  # pragma: no cover
             out[i, k] = A[i, 0] * B[0, k] + A[i, 1] * B[1, k] + A[i, 2] * B[2, k]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def mv(A, v, out):  # pragma: no cover
     """``out = A v`` (3,)."""
     for i in range(3):
         out[i] = A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def leg_chain(rot, trans, axis, sign, zero, q, leg, orig, axes, frames):  # pragma: no cover
     """Leg ``leg``'s three joints (URDF placements ``rot``, ``trans``, axes ``axis``, each
     (4, 3, ...); URDF angles ``sign * q + zero``, (12,)) in the base frame: per joint i its

@@ -9,11 +9,12 @@ zero velocity at both ends. The height rises on the first half from ``p0z`` to
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from quadretarget.core.jit import njit
 
-@numba.njit(cache=True, fastmath=False)
+
+@njit(fastmath=False)
 def _bezier(s: float) -> tuple[float, float, float]:  # pragma: no cover
     """b(s) = 3 s^2 - 2 s^3, db/ds and d2b/ds2, s clipped to [0, 1] (derivatives 0 outside)."""
     if s <= 0.0:
@@ -23,7 +24,7 @@ def _bezier(s: float) -> tuple[float, float, float]:  # pragma: no cover
     return 3.0 * s * s - 2.0 * s * s * s, 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def swing_curve(p0, p1, height, duration, t, pos, vel, acc):  # pragma: no cover
     """:func:`swing_state` into ``pos``, ``vel``, ``acc`` (3,) (numba; ``duration`` > 0)."""
     s = t / duration

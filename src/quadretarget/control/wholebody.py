@@ -28,17 +28,17 @@ from __future__ import annotations
 import functools
 from typing import TYPE_CHECKING, Any
 
-import numba
 import numpy as np
 
 from quadretarget.control.small3 import leg_chain, mv
+from quadretarget.core.jit import njit
 from quadretarget.errors import QuadretargetError
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.robots import Robot
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom):  # pragma: no cover
     """Per leg l and joint i (base frame, URDF angles ``sign * q + zero``): its axis
     ``axes[l, i]``, the CoM ``com[l, i]`` and frame rotation ``frame[l, i]`` of the link
@@ -62,7 +62,7 @@ def _links(rot, trans, axis, sign, zero, lever, q, axes, com, frame, dcom):  # p
                 dcom[leg, jj, b, 2] = a[0] * d1 - a[1] * d0
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _gravity_of(dcom, sign, mass, g_body, out):  # pragma: no cover
     """(12,) project-convention joint torques holding the legs' links against ``g_body``
     (3,), gravity in the base frame, from :func:`_links`'s ``dcom``."""
@@ -76,7 +76,7 @@ def _gravity_of(dcom, sign, mass, g_body, out):  # pragma: no cover
             out[3 * leg + j] = sign[3 * leg + j] * g
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out):  # pragma: no cover
     """(4, 3, 3) per leg its joints' block of the joint-space mass matrix, project
     convention, rotor ``armature`` (12,) on the diagonal, from :func:`_links`'s ``axes``,
@@ -111,7 +111,7 @@ def _mass_of(axes, frame, dcom, sign, mass, inertia, armature, out):  # pragma: 
             out[leg, j, j] += armature[3 * leg + j]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def leg_terms_kernel(rot, trans, axis, sign, zero, lever, mass, inertia, armature, gravity,
                      R, q, want_mass, grav_out, mass_out):  # pragma: no cover
     """The legs' gravity torques (:func:`_gravity_of`; base orientation ``R`` (3,3)
@@ -131,7 +131,7 @@ def leg_terms_kernel(rot, trans, axis, sign, zero, lever, mass, inertia, armatur
         _mass_of(axes, frame, dcom, sign, mass, inertia, armature, mass_out)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _com(rot, trans, axis, sign, zero, lever, mass, base_mass, base_lever, q, qd, v_base, w,
          out):  # pragma: no cover
     """Base frame: ``out[0]`` the whole-body CoM relative to the base origin, ``out[1]``

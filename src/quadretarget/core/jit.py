@@ -1,5 +1,6 @@
-"""Numba's start without ``scipy.linalg``: :func:`preload_scipy_blas`, run on import;
-and :class:`CompileClock`, the time numba spends compiling inside a block.
+"""The project's numba kernels: :func:`njit` (cached where numba can write a cache, else
+compiled in memory); numba's start without ``scipy.linalg``: :func:`preload_scipy_blas`,
+run on import; and :class:`CompileClock`, the time numba spends compiling inside a block.
 
 The first numba kernel a process loads (from numba's cache or compiled) makes numba set up
 its CPU target, and that imports ``scipy.linalg.cython_blas`` to see whether BLAS is there
@@ -28,6 +29,7 @@ from types import ModuleType
 from typing import Any
 
 PACKAGE = "scipy.linalg"
+NO_LOCATOR = "no locator available"  # numba's RuntimeError when no cache folder is writable
 MODULES = ("cython_blas", "cython_lapack")
 
 
@@ -96,6 +98,32 @@ def preload_scipy_blas() -> bool:
         return False
     sys.meta_path.insert(0, _Attach())
     return True
+
+
+def njit(*args: Any, **options: Any) -> Any:
+    """``numba.njit(cache=True, **options)`` where numba has a writable cache location (the
+    package's ``__pycache__``, else numba's user-wide cache folder); otherwise (a
+    read-only install with no writable home) ``numba.njit(**options)``: the kernel is
+    compiled in memory on its first call, and a note says once per process that nothing
+    is cached. Used as ``@njit`` or ``@njit(fastmath=False)``."""
+    import numba
+
+    def wrap(fn: Any) -> Any:
+        try:
+            return numba.njit(cache=True, **options)(fn)
+        except RuntimeError as exc:
+            if NO_LOCATOR not in str(exc):
+                raise
+            from quadretarget.fileio import note_no_cache
+
+            note_no_cache("numba has no writable cache folder for the package's kernels")
+            return numba.njit(**options)(fn)
+
+    if len(args) == 1 and callable(args[0]) and not options:
+        return wrap(args[0])
+    if args:
+        raise TypeError("njit takes keyword options only")
+    return wrap
 
 
 class CompileClock:

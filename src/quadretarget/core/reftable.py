@@ -14,9 +14,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 import quadretarget.core.jit  # noqa: F401 - before the first kernel loads: see its docstring
+from quadretarget.core.jit import njit
 from quadretarget.core.state import LEGS_0, N_LEGS, POS_0, pack
 
 TABLE_JOINT0 = LEGS_0
@@ -37,7 +37,7 @@ def reference_table(ref: Any) -> tuple[float, float, np.ndarray, np.ndarray, np.
             np.ascontiguousarray(ref.schedule.contacts, dtype=np.bool_))
 
 
-@njit(cache=True)
+@njit
 def phase(end: np.ndarray, t: float) -> int:  # pragma: no cover
     """Index of the phase holding t (``searchsorted(end, t, 'right')`` clamped)."""
     i = int(np.searchsorted(end, t, side="right"))
@@ -46,7 +46,7 @@ def phase(end: np.ndarray, t: float) -> int:  # pragma: no cover
     return i
 
 
-@njit(cache=True)
+@njit
 def interp_row(t: float, time0: float, rdt: float, table: np.ndarray,
                out: np.ndarray) -> None:  # pragma: no cover
     """out = reference row at t: (1 - w) table[i0] + w table[i0 + 1], clamped."""
@@ -66,7 +66,7 @@ def interp_row(t: float, time0: float, rdt: float, table: np.ndarray,
         out[i] = (1 - w) * r0[i] + w * r1[i]
 
 
-@njit(cache=True)
+@njit
 def state24(t: float, time0: float, rdt: float, table: np.ndarray, end: np.ndarray,
             contacts: np.ndarray, out: np.ndarray) -> None:  # pragma: no cover
     """out (24,) = the reference state at t: a stance leg (its phase's flags at t) holds its

@@ -32,8 +32,8 @@ from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
-from numba import njit
 
+from quadretarget.core.jit import njit
 from quadretarget.core.state import EUL_0, FORCES, PITCH, ROLL, VEL
 from quadretarget.hkd import layout as L
 from quadretarget.native import address
@@ -68,7 +68,7 @@ class PenaltyRules:
         return np.array([float(getattr(self, f.name)) for f in dataclasses.fields(self)])
 
 
-@njit(cache=True)
+@njit
 def _update_penalties(rules, h, hN, jump, gmin, par, rpar):
     """The rules of the module docstring, in place on par/rpar; True if all constraints hold.
 

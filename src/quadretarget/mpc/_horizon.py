@@ -10,8 +10,8 @@ the reference interpolation and phase lookup of :mod:`quadretarget.core.reftable
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from quadretarget.core.jit import njit
 from quadretarget.core.reftable import TABLE_FOOT0, TABLE_JOINT0
 from quadretarget.core.reftable import interp_row as _interp_row
 from quadretarget.core.reftable import phase as _phase
@@ -42,7 +42,7 @@ _SIG0 = L.R_SIGMA.start
 _LAM0 = L.R_LAM.start
 
 
-@njit(cache=True)
+@njit
 def _node_row(r, flags, w, weight, xrk, row):
     """Reference state xrk (24,) in the meaning of flags (4,), and par's C/XR/UR/WX;
     w (W_COLS,) the node's weight row."""
@@ -72,7 +72,7 @@ def _node_row(r, flags, w, weight, xrk, row):
             row[_WX0 + LEGS_0 + 3 * leg + a] = w[W_FOOT0 + a] if st else w[W_JOINT0 + a]
 
 
-@njit(cache=True)
+@njit
 def fill_horizon(t, dt, ref, weights, weight, out):
     """Fill par/rpar/jump of an N-node solve requested at t (s, node step dt s).
 
@@ -108,7 +108,7 @@ def fill_horizon(t, dt, ref, weights, weight, out):
             rpar[k, _CN0 + leg] = 1.0 if cflags[k, leg] else 0.0
 
 
-@njit(cache=True)
+@njit
 def _same_flags(a, b):
     for leg in range(4):
         if a[leg] != b[leg]:
@@ -116,7 +116,7 @@ def _same_flags(a, b):
     return True
 
 
-@njit(cache=True)
+@njit
 def _shift_penalties(shift, keep, par, rpar, pen0):
     """Barrier eps/delta and touchdown lambda from the preset at every node; the touchdown
     sigma of node k from node k+shift (new tail nodes: the preset's)."""
@@ -129,7 +129,7 @@ def _shift_penalties(shift, keep, par, rpar, pen0):
             rpar[k, _LAM0 + i] = lam0
 
 
-@njit(cache=True)
+@njit
 def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     """Warm start of a solve ``shift`` nodes after the previous one (0 <= shift < N).
 
@@ -168,7 +168,7 @@ def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     _shift_penalties(shift, keep, par, rpar, pen0)
 
 
-@njit(cache=True)
+@njit
 def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
     """The footholds of a plan (HKDMPC._footholds) that need no kinematics, into out (4, 3).
 
@@ -208,7 +208,7 @@ def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
             from_fk[i] = True
 
 
-@njit(cache=True)
+@njit
 def plan_forces_gains(us, K, cflags, forces, gains):
     """A plan's stance forces and their feedback (HKDMPC._plan): forces (N, 4, 3) the
     solution's forces (controls FORCES of us (N, nu)) of the legs in stance at each node,

@@ -21,9 +21,9 @@ feedforward ``m a_xy`` of the reference, split equally over the stance feet.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from quadretarget.constants import GRAVITY
+from quadretarget.core.jit import njit
 
 _EQUAL_PULL = 1e-5  # m^2: weight of "stay close to the equal split" against moment balance
 _SWING_LOCK = 1e6  # pins swing-leg forces to zero in the KKT system
@@ -82,7 +82,7 @@ def equal_vertical_forces(contact: np.ndarray, mass: float) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit
 def _acceleration_forces(vel, dt, c, mass, out):
     k = c.shape[0]
     for i in range(k):
@@ -107,7 +107,7 @@ def _acceleration_forces(vel, dt, c, mass, out):
             out[i, leg, 1] = share * fy
 
 
-@njit(cache=True)
+@njit
 def _equal_vertical_forces(c, weight, out):
     for i in range(c.shape[0]):
         n = 0.0

@@ -18,10 +18,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from quadretarget.control.legkin import fk_jac_kernel
+from quadretarget.core.jit import njit
 
 # the kernel's parameter vector, from the preset's kalman settings (in this order)
 PARAMS = ("process_position", "process_velocity", "process_foot", "sensor_foot_position",
@@ -30,7 +30,7 @@ PARAMS = ("process_position", "process_velocity", "process_foot", "sensor_foot_p
 N_X, N_Y = 18, 28
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _c_rows(M, out):  # pragma: no cover
     """out (28, n) = C M for M (18, n)."""
     n = M.shape[1]
@@ -43,7 +43,7 @@ def _c_rows(M, out):  # pragma: no cover
             out[24 + leg, j] = M[8 + 3 * leg, j]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _forward(L, b):  # pragma: no cover
     """b (28, n) <- L^-1 b in place (L lower triangular)."""
     n, m = L.shape[0], b.shape[1]
@@ -56,7 +56,7 @@ def _forward(L, b):  # pragma: no cover
             b[i, c] = s * inv
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _rotation(eul, R):  # pragma: no cover
     """R (3, 3) <- body -> world of ZYX ``eul`` (yaw, pitch, roll)."""
     cy, sy = np.cos(eul[0]), np.sin(eul[0])
@@ -67,7 +67,7 @@ def _rotation(eul, R):  # pragma: no cover
     R[2, 0], R[2, 1], R[2, 2] = -sp, cp * sr, cp * cr
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _foot_velocities(R, omega, q, qd, feet_b, jac, foot_radius, rolling, out):  # pragma: no cover
     """out (4, 3) <- the base velocity (world) each foot gives if it stands still:
     -R (omega x r + J qd - roll), roll the foot sphere's centre velocity when it rolls,
@@ -91,7 +91,7 @@ def _foot_velocities(R, omega, q, qd, feet_b, jac, foot_radius, rolling, out):  
             out[leg, i] = -(R[i, 0] * rd[0] + R[i, 1] * rd[1] + R[i, 2] * rd[2])
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _trust(since, stance, vfoot, v_pred, dt, trust_time, gate, out):  # pragma: no cover
     """since (4,) advanced by a tick in stance (0 in swing, and 0 for a stance foot whose
     velocity is more than ``gate`` from ``v_pred``: slipping or off the ground); out (4,)
@@ -111,7 +111,7 @@ def _trust(since, stance, vfoot, v_pred, dt, trust_time, gate, out):  # pragma: 
             out[leg] = 1.0 if since[leg] > 0.0 else 0.0
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _predict(xhat, P, a, trust, dt, params, x, Pp):  # pragma: no cover
     """x <- A xhat + B a (p += v dt, v += a dt); Pp <- A P A^T + Q."""
     x[:] = xhat
@@ -135,7 +135,7 @@ def _predict(xhat, P, a, trust, dt, params, x, Pp):  # pragma: no cover
             Pp[6 + 3 * leg + i, 6 + 3 * leg + i] += dt * params[2] * dist
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _measure(xhat, R, feet_b, vfoot, trust, foot_radius, params, y, Rm):  # pragma: no cover
     """y (28,) <- the measurements, Rm (28,) their variances: each foot's position relative
     to the base (-R r), the base velocity it gives and its height on the ground, blended
@@ -153,7 +153,7 @@ def _measure(xhat, R, feet_b, vfoot, trust, foot_radius, params, y, Rm):  # prag
         Rm[24 + leg] = params[5] * dist
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _cholesky(S, L):  # pragma: no cover
     """L <- lower triangular with L L^T = S; False if S is not positive definite."""
     n = S.shape[0]
@@ -173,7 +173,7 @@ def _cholesky(S, L):  # pragma: no cover
     return True
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def kalman_step(xhat, P, since, eul, omega, acc, q, qd, feet_b, jac, stance, dt, gravity,
                 foot_radius, rolling, params, R, feet_w):  # pragma: no cover
     """One tick: ``xhat`` (18,), ``P`` (18, 18) and ``since`` (4,) (s in stance, per leg)
@@ -246,7 +246,7 @@ N_Z = 33
 Z_EUL, Z_OMEGA, Z_ACC, Z_Q, Z_QD = 0, 3, 6, 9, 21
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def readings(eul, omega, R, v, v_prev, first, q, qd, bias, std, noise, dt, gravity,
              z):  # pragma: no cover
     """z (33,) <- the sensors' readings of the true state plus ``bias + std * noise``
@@ -269,7 +269,7 @@ def readings(eul, omega, R, v, v_prev, first, q, qd, bias, std, noise, dt, gravi
     z[Z_EUL] = (z[Z_EUL] + np.pi) % (2 * np.pi) - np.pi
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def quat_of_eul(eul, out):  # pragma: no cover
     """out (4,) <- :func:`~quadretarget.spatial.quat_from_eul` of ``eul`` (3,)."""
     y, p, r = 0.5 * eul[0], 0.5 * eul[1], 0.5 * eul[2]
@@ -281,7 +281,7 @@ def quat_of_eul(eul, out):  # pragma: no cover
     out[3] = cr * cp * sy - sr * sp * cy
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def estimate_step(xhat, P, since, eul, omega, R_true, v, v_prev, first, q, qd, bias, std,
                   noise, kin_rot, kin_trans, kin_axis, kin_foot, kin_sign, kin_zero, stance,
                   dt, gravity, foot_radius, rolling, params, z, R, feet_w,

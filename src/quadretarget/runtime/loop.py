@@ -31,13 +31,12 @@ import time as _time
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
-import numba
 import numpy as np
 
 from quadretarget.control.fall import detect_fall
 from quadretarget.control.lowlevel import LowLevelController
 from quadretarget.control.settings import ControlSettings
-from quadretarget.core.jit import CompileClock
+from quadretarget.core.jit import CompileClock, njit
 from quadretarget.core.log import ClosedLoopLog, LogWriter
 from quadretarget.core.perturb import Perturbations
 from quadretarget.core.state import EUL_0, PITCH, ROLL, VEL_0, YAW
@@ -61,7 +60,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.sim import SimState, Simulator
 
 
-@numba.njit(cache=True)
+@njit
 def _all_finite(a):  # pragma: no cover
     """Whether the 1-D array ``a`` holds no NaN or inf (``np.isfinite(a).all()``)."""
     for x in a:

@@ -8,10 +8,10 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
 from quadretarget.core import state as S
+from quadretarget.core.jit import njit
 from quadretarget.core.measure import measured_state
 from quadretarget.robots.kinematics import foot_positions
 
@@ -88,7 +88,7 @@ def plan_feedback(
     return out
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _plan_feedback(gain, states, t0, dt, t, eul, com, omega, vel, out):  # pragma: no cover
     """:func:`plan_feedback` into ``out`` (4, 3): ``gain`` (12, 12) times the body state
     [eul, com, omega, vel] minus the plan's (``states`` (N+1, 24), linear between its

@@ -45,9 +45,9 @@ import abc
 import dataclasses
 from typing import TYPE_CHECKING, Literal
 
-import numba
 import numpy as np
 
+from quadretarget.core.jit import njit
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim.params import check_payload
 from quadretarget.spatial import quat_from_eul
@@ -109,7 +109,7 @@ _VEL, _OMEGA, _Q, _QD, _FEET = (slice(19, 22), slice(22, 25), slice(25, 37), sli
 _STATE_LEN = 61
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _fill_state(pos, quat, vel, omega, q_urdf, qd_urdf, feet, sign, zero,
                 out):  # pragma: no cover
     """``out`` (_STATE_LEN,): the state's numbers in the layout above, from the engine's
@@ -144,7 +144,7 @@ def _fill_state(pos, quat, vel, omega, q_urdf, qd_urdf, feet, sign, zero,
         out[49 + i] = feet[i]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _clip_torque(tau, limits, sign, clipped, tau_urdf):  # pragma: no cover
     """``clipped`` = ``tau`` (12,) clipped to +-``limits``, ``tau_urdf`` = ``sign *
     clipped``; False (nothing written) if ``tau`` holds NaN or inf."""

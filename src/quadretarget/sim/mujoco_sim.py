@@ -12,9 +12,9 @@ from __future__ import annotations
 import os
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 
+from quadretarget.core.jit import njit
 from quadretarget.errors import QuadretargetError
 from quadretarget.sim._gl import choose_gl_backend
 from quadretarget.sim.base import Simulator, _fill_state
@@ -38,7 +38,7 @@ _BAD_WARNINGS = (
 )
 
 
-@numba.njit(cache=True)
+@njit
 def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
               foot_contact):  # pragma: no cover
     """The contacts of :meth:`MujocoSimulator._read_into` from MuJoCo's contact arrays (``dist`` (n,),
@@ -69,7 +69,7 @@ def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, 
     return body_contact
 
 
-@numba.njit(cache=True)
+@njit
 def _read_state(qpos, qvel, qpos_adr, dof_adr, geom_xpos, foot_geoms, sign, zero, out,
                 dist, geom, pos, floor, foot_index, geom_body, calf_bodies, zone,
                 foot_contact):  # pragma: no cover
@@ -91,7 +91,7 @@ def _read_state(qpos, qvel, qpos_adr, dof_adr, geom_xpos, foot_geoms, sign, zero
                      foot_contact)
 
 
-@numba.njit(cache=True)
+@njit
 def _problem(warnings, bad, qpos, qvel):  # pragma: no cover
     """:meth:`MujocoSimulator._invalid_state` as a code: ``i`` the first of the warnings
     ``bad`` (their indices in MuJoCo's per-kind counts ``warnings``) raised,

@@ -38,13 +38,13 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-import numba
 import numpy as np
 import pybullet
 import pybullet_data
 from pybullet_utils import bullet_client
 
 from quadretarget.constants import GRAVITY
+from quadretarget.core.jit import njit
 from quadretarget.errors import QuadretargetError
 from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator, _fill_state
@@ -364,7 +364,7 @@ class PybulletSimulator(Simulator):
 # --------------------------------------------------------------------------- helpers
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _rotation(quat, norm, R):  # pragma: no cover
     """``R`` (3, 3) of the quaternion ``quat`` (4,) [w, x, y, z] divided by its ``norm``:
     :func:`~quadretarget.spatial.rot_from_quat`'s arithmetic (its norm is numpy's, BLAS's
@@ -381,7 +381,7 @@ def _rotation(quat, norm, R):  # pragma: no cover
     R[2, 2] = 1 - 2 * (x * x + y * y)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _quat_parts(R, out):  # pragma: no cover
     """``out`` (4,): :func:`~quadretarget.spatial.quat_from_rot` of ``R`` (3, 3) before its
     normalization."""
@@ -404,7 +404,7 @@ def _quat_parts(R, out):  # pragma: no cover
         out[2], out[3] = (R[1, 2] + R[2, 1]) / s, 0.25 * s
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _base_state(com, v_com, w_world, offset, parts, norm, omega, q, qd, feet, sign, zero,
                 out):  # pragma: no cover
     """The state buffer ``out`` (:func:`~quadretarget.sim.base._fill_state`) from
