@@ -126,6 +126,24 @@ def njit(*args: Any, **options: Any) -> Any:
     return wrap
 
 
+def _probe() -> None:  # pragma: no cover
+    """A function of this package for :func:`caching` to ask numba about."""
+
+
+def caching() -> bool:
+    """Whether numba can cache this package's kernels (a writable ``__pycache__`` beside
+    the sources, or numba's user-wide cache folder)."""
+    try:
+        from numba.core.caching import FunctionCache
+
+        FunctionCache(_probe)  # type: ignore[no-untyped-call]
+    except RuntimeError as exc:
+        if NO_LOCATOR in str(exc):
+            return False
+        raise
+    return True
+
+
 class CompileClock:
     """Wall time numba spends compiling kernels while the ``with`` block runs: ``seconds``
     (nested compiles, a kernel's callees, counted once). Only compiles count, not kernels

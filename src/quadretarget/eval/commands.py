@@ -330,6 +330,8 @@ def run(args: argparse.Namespace) -> int:
         raise QuadretargetError("--terrain-rms and --payload-offset need --sim mujoco")
     settings = settings_with_state(load_control_settings(args.preset), args.state)
     check_view(args.view, args.sim)
+    check_out_dir(args.out)
+    start_warmup((args.sim,), robot.name)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
                     friction=friction, view=args.view, perturbations=perturbations)
@@ -389,6 +391,16 @@ def retarget_policy(
         ref.save_npz(stage / "reference.npz")
         metrics = execute(robot, reference, stage, **run_opts)
     return metrics
+
+
+def start_warmup(sims: tuple[str, ...], robot: str, say=None) -> None:
+    """Begin compiling the closed loop's kernels ahead (:mod:`quadretarget.runtime.warmup`:
+    nothing where they are compiled already); ``say``: its progress lines (default: on
+    stderr, ``quadretarget: ...``)."""
+    from quadretarget.runtime import warmup
+
+    warmup.start(sims, robot, say or (lambda m: print(f"quadretarget: {m}", file=sys.stderr,
+                                                      flush=True)))
 
 
 def settings_with_state(settings: ControlSettings, state: str | None) -> ControlSettings:

@@ -30,7 +30,12 @@ import json
 from pathlib import Path
 
 from quadretarget.checks import out_dir
-from quadretarget.eval.commands import add_run_arguments, print_summary, settings_with_state
+from quadretarget.eval.commands import (
+    add_run_arguments,
+    print_summary,
+    settings_with_state,
+    start_warmup,
+)
 
 PRESET = "demo"
 DEMO_MAX_S = 600.0  # s, the longest --duration (as reproduce's)
@@ -118,6 +123,7 @@ def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
     from quadretarget.robots import get_robot
 
     robot = get_robot(gait.robot)
+    start_warmup((args.sim,), robot.name, None if not args.quiet else (lambda _m: None))
     reference = gait_reference(robot, args.gait, gait, gait.duration)
     validate_reference(reference, robot, settings, f"built-in {args.gait}")
     duration = gait.duration if args.duration is None else min(args.duration, gait.duration)
@@ -143,6 +149,9 @@ def run_policy(args: argparse.Namespace, demo: DemoSettings, settings) -> int:
     duration = demo.duration if args.duration is None else float(args.duration)
     out = Path(args.out)
     prog = Progress(args.quiet, len(names))
+    # the target's loop, and PyBullet's for the source's snapshots and the baseline
+    start_warmup(tuple(sorted({args.sim, "pybullet"})), cat.target,
+                 lambda m: prog.say(1, case.name, m))
     with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
         metrics, _ = run_case(case, inputs[case.name], tmp, duration, args.video, prog, 1,
                               args.latency, cache=not args.no_cache, settings=settings,

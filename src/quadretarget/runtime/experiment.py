@@ -41,6 +41,7 @@ def run(
     :func:`~quadretarget.runtime.loop.run_closed_loop` and
     :func:`~quadretarget.sim.factory.make_simulator`."""
     from quadretarget.mpc import HKDMPC, load_mpc_settings
+    from quadretarget.runtime import warmup
     from quadretarget.sim import make_simulator
     from quadretarget.sim.params import check_friction, check_payload
 
@@ -50,6 +51,7 @@ def run(
         friction = friction if perturbations.friction is None else perturbations.friction
     payload = check_payload(payload, robot.total_mass)
     friction = check_friction(friction)
+    warmup.wait()  # the kernels and libraries a command began compiling ahead
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt, payload=payload,
                          friction=friction, perturbations=perturbations)

@@ -45,23 +45,76 @@ class Observer(Protocol):
 
 
 class ProgressBar(Observer):
-    """A tqdm bar of control ticks on stderr, updated every ``every`` ticks."""
+    """A tqdm bar of control ticks on stderr, updated every ``every`` ticks.
+
+    While numba compiles a kernel inside the loop (a machine's first run, when nothing
+    compiled the kernels ahead: :mod:`quadretarget.runtime.warmup`) the bar says so, and
+    the compile time is left out of its rate and estimate (``tqdm.unpause``): the bar's
+    remaining time is the loop's, not one made from compile time; its postfix keeps the
+    seconds spent compiling."""
+
+    COMPILING = "compiling numba kernels (a first run; the next runs load them)"
 
     def __init__(self, desc: str, every: int = 50, leave: bool = True,
                  disable: bool = False) -> None:
         from tqdm import tqdm  # type: ignore[import-untyped]
 
         self.every = int(every)
+        self.desc = desc
         self.bar = tqdm(total=1, unit="tick", file=sys.stderr, disable=disable, desc=desc,
                         mininterval=0.5, leave=leave)
+        self.compile_s = 0.0
+        self._depth = 0
+        self._t0 = 0.0
+        self._compiled = False  # a compile ended since the last update
+        self._listener: object | None = None
+
+    def on_start(self, sim: Simulator, n_stand: int, n_ticks: int) -> None:
+        if self.bar.disable or self._listener is not None:
+            return
+        from numba.core import event
+
+        bar = self
+
+        class _Listener(event.Listener):  # type: ignore[misc]
+            def on_start(self, ev: object) -> None:
+                bar._compile_started()
+
+            def on_end(self, ev: object) -> None:
+                bar._compile_ended()
+
+        self._listener = _Listener()
+        event.register("numba:compile", self._listener)
+
+    def _compile_started(self) -> None:
+        if self._depth == 0:
+            self._t0 = time.perf_counter()
+            self.bar.set_description_str(f"{self.desc}: {self.COMPILING}", refresh=True)
+        self._depth += 1
+
+    def _compile_ended(self) -> None:
+        self._depth -= 1
+        if self._depth == 0:
+            self.compile_s += time.perf_counter() - self._t0
+            self._compiled = True
 
     def on_tick(self, k: int, n: int, state: SimState) -> None:
         if self.bar.total != n:
             self.bar.total = n
         if k % self.every == 0 or k == n - 1:
+            if self._compiled:  # the time since the last update was mostly compiling
+                self._compiled = False
+                self.bar.unpause()
+                self.bar.set_description_str(self.desc, refresh=False)
+                self.bar.set_postfix_str(f"{self.compile_s:.0f} s compiling", refresh=False)
             self.bar.update(k + 1 - self.bar.n)
 
     def close(self) -> None:
+        if self._listener is not None:
+            from numba.core import event
+
+            event.unregister("numba:compile", self._listener)
+            self._listener = None
         self.bar.close()
 
     def on_end(self, log: ClosedLoopLog) -> None:
