@@ -1,4 +1,4 @@
-"""``python -m quadretarget.runtime.warmup --record``: rewrite ``kernels.json`` from real runs.
+"""``python -m quadretarget.runtime._record_kernels``: rewrite ``kernels.json`` from real runs.
 
 In a child process with an empty numba cache (``NUMBA_CACHE_DIR`` a new temporary folder)
 it runs short closed loops on the built-in trot (MuJoCo and PyBullet, the estimated state
@@ -76,9 +76,13 @@ def record() -> int:
         kernels = json.loads(Path(out).read_text())
     text = json.dumps({"about": "kernels the closed loop calls from Python, with the argument"
                        " types it calls them with: written by `python -m"
-                       " quadretarget.runtime.warmup --record`", "kernels": kernels}, indent=1)
+                       " quadretarget.runtime._record_kernels`", "kernels": kernels}, indent=1)
     path = Path(__file__).with_name("kernels.json")
     path.write_text(text + "\n")
     print(f"wrote {path}: {len(kernels)} kernels, "
           f"{sum(k['seconds'] for k in kernels):.1f} s of compiling")
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(record())

@@ -15,8 +15,8 @@ keyed by the package's folder, numba's version, the manifest and the kernels' so
 files), when numba caches nothing (a read-only install: :func:`quadretarget.core.jit.njit`)
 or with ``QUADRETARGET_WARMUP=0``. A worker that fails costs nothing but time: what it did
 not compile, the loop compiles itself. ``kernels.json`` is recorded from real runs by
-``python -m quadretarget.runtime.warmup --record`` (``tests/test_warmup.py`` checks that
-a loop compiles nothing once the listed kernels are compiled).
+``python -m quadretarget.runtime._record_kernels`` (``tests/test_warmup.py`` checks
+that a loop compiles nothing once the listed kernels are compiled).
 """
 
 from __future__ import annotations
@@ -229,13 +229,8 @@ def build_libraries(robot_name: str) -> None:
 
 
 def main(argv: Sequence[str]) -> int:
-    """``python -m quadretarget.runtime.warmup [--robot NAME] KERNEL ...`` (a worker), or
-    ``--record`` (rewrite ``kernels.json`` from real runs)."""
+    """``python -m quadretarget.runtime.warmup [--robot NAME] KERNEL ...``: a worker."""
     args = list(argv)
-    if args[:1] == ["--record"]:
-        from quadretarget.runtime._record_kernels import record
-
-        return record()
     failed = 0
     if args[:1] == ["--robot"]:
         try:
