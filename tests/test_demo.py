@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadretarget.cli import main
-from quadretarget.eval.catalogue import load_inputs, packaged_data_dir
+from quadretarget.eval.catalogue import DEPRECATED_MEETS_KEYS, load_inputs, packaged_data_dir
 from quadretarget.eval.reproduce import CATALOGUE
 
 POLICY = "policies/A1/trot02.zip"
@@ -257,7 +257,21 @@ def test_demo_on_the_packaged_policy(tmp_path, capsys, monkeypatch):
                            "baseline/snapshots.png", "log.npz", "metrics.json", "reference.npz",
                            "side_by_side.png", "summary.json", "tracking.png"]
     s = json.loads((out / "summary.json").read_text())
-    assert not s["a1_trot"]["fell"] and s["a1_trot"]["meets"]["issue 6"]
+    assert not s["a1_trot"]["fell"] and s["a1_trot"]["meets"]["paper_bars"]
+    for name in ("a1_trot", "baseline"):  # the deprecated keys beside the new ones, equal
+        meets = s[name]["meets"]
+        for new, old in DEPRECATED_MEETS_KEYS.items():
+            if new in meets:
+                assert meets[old] == meets[new]
+    assert s["baseline"]["meets"]["baseline_falls_within_3s"] is False  # it falls at 3.33 s
+    assert set(s["baseline"]["meets"]) == {"baseline_falls_within_3s", "issue 6"}
+    lines = text.splitlines()
+    assert ("a1_trot: meets the paper bars (no fall, RMS vx, vy <= 0.15 m/s, z <= 0.03 m,"
+            " roll, pitch <= 0.08 rad): yes") in lines
+    assert any(x.startswith("a1_trot: meets the fidelity bars (no fall, RMS vx, vy <= 0.1 m/s,")
+               for x in lines)
+    assert "baseline: falls within 3 s like the paper's baseline: no (does not fall within 3 s)" \
+        in lines
     assert s["baseline"]["fell"] and s["baseline"]["survived_s"] < 4.0
     m = json.loads((out / "metrics.json").read_text())
     assert m["case"] == "a1_trot" and m["policy"] == str(packaged_data_dir() / POLICY)

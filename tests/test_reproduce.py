@@ -26,7 +26,7 @@ from quadretarget.robots import get_robot
 from quadretarget.robots.kinematics import foot_positions
 from quadretarget.spatial import quat_from_eul, rot_from_quat
 
-STRETCH = "a1_pace"  # issue 10's stretch case (expected to fall, see its test)
+STRETCH = "a1_pace"  # the stretch case (expected to fall, see its test)
 
 
 def _png(path: Path) -> np.ndarray:
@@ -171,7 +171,7 @@ def test_criteria() -> None:
             "rms": {"vx": 0.1, "vy": 0.1, "z": 0.02, "roll": 0.05, "pitch": 0.05, "yaw": 1.0}}
     cat = rp.CATALOGUE
     assert criteria(cat, "a1_trot", good, 20.0) == (True, "")
-    ok, why = criteria(cat, "a1_trot", good, 20.0, cat.strict_thresholds)  # issue 10's set
+    ok, why = criteria(cat, "a1_trot", good, 20.0, cat.strict_thresholds)  # the fidelity bars
     assert not ok and why == "RMS yaw 1.000 > 0.05"
     better = dict(good, rms=dict(good["rms"], vx=0.09, vy=0.1, z=0.015, yaw=0.04))
     assert criteria(cat, "a1_trot", better, 20.0, cat.strict_thresholds) == (True, "")
@@ -299,14 +299,17 @@ def test_catalogue_holds_the_papers_cases_and_thresholds() -> None:
         p = cat.case(name).paper
         assert p is not None and (p.velocity_scale, p.height_scale, p.max_height) == (1.0, None,
                                                                                       None)
-    a1_pace = cat.case("a1_pace")  # issue 10's stretch case, not the paper's
+    a1_pace = cat.case("a1_pace")  # the stretch case, not the paper's
     assert a1_pace.paper is None and a1_pace.policy == "policies/A1/pace_03.zip"
     assert a1_pace.motion == "motions/A1/pace.txt" and a1_pace.source == "a1"
     assert dict(cat.thresholds.items()) == {"vx": 0.15, "vy": 0.15, "z": 0.03, "roll": 0.08,
                                             "pitch": 0.08}
     assert dict(cat.strict_thresholds.items()) == {"vx": 0.10, "vy": 0.10, "z": 0.02,
                                                    "roll": 0.06, "pitch": 0.06, "yaw": 0.05}
-    assert [t.label for t in cat.threshold_sets] == ["issue 6", "issue 10"]
+    assert [t.label for t in cat.threshold_sets] == ["paper bars", "fidelity bars"]
+    assert [t.key for t in cat.threshold_sets] == ["paper_bars", "fidelity_bars"]
+    assert cat.strict_thresholds.describe() == ("no fall, RMS vx, vy <= 0.1 m/s, z <= 0.02 m,"
+                                                " roll, pitch <= 0.06 rad, yaw <= 0.05 rad")
     margins = {m.name: m for m in cat.margins}
     assert list(margins) == ["latency_40ms", "payload_30pct", "friction_0_5"]
     assert margins["latency_40ms"].latency == 0.04
@@ -465,7 +468,7 @@ def test_reproduce_margins(tmp_path: Path, shared_dir: Path, capsys) -> None:
         assert not list(folder.glob("*.png")) and not list(folder.glob("*.mp4"))  # no pictures
     report = (out / "report.md").read_text()
     head = next(line for line in report.splitlines() if line.startswith("| case |"))
-    assert head.endswith("| meets issue 6 | meets issue 10 | holds 40 ms | holds +30 % |"
+    assert head.endswith("| meets paper bars | meets fidelity bars | holds 40 ms | holds +30 % |"
                          " holds mu 0.5 |")
     row = next(line for line in report.splitlines() if line.startswith("| a1_trot |"))
     cells = [c.strip() for c in row.strip("|").split("|")]

@@ -1,4 +1,4 @@
-# Robustness campaign (issue 13), sized for a 2-core machine: a subset of the built-in
+# Robustness campaign, sized for a 2-core machine: a subset of the built-in
 # `stress` campaign (src/quadretarget/presets/sweep_stress.yaml: 8 push directions, 10 %
 # payload steps, 3 terrain seeds) on the built-in trot and on the authors' A1 trot CSV.
 # Mini Cheetah, MuJoCo, 8 s per case, fixed 3 ms lag, state estimator on. Its output is

@@ -1,4 +1,4 @@
-# Worker scaling (issue 13): 16 cases of the built-in `stress` campaign on the built-in
+# Worker scaling: 16 cases of the built-in `stress` campaign on the built-in
 # trot (Mini Cheetah, MuJoCo, 8 s each, fixed 3 ms lag, estimator on, seeds fixed), run
 # with one and with two workers back to back; the results are identical but for the
 # timing columns (wall_s, cpu_s, realtime_factor, solve_ms.*):

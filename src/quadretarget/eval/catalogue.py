@@ -3,8 +3,8 @@ the policies and motions it names, loaded and checked before anything runs.
 
 A case's ``velocity_scale`` and ``max_height`` are a positive number or ``"auto"`` (the
 automatic size adaptation of :mod:`quadretarget.reference.scaling`); ``paper`` holds the
-paper's hand-set values for comparison. Two named threshold sets (issue 6's and issue
-10's stricter one) and the ``--margins`` perturbations are catalogue entries too."""
+paper's hand-set values for comparison. Two named threshold sets (the paper bars and
+the stricter fidelity bars) and the ``--margins`` perturbations are catalogue entries too."""
 
 from __future__ import annotations
 
@@ -69,7 +69,8 @@ class BaselineCase:
 @dataclasses.dataclass(frozen=True)
 class Thresholds:
     """Largest RMS tracking errors of a retargeted case: vx, vy m/s; z m; roll, pitch rad;
-    yaw rad (None: not bounded). ``label``: the set's name in the report."""
+    yaw rad (None: not bounded). ``key``: the set's key in ``summary.json`` (``meets``);
+    ``label``: its name in printed lines and the report."""
 
     vx: float
     vy: float
@@ -77,12 +78,33 @@ class Thresholds:
     roll: float
     pitch: float
     yaw: float | None = None
+    key: str = ""
     label: str = ""
 
     def items(self) -> list[tuple[str, float]]:
         """(RMS key, limit) of every bounded key, in the RMS keys' order."""
         return [(f.name, float(getattr(self, f.name))) for f in dataclasses.fields(self)
-                if f.name != "label" and getattr(self, f.name) is not None]
+                if f.name not in ("key", "label") and getattr(self, f.name) is not None]
+
+    def describe(self) -> str:
+        """The bars in words: ``no fall, RMS vx, vy <= 0.15 m/s, z <= 0.03 m, ...``."""
+        limits = dict(self.items())
+        units = {"vx": "m/s", "vy": "m/s", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
+        parts: list[str] = []
+        for group in (("vx", "vy"), ("z",), ("roll", "pitch"), ("yaw",)):
+            keys = [k for k in group if k in limits]
+            if not keys:
+                continue
+            if len({limits[k] for k in keys}) == 1:
+                parts.append(f"{', '.join(keys)} <= {limits[keys[0]]:g} {units[keys[0]]}")
+            else:
+                parts += [f"{k} <= {limits[k]:g} {units[k]}" for k in keys]
+        return "no fall, RMS " + ", ".join(parts)
+
+
+# deprecated aliases of the ``meets`` keys, still written for one release (CHANGELOG 0.2.0)
+DEPRECATED_MEETS_KEYS = {"paper_bars": "issue 6", "fidelity_bars": "issue 10"}  # deprecated alias
+BASELINE_MEETS_KEY = "baseline_falls_within_{s:g}s"  # the baseline's key in ``meets``
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,7 +166,7 @@ class Catalogue:
 
     @property
     def threshold_sets(self) -> tuple[Thresholds, ...]:
-        """Every named threshold set, the report's order: issue 6's, then issue 10's."""
+        """Every named threshold set, the report's order: the paper bars, then the fidelity bars."""
         return (self.thresholds, self.strict_thresholds)
 
     @property

@@ -41,6 +41,7 @@ from quadretarget.eval.checks import (
     check_run_length,
     json_safe,
 )
+from quadretarget.extras import require
 from quadretarget.fileio import staged_dir
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -280,6 +281,8 @@ def execute(
     latency = check_latency(latency)
     payload, friction = check_perturbations(robot, payload, friction)
     check_view(view, sim_kind)
+    if video:
+        require("video", "--video")
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     recorder = None
@@ -330,6 +333,8 @@ def run(args: argparse.Namespace) -> int:
         raise QuadretargetError("--terrain-rms and --payload-offset need --sim mujoco")
     settings = settings_with_state(load_control_settings(args.preset), args.state)
     check_view(args.view, args.sim)
+    if args.video:
+        require("video", "--video")
     check_out_dir(args.out)
     start_warmup((args.sim,), robot.name)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,

@@ -104,6 +104,10 @@ def run(args: argparse.Namespace) -> int:
     check_duration(args.duration, max_s=DEMO_MAX_S)
     check_latency(args.latency)
     check_view(args.view, args.sim)
+    if args.video:
+        from quadretarget.extras import require
+
+        require("video", "--video")
     if args.gait is not None:
         return run_gait(args, demo.gait, settings)
     return run_policy(args, demo, settings)
@@ -135,10 +139,34 @@ def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
     return 0
 
 
+def meets(cat, name: str, e: dict) -> tuple[dict[str, bool], list[str]]:
+    """Summary entry ``e`` of case ``name`` against the catalogue's bars: its ``meets``
+    (``paper_bars``, ``fidelity_bars``; the baseline: ``baseline_falls_within_3s``; the
+    deprecated keys beside them) and the printed lines."""
+    from quadretarget.eval.catalogue import BASELINE_MEETS_KEY, DEPRECATED_MEETS_KEYS
+    from quadretarget.eval.report import criteria
+
+    baseline = name == cat.baseline.name
+    out: dict[str, bool] = {}
+    lines = []
+    for t in cat.threshold_sets[:1] if baseline else cat.threshold_sets:
+        ok, why = criteria(cat, name, e, float(e["duration_s"]), t)
+        if baseline:
+            fall = cat.baseline.fall_before
+            out[BASELINE_MEETS_KEY.format(s=fall)] = ok
+            claim = f"falls within {fall:g} s like the paper's baseline"
+        else:
+            out[t.key] = ok
+            claim = f"meets the {t.label} ({t.describe()})"
+        out[DEPRECATED_MEETS_KEYS[t.key]] = ok
+        lines.append(f"{name}: {claim}: " + ("yes" if ok else f"no ({why})"))
+    return out, lines
+
+
 def run_policy(args: argparse.Namespace, demo: DemoSettings, settings) -> int:
     """The packaged policy retargeted (and the baseline): see the module docstring."""
     from quadretarget.eval.catalogue import load_inputs, packaged_data_dir
-    from quadretarget.eval.report import criteria, summary_entry
+    from quadretarget.eval.report import summary_entry
     from quadretarget.eval.reproduce import CATALOGUE, Progress, run_baseline_case, run_case
     from quadretarget.fileio import staged_dir
 
@@ -165,15 +193,8 @@ def run_policy(args: argparse.Namespace, demo: DemoSettings, settings) -> int:
             entries[cat.baseline.name] = summary_entry(base)
         lines = []
         for name, e in entries.items():
-            sets = cat.threshold_sets[:1] if name == cat.baseline.name else cat.threshold_sets
-            meets = {}
-            for t in sets:
-                ok, why = criteria(cat, name, e, float(e["duration_s"]), t)
-                meets[t.label] = ok
-                claim = (f"falls within {cat.baseline.fall_before:g} s, as in the paper"
-                         if name == cat.baseline.name else f"meets {t.label}'s bars")
-                lines.append(f"{name}: {claim}: " + ("yes" if ok else f"no ({why})"))
-            e["meets"] = meets
+            e["meets"], said = meets(cat, name, e)
+            lines += said
         (folder / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")
         for f in list(folder.iterdir()):  # the case's files at the top of DIR
             f.rename(tmp / f.name)

@@ -1,4 +1,4 @@
-"""``quadretarget matrix``: any source, any target (issue 11).
+"""``quadretarget matrix``: any source, any target.
 
 Every source policy (a retargeted case of ``reproduce_cases.yaml``: A1 trot02, A1
 left_turn_01, Laikago dog_pace, Mini Cheetah trot_02 by default) onto every target robot of

@@ -57,7 +57,7 @@ def holds(run: dict[str, Any], duration: float) -> bool:
 def criteria(cat: Catalogue, name: str, e: dict[str, Any], duration: float,
              thresholds: Thresholds | None = None) -> tuple[bool, str]:
     """Whether summary entry ``e`` of case ``name`` meets ``thresholds`` (None: the
-    catalogue's first set, issue 6's) over a run of ``duration`` s, and why not. The
+    catalogue's first set, the paper bars) over a run of ``duration`` s, and why not. The
     baseline's claim (it falls within ``fall_before``) is the same for every set."""
     if name == cat.baseline.name:
         limit = cat.baseline.fall_before
@@ -110,7 +110,7 @@ def _margins_line(cat: Catalogue, latency: float | None) -> str:
     mass = get_robot(cat.target).total_mass
     lag = (f"fixed {latency:g} s" if latency is not None else "each solve's measured time")
     return (
-        "Margins (`--margins`, issue 10): per retargeted case, closed loops over the same"
+        "Margins (`--margins`): per retargeted case, closed loops over the same"
         " whole reference with one perturbation each, alone: "
         + "; ".join(m.describe(mass) for m in cat.margins)
         + f" (the policy lag otherwise as in the main run: {lag}). The \"holds\" columns:"

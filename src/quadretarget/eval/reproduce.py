@@ -8,7 +8,7 @@ the current directory, else the ``shared/data`` next to this repository):
    tracked by HKD-MPC on the Mini Cheetah in MuJoCo (:func:`track_reference`);
 2. ``laikago_pace``: the Laikago pace policy, the same;
 3. ``a1_left_turn``: the A1 left-turn policy, the same;
-4. ``a1_pace``: the A1 pace_03 policy, the same (issue 10's stretch case: a hop on one
+4. ``a1_pace``: the A1 pace_03 policy, the same (the stretch case: a hop on one
    diagonal);
 5. ``baseline``: the paper's Fig. 4, the A1 trot policy executed directly on the Mini
    Cheetah in PyBullet (:func:`quadretarget.source.baseline.run_baseline`).
@@ -603,6 +603,10 @@ def run(args: argparse.Namespace) -> int:
     names = CATALOGUE.parse_cases(args.cases)
     readme = check_readme(args.readme)
     check_latency(args.latency)
+    if args.video:
+        from quadretarget.extras import require
+
+        require("video", "--video")
     entries = reproduce(args.out, data=args.data, duration=args.duration, video=args.video,
                         cases=names, quiet=args.quiet, latency=args.latency,
                         margins=args.margins)

@@ -526,7 +526,9 @@ def _save(fig: Any, path: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from quadretarget.eval.sweep_spec import load_spec
+    from quadretarget.extras import require
 
+    require("sweep", "`quadretarget sweep`")
     if args.workers is not None and args.workers < 1:
         raise QuadretargetError(f"--workers must be >= 1, got {args.workers}")
     spec = load_spec(args.spec, reference=args.reference)

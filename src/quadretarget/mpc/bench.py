@@ -118,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             for n in nodes]
     load = [round(v, 2) for v in os.getloadavg()]
     if args.json:
-        # top level: the first run (the keys median_ms, p90_ms, max_ms, nodes,
+        # top level: the first run (the keys median_ms, p90_ms, max_ms, nodes,
         # iterations); every run under "runs"
         out = dict(runs[0], load_average=load, runs=runs)
         print(json.dumps(out, indent=2))

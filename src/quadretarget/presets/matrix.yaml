@@ -1,4 +1,4 @@
-# `quadretarget matrix`: every walking source policy x every target robot (issue 11).
+# `quadretarget matrix`: every walking source policy x every target robot.
 # Loaded by quadretarget.eval.matrix (unknown keys are errors). Sources are retargeted
 # cases of reproduce_cases.yaml (their policy, motion, source robot and scales: auto);
 # targets are registry robots (presets/robots.yaml).

@@ -53,7 +53,7 @@ terminal:
   foot_scale: 20.0
 constraints:
   # The friction pyramid the plans keep to (paper era 0.6). 0.45: ground of friction 0.5
-  # (issue 10's margin) no longer makes the feet slip through the turn. A1 left turn
+  # (the friction margin of `reproduce --margins`) no longer makes the feet slip through the turn. A1 left turn
   # roll-out on mu 0.5, fixed lag 2 / 4 / 6 ms, 0.6 -> 0.45: true state RMS vy 0.110 /
   # 0.129 / 0.088 -> 0.089 / 0.097 / 0.085; the state estimator's held 2 of 3 (fell at 13.4
   # s) -> 3 of 3. On nominal ground (friction 1, 3 ms) the paper cases, the MC trot and

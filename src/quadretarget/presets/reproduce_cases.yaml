@@ -8,15 +8,18 @@ duration: 20.0         # s of source motion each case rolls out (after the polic
                        # reference: lead-in stand and blend-in, that motion, lead-out stand
 snapshots: 5           # snapshot columns per case
 video_fps: 20.0        # frames per simulated second of --video
-thresholds:            # issue 6's "done when", RMS against the (adjusted) roll-out reference
-  label: issue 6
+thresholds:            # the paper bars: the paper's result reproduced, RMS against the
+                       # (adjusted) roll-out reference; the baseline falls within fall_before
+  key: paper_bars      # the summary.json key
+  label: paper bars    # the name printed and in the report
   vx: 0.15             # m/s, heading frame
   vy: 0.15             # m/s
   z: 0.03              # m, CoM height
   roll: 0.08           # rad
   pitch: 0.08          # rad
-strict_thresholds:     # issue 10's "done when" on the paper cases, the same RMS, stricter
-  label: issue 10
+strict_thresholds:     # the fidelity bars: the same RMS, stricter, on the retargeted cases
+  key: fidelity_bars
+  label: fidelity bars
   vx: 0.10             # m/s
   vy: 0.10             # m/s
   z: 0.02              # m
@@ -24,7 +27,7 @@ strict_thresholds:     # issue 10's "done when" on the paper cases, the same RMS
   pitch: 0.06          # rad
   yaw: 0.05            # rad
 margins:               # --margins: per retargeted case, closed loops on the same reference,
-                       # each with one perturbation alone (issue 10)
+                       # each with one perturbation alone
   latency_40ms:
     latency: 0.04      # s, fixed policy lag
   payload_30pct:
@@ -63,7 +66,7 @@ cases:
     height_scale: null
     max_height: auto
     paper: {velocity_scale: 1.0, height_scale: null, max_height: null}
-  a1_pace:               # issue 10's stretch case: 1.03 m/s, a hop on one diagonal
+  a1_pace:               # the stretch case: 1.03 m/s, a hop on one diagonal
     source: a1
     policy: policies/A1/pace_03.zip
     motion: motions/A1/pace.txt

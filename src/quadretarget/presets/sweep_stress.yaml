@@ -1,5 +1,5 @@
-# Built-in campaign `quadretarget sweep stress [--reference R]`: how much a retarget takes
-# (issue 13). 8 s per case from the reference's start, fixed 3 ms policy lag (so the runs
+# Built-in campaign `quadretarget sweep stress [--reference R]`: how much a retarget takes.
+# 8 s per case from the reference's start, fixed 3 ms policy lag (so the runs
 # are reproducible), the state estimator on. Pushes come at 3 s (the built-in trot is at
 # speed then); payloads in kg are 10-40 % of the Mini Cheetah's 8.85 kg; extra latency is
 # added to the 3 ms lag; sensor noise multiplies the estimator preset's; the height
