@@ -9,8 +9,8 @@ from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, upd
 def test_update_readme_replaces_only_the_marked_block(tmp_path):
     out = tmp_path / "docs" / "repro"
     out.mkdir(parents=True)
-    (out / "report.md").write_text("# Title\n\n| a | b |\n\n## 1. Case\n\n![x](case/tracking.png)\n"
-                                   "[v](case/video.mp4) [web](https://example.org/x)\n")
+    (out / "report.md").write_text("# Title\n\n| a | b |\n\n[x](case/x.png) [web](https://example.org/x)\n"
+                                   "\n## 1. Case\n\n![x](case/tracking.png)\n")
     readme = tmp_path / "README.md"
     readme.write_text(f"intro\n{README_BEGIN}\nold table\n{README_END}\noutro\n")
     check_readme(readme)
@@ -18,9 +18,9 @@ def test_update_readme_replaces_only_the_marked_block(tmp_path):
     text = readme.read_text()
     assert text.startswith("intro\n" + README_BEGIN) and text.endswith(README_END + "\noutro\n")
     assert "old table" not in text and "# Title" not in text
-    assert "### 1. Case" in text
-    assert "![x](docs/repro/case/tracking.png)" in text
-    assert "[v](docs/repro/case/video.mp4)" in text and "(https://example.org/x)" in text
+    assert "| a | b |" in text and "1. Case" not in text  # the summary, not the sections
+    assert "Every case's details and figures: [docs/repro/report.md](docs/repro/report.md)." in text
+    assert "[x](docs/repro/case/x.png)" in text and "(https://example.org/x)" in text
     update_readme(readme, out)  # idempotent
     assert readme.read_text() == text
 

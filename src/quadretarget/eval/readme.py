@@ -1,4 +1,6 @@
-"""The README's reproduction section: the ``reproduce`` report, put between two marker lines."""
+"""The README's reproduction section: the ``reproduce`` report's summary (its table and the
+bars' lines, up to the first case's section), put between two marker lines, with a link to
+the whole report (every case's details and figures)."""
 
 from __future__ import annotations
 
@@ -28,15 +30,18 @@ def check_readme(readme: str | Path | None) -> Path | None:
 
 
 def update_readme(readme: Path, out: Path) -> None:
-    """Replace the block between the markers of ``readme`` with ``out/report.md``: headings
-    one level down, figure and video links made relative to the README."""
+    """Replace the block between the markers of ``readme`` with the summary of
+    ``out/report.md`` (its lines before the first section heading, the report's title
+    dropped) and a link to the whole report; links made relative to the README."""
     report = (out / "report.md").read_text(encoding="utf-8").splitlines()
     rel = Path(os.path.relpath(out.resolve(), readme.resolve().parent)).as_posix()
     body = []
     for line in report[1:]:  # the report's own title is dropped
         if line.startswith("#"):
-            line = "#" + line
+            break  # the cases' sections: in the whole report
         body.append(re.sub(r"\]\((?!https?:|/)([^)]+)\)", lambda m: f"]({rel}/{m.group(1)})", line))
+    body = [*"\n".join(body).strip().splitlines(), "",
+            f"Every case's details and figures: [{rel}/report.md]({rel}/report.md)."]
     text = readme.read_text(encoding="utf-8")
     head, rest = text.split(README_BEGIN, 1)
     tail = rest.split(README_END, 1)[1]
