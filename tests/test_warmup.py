@@ -32,8 +32,12 @@ def test_the_groups_cover_the_kernels_once_and_balance():
     groups = warmup.split(kernels, 2)
     names = [k.name for g in groups for k in g]
     assert sorted(names) == sorted(k.name for k in kernels)
-    loads = [sum(k.seconds for k in g) + (6.0 if i == 0 else 0.0) for i, g in enumerate(groups)]
-    assert max(loads) - min(loads) <= max(k.seconds for k in kernels)
+    loads = [sum(k.seconds for k in g) + (warmup.LIBRARIES_S if i == 0 else 0.0)
+             for i, g in enumerate(groups)]
+    assert max(loads) - min(loads) <= 0.5 * max(loads)
+    for g in groups:  # a subpackage's kernels in one group (their shared callees)
+        packages = {k.name.split(".")[1] for k in g}
+        assert not packages & {k.name.split(".")[1] for h in groups if h is not g for k in h}
 
 
 def test_nothing_starts_when_disabled_or_already_done(monkeypatch, tmp_path):
@@ -52,6 +56,26 @@ def test_the_stamp_changes_with_the_kernels_sources():
     kernels = warmup.kernels_for(("mujoco",))
     assert warmup.stamp_key(kernels, "mini_cheetah") != warmup.stamp_key(kernels[1:], "mini_cheetah")
     assert warmup.stamp_key(kernels, "mini_cheetah") != warmup.stamp_key(kernels, "a1")
+
+
+@pytest.mark.slow
+def test_the_workers_build_the_libraries_the_mpc_loads(monkeypatch, tmp_path):
+    from quadretarget import native
+    from quadretarget.mpc import load_mpc_settings
+    from quadretarget.mpc.controller import MPCModel
+    from quadretarget.robots import get_robot
+
+    monkeypatch.setenv("QUADRETARGET_CACHE", str(tmp_path))
+    warmup.build_libraries("mini_cheetah")
+    built = sorted(p.name for p in tmp_path.glob("*.so"))
+    assert len(built) == 2, built
+
+    def no_compiler(*a, **k):
+        raise AssertionError("the MPC compiled a library the warm-up had not built")
+
+    monkeypatch.setattr(native.subprocess, "run", no_compiler)
+    MPCModel.build(get_robot("mini_cheetah"), load_mpc_settings())
+    assert sorted(p.name for p in tmp_path.glob("*.so")) == built
 
 
 CHILD = """

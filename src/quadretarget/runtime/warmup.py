@@ -38,6 +38,7 @@ MANIFEST = "kernels.json"
 ENV = "QUADRETARGET_WARMUP"  # "0": never compile ahead
 STAMP_DIR = "warmup"
 MAX_WORKERS = 4
+LIBRARIES_S = 6.0  # s of CPU the HKD and backward-pass libraries take to build
 
 
 @dataclass(frozen=True)
@@ -67,14 +68,19 @@ def kernels_for(sims: Sequence[str], manifest: Sequence[Kernel] | None = None) -
 
 
 def split(kernels: Sequence[Kernel], n: int) -> list[list[Kernel]]:
-    """``kernels`` in ``n`` groups of about equal compile time (longest first, each to
-    the lightest group); the first group also builds the C libraries, counted as 6 s."""
+    """``kernels`` in ``n`` groups of about equal compile time. The kernels of one
+    subpackage stay together (they share callees, which a process compiles once), the
+    largest first, each to the lightest group; the first group also builds the C
+    libraries, counted as :data:`LIBRARIES_S`."""
+    units: dict[str, list[Kernel]] = {}
+    for k in kernels:
+        units.setdefault(".".join(k.name.split(".")[:2]), []).append(k)
     groups: list[list[Kernel]] = [[] for _ in range(max(1, n))]
-    load = [6.0] + [0.0] * (len(groups) - 1)
-    for k in sorted(kernels, key=lambda k: -k.seconds):
+    load = [LIBRARIES_S] + [0.0] * (len(groups) - 1)
+    for unit in sorted(units.values(), key=lambda u: -sum(k.seconds for k in u)):
         i = load.index(min(load))
-        groups[i].append(k)
-        load[i] += k.seconds
+        groups[i] += unit
+        load[i] += sum(k.seconds for k in unit)
     return [g for i, g in enumerate(groups) if g or i == 0]
 
 
@@ -218,13 +224,17 @@ def compile_kernels(names: Sequence[str]) -> int:
 
 
 def build_libraries(robot_name: str) -> None:
-    """The HKD model's C library for the robot and the backward pass's for its size."""
+    """The C libraries of the default MPC for the robot: its HKD model's (the rigid body the
+    MPC preset makes of the robot) and the backward pass's for the model's size."""
     from quadretarget.core.state import NU, NX
     from quadretarget.hkd.codegen import build_library
+    from quadretarget.mpc import load_mpc_settings
+    from quadretarget.mpc.controller import _rigid_body_robot
     from quadretarget.robots import get_robot
     from quadretarget.solver._backward import _kernel
 
-    build_library(get_robot(robot_name))
+    robot = get_robot(robot_name)
+    build_library(_rigid_body_robot(robot, load_mpc_settings().body_inertia))
     _kernel(NX, NU)
 
 
