@@ -225,3 +225,19 @@ def test_swing_feedforward_kernel_is_the_mass_block_through_the_jacobian():
     tau = np.ones(3)
     _feedforward(np.eye(3), np.zeros((3, 3)), np.eye(3), np.ones(3), tau)
     assert np.array_equal(tau, np.ones(3))
+
+
+def test_the_feedforward_3x3_solve_is_numpys():
+    from quadretarget.control.lowlevel import _solve3
+
+    rng = np.random.default_rng(3)
+    x = np.empty(3)
+    for _ in range(200):
+        A = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+        b = rng.normal(size=3)
+        assert _solve3(A, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
+    assert not _solve3(np.ones((3, 3)), np.ones(3), x)  # singular
+    bad = np.eye(3)
+    bad[1, 2] = np.nan
+    assert not _solve3(bad, np.ones(3), x) and not _solve3(np.eye(3), np.array([1, np.inf, 0]), x)

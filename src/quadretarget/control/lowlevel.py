@@ -108,6 +108,7 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     rdot = np.empty(3)
     still = np.empty(3)
     f = np.empty(3)
+    fw = np.empty(3)
     v_body = np.empty(3)
     _rt_mul(R, base_vel, v_body)
     for leg in range(4):
@@ -120,10 +121,12 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
         still[1] = -v_body[1] - (w[2] * p[0] - w[0] * p[2])
         still[2] = -v_body[2] - (w[0] * p[1] - w[1] * p[0])
         if not swing[leg]:
-            fw = plan_forces[leg].copy()
+            # element by element, not array arithmetic: numba's array expressions cost
+            # seconds to compile, the operations are the same
+            add = corrected and foot_contact[leg]
+            for i in range(3):
+                fw[i] = plan_forces[leg, i] + correction[leg, i] if add else plan_forces[leg, i]
             if corrected:  # only feet on the ground, and the ground only pushes
-                if foot_contact[leg]:
-                    fw += correction[leg]
                 fw[2] = max(fw[2], 0.0)
             _rt_mul(R, fw, f)
             for i in range(3):
@@ -131,7 +134,9 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
             applied_fz += force_scale * fw[2]
             damping = stance_damping
         else:
-            _rt_mul(R, des[leg, 0] - base_pos, f)  # r_des
+            for i in range(3):
+                fw[i] = des[leg, 0, i] - base_pos[i]
+            _rt_mul(R, fw, f)  # r_des
             rdot_des = np.empty(3)
             _rt_mul(R, des[leg, 1], rdot_des)
             for i in range(3):
@@ -162,12 +167,46 @@ def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
     block (nothing where ``J`` is singular)."""
     acc = np.empty(3)
     _rt_mul(R, a_world, acc)
-    try:
-        qdd = np.linalg.solve(J, acc)
-    except Exception:
+    qdd = np.empty(3)
+    if not _solve3(J, acc, qdd):
         return
     for i in range(3):
         tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
+
+
+@njit(fastmath=False)
+def _solve3(A, b, x):  # pragma: no cover
+    """``x = A^-1 b`` for a 3x3 ``A`` by Gaussian elimination with partial pivoting (what
+    ``np.linalg.solve`` does, without its LAPACK call, which took 2.5 s to compile); False,
+    ``x`` unset, where ``A`` or ``b`` is not finite or ``A`` is singular."""
+    a = np.empty((3, 4))
+    for i in range(3):
+        for j in range(3):
+            a[i, j] = A[i, j]
+        a[i, 3] = b[i]
+        for j in range(4):
+            if not np.isfinite(a[i, j]):
+                return False
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if a[p, c] == 0.0:
+            return False
+        if p != c:
+            for j in range(4):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+        for r in range(c + 1, 3):
+            f = a[r, c] / a[c, c]
+            for j in range(c, 4):
+                a[r, j] -= f * a[c, j]
+    for i in range(2, -1, -1):
+        v = a[i, 3]
+        for j in range(i + 1, 3):
+            v -= a[i, j] * x[j]
+        x[i] = v / a[i, i]
+    return True
 
 
 @njit(fastmath=False)
@@ -185,10 +224,12 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     target[2] = touchdown_z
     if restart or n == 0:
         for k in range(buf.shape[0]):
-            buf[k] = target
+            for i in range(3):
+                buf[k, i] = target[i]
         n = 1
     else:
-        buf[n % buf.shape[0]] = target
+        for i in range(3):
+            buf[n % buf.shape[0], i] = target[i]
         n += 1
     for i in range(3):
         acc = 0.0

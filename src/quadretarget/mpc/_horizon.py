@@ -151,20 +151,19 @@ def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     xbar, ubar, Kw, up = out
     n = us.shape[0]
     keep = n - shift
+    nu, nx = K.shape[1], K.shape[2]
+    # element loops, not row assignments: numba's broadcasting setitem costs 4 s to compile
     for k in range(n):
-        if k < keep and _same_flags(pflags[k + shift], cflags[k]):
-            ubar[k] = us[k + shift]
-            Kw[k] = K[k + shift]
-        else:
-            ubar[k] = ur[k]
-            Kw[k] = 0.0
+        same = k < keep and _same_flags(pflags[k + shift], cflags[k])
+        for i in range(nu):
+            ubar[k, i] = us[k + shift, i] if same else ur[k, i]
+            for j in range(nx):
+                Kw[k, i, j] = K[k + shift, i, j] if same else 0.0
     for k in range(n + 1):
-        if k < keep:
-            xbar[k] = xs_plus[k + shift]
-            up[k] = us[k + shift]
-        else:
-            xbar[k] = 0.0
-            up[k] = ur[k]
+        for j in range(nx):
+            xbar[k, j] = xs_plus[k + shift, j] if k < keep else 0.0
+        for i in range(nu):
+            up[k, i] = us[k + shift, i] if k < keep else ur[k, i]
     _shift_penalties(shift, keep, par, rpar, pen0)
 
 

@@ -113,16 +113,23 @@ def _trust(since, stance, vfoot, v_pred, dt, trust_time, gate, out):  # pragma: 
 
 @njit(fastmath=False)
 def _predict(xhat, P, a, trust, dt, params, x, Pp):  # pragma: no cover
-    """x <- A xhat + B a (p += v dt, v += a dt); Pp <- A P A^T + Q."""
-    x[:] = xhat
+    """x <- A xhat + B a (p += v dt, v += a dt); Pp <- A P A^T + Q. (Element loops, not
+    slice assignments and copies: those cost numba seconds to compile.)"""
+    for i in range(N_X):
+        x[i] = xhat[i]
     for i in range(3):
         x[i] += dt * xhat[3 + i]
         x[3 + i] += dt * a[i]
-    AP = P.copy()
+    AP = np.empty((N_X, N_X))
+    for i in range(N_X):
+        for j in range(N_X):
+            AP[i, j] = P[i, j]
     for i in range(3):
         for j in range(N_X):
             AP[i, j] += dt * P[3 + i, j]
-    Pp[:, :] = AP
+    for i in range(N_X):
+        for j in range(N_X):
+            Pp[i, j] = AP[i, j]
     for i in range(N_X):
         for j in range(3):
             Pp[i, j] += dt * AP[i, 3 + j]
@@ -154,10 +161,24 @@ def _measure(xhat, R, feet_b, vfoot, trust, foot_radius, params, y, Rm):  # prag
 
 
 @njit(fastmath=False)
+def _copy(a, out, transposed):  # pragma: no cover
+    """out <- a (2-D), or its transpose (element loops: a slice assignment or ``.copy()``
+    costs numba seconds to compile)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if transposed:
+                out[j, i] = a[i, j]
+            else:
+                out[i, j] = a[i, j]
+
+
+@njit(fastmath=False)
 def _cholesky(S, L):  # pragma: no cover
     """L <- lower triangular with L L^T = S; False if S is not positive definite."""
     n = S.shape[0]
-    L[:, :] = 0.0
+    for i in range(n):
+        for j in range(n):
+            L[i, j] = 0.0
     for j in range(n):
         s = S[j, j]
         for k in range(j):
@@ -202,19 +223,25 @@ def kalman_step(xhat, P, since, eul, omega, acc, q, qd, feet_b, jac, stance, dt,
     _predict(xhat, P, a, trust, dt, params, x, Pp)
     y, Rm = np.empty(N_Y), np.empty(N_Y)
     _measure(xhat, R, feet_b, vfoot, trust, foot_radius, params, y, Rm)
+    x1 = np.empty((N_X, 1))
+    for i in range(N_X):
+        x1[i, 0] = x[i]
     Cx = np.empty((N_Y, 1))
-    _c_rows(x.reshape(N_X, 1), Cx)
+    _c_rows(x1, Cx)
     CP = np.empty((N_Y, N_X))
     _c_rows(Pp, CP)
+    CPt = np.empty((N_X, N_Y))
+    _copy(CP, CPt, True)
     S = np.empty((N_Y, N_Y))
-    _c_rows(CP.T.copy(), S)  # C (C P)^T = C P C^T (P symmetric)
+    _c_rows(CPt, S)  # C (C P)^T = C P C^T (P symmetric)
     for i in range(N_Y):
         S[i, i] += Rm[i]
     L = np.empty((N_Y, N_Y))
     ok = _cholesky(S, L)
     if not ok:
-        xhat[:] = x
-        P[:, :] = Pp
+        for i in range(N_X):
+            xhat[i] = x[i]
+        _copy(Pp, P, False)
     else:
         # with G = L^-1 (C P) and w = L^-1 (y - C x): xhat = x + G^T w, P <- P - G^T G
         w = np.empty((N_Y, 1))
