@@ -17,6 +17,14 @@ SKIP_DIRS = {"__pycache__", ".pytest_cache", "site"}
 ALIAS_CODE = "# deprecated alias"
 ALIAS_KEY = re.compile(r'^\s*"(' + "|".join(map(re.escape, DEPRECATED_MEETS_KEYS.values()))
                        + r')": (true|false),?$')
+# a line of the docs that says they are deprecated may name them, quoted
+ALIAS_NAMED = re.compile("[`\"](" + "|".join(map(re.escape, DEPRECATED_MEETS_KEYS.values())) + ")[`\"]")
+
+
+def _allowed(line: str) -> bool:
+    if ALIAS_CODE in line or ALIAS_KEY.match(line):
+        return True
+    return "deprecated" in line.lower() and not FORBIDDEN.search(ALIAS_NAMED.sub("", line))
 
 
 def _text_files() -> list[Path]:
@@ -38,7 +46,7 @@ def test_no_work_item_numbers_or_sessions_in_what_users_read():
     found = []
     for p in _text_files():
         for i, line in enumerate(p.read_text(errors="replace").splitlines(), start=1):
-            if FORBIDDEN.search(line) and ALIAS_CODE not in line and not ALIAS_KEY.match(line):
+            if FORBIDDEN.search(line) and not _allowed(line):
                 found.append(f"{p.relative_to(ROOT)}:{i}: {line.strip()[:120]}")
     assert not found, "\n".join(found)
 
@@ -47,4 +55,5 @@ def test_the_check_sees_what_it_looks_for(tmp_path):
     # the pattern finds both kinds, and the alias exemptions are exact
     assert FORBIDDEN.search("meets Issue 6's bars") and FORBIDDEN.search("the sixth session")
     assert ALIAS_KEY.match('      "issue 6": true,') and not ALIAS_KEY.match('"issue 6 bars": 1')
+    assert _allowed("| `issue 6` | deprecated alias |") and not _allowed("deprecated: issue 6 bars")
     assert len(_text_files()) > 100
