@@ -104,3 +104,26 @@ def test_a_loop_compiles_nothing_once_the_manifest_is_compiled(sim, tmp_path):
     proc = subprocess.run([sys.executable, "-c", CHILD, sim], env=env, capture_output=True,
                           text=True, timeout=1200)
     assert proc.returncode == 0, proc.stdout + proc.stderr[-3000:]
+
+
+def test_the_progress_bar_says_it_compiles_and_leaves_that_time_out(capsys):
+    import time
+
+    from numba.core import event
+
+    from quadretarget.runtime.observers import ProgressBar
+
+    bar = ProgressBar("loop", every=1)
+    bar.on_start(None, 0, 100)
+    bar.on_tick(0, 100, None)
+    with event.trigger_event("numba:compile", data={"dispatcher": None, "args": (),
+                                                     "return_type": None}):
+        assert "compiling numba kernels" in bar.bar.desc  # said while it compiles
+        time.sleep(0.4)
+    bar.on_tick(1, 100, None)
+    assert bar.compile_s >= 0.4 and bar.bar.desc == "loop"
+    # the rate and the estimate left the compile out: elapsed is the ticks' own time
+    assert bar.bar.format_dict["elapsed"] < 0.3
+    assert "s compiling" in str(bar.bar.postfix)
+    bar.close()
+    assert "compiling numba kernels" in capsys.readouterr().err
