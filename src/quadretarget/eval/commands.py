@@ -336,16 +336,17 @@ def run(args: argparse.Namespace) -> int:
     if args.video:
         require("video", "--video")
     check_out_dir(args.out)
-    start_warmup((args.sim,), robot.name)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
                     friction=friction, view=args.view, perturbations=perturbations)
     if args.policy is not None:
+        start_warmup((args.sim,), str(args.target))  # while the policy rolls out
         metrics = retarget_policy(args, robot, settings, run_opts)
     else:
         _refuse_policy_options(args)
         reference = load_reference(args.reference, robot, settings)
         check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
+        start_warmup((args.sim,), str(args.target))  # the input is good: two processes compile
         metrics = execute(robot, reference, args.out, **run_opts)
     print_summary(metrics, args.out)
     return 0

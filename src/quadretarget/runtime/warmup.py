@@ -148,7 +148,8 @@ _AT_EXIT: list[bool] = []  # _stop_pending registered
 def start(sims: Sequence[str] = ("mujoco",), robot: str = "mini_cheetah",
           say: Callable[[str], None] | None = None, workers: int | None = None) -> Warmup | None:
     """Start compiling ahead the kernels of closed loops on ``sims`` with the target
-    ``robot`` (module docstring); None where nothing needs it. ``say``: progress lines
+    ``robot`` (a registry name or a description file's path; module docstring); None
+    where nothing needs it. ``say``: progress lines
     (default: none). :func:`wait` (or the returned handle's) waits for it."""
     from quadretarget.core import jit
 
