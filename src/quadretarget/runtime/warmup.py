@@ -96,15 +96,16 @@ def stamp_key(kernels: Sequence[Kernel], robot: str) -> str:
 
     import quadretarget
 
+    root = Path(quadretarget.__file__).parent
     h = hashlib.sha256()
-    h.update(f"{Path(quadretarget.__file__).parent}|{sys.version}|{numba.__version__}|{robot}"
-             .encode())
+    h.update(f"{root}|{sys.version}|{numba.__version__}|{robot}".encode())
     files = set()
     for k in kernels:
         h.update(f"{k.name}{k.signatures}".encode())
-        files.add(importlib.util.find_spec(k.name.rpartition(".")[0]).origin)  # type: ignore[union-attr]
-    for f in sorted(str(p) for p in files):
-        h.update(Path(f).read_bytes())
+        # the module's file, found without importing it (the command has not yet)
+        files.add(root.joinpath(*k.name.split(".")[1:-1]).with_suffix(".py"))
+    for f in sorted(files):
+        h.update(f.read_bytes())
     return h.hexdigest()[:20]
 
 
