@@ -272,6 +272,7 @@ def execute(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
     from quadretarget.eval.view import ViewerObserver, check_view
+    from quadretarget.runtime import warmup
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -292,6 +293,7 @@ def execute(
         with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
             if video:
                 recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
+            warmup.wait()  # its lines before the bar's
             bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
                               disable=not progress)
             observers = [o for o in (recorder, bar, viewer) if o is not None]

@@ -386,6 +386,7 @@ def track_reference(
     from quadretarget.eval.video import VideoRecorder, frame_stride
     from quadretarget.eval.view import ViewerObserver
     from quadretarget.robots import get_robot
+    from quadretarget.runtime import warmup
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -410,6 +411,7 @@ def track_reference(
             recorder = VideoRecorder(folder / "video.mp4", fps, width=width, height=FRAME_SIZE[1])
         frames = _CaseFrames(dt, snap_t, recorder, stride, source,
                              (source[2] if source else "", f"target: {cat.target} ({sim})"))
+        warmup.wait()  # its lines before the bar's
         bar = ProgressBar(f"{name} closed loop", every=100, leave=False, disable=prog.quiet)
         viewer = ViewerObserver(reference, dt) if view else None
         try:
