@@ -37,13 +37,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Protocol
 
-import numba
 import numpy as np
 
 from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
 from quadretarget.control.settings import ControlSettings
 from quadretarget.control.swing import swing_curve
 from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
+from quadretarget.core.jit import njit
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -90,7 +90,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correction,
                   corrected, foot_contact, force_scale, swing, des, swing_kp, swing_kd,
                   stance_kd, swing_damping, stance_damping, feedforward, mass, gravity,
@@ -109,6 +109,7 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     rdot = np.empty(3)
     still = np.empty(3)
     f = np.empty(3)
+    fw = np.empty(3)
     v_body = np.empty(3)
     _rt_mul(R, base_vel, v_body)
     for leg in range(4):
@@ -121,10 +122,12 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
         still[1] = -v_body[1] - (w[2] * p[0] - w[0] * p[2])
         still[2] = -v_body[2] - (w[0] * p[1] - w[1] * p[0])
         if not swing[leg]:
-            fw = plan_forces[leg].copy()
+            # element by element, not array arithmetic: numba's array expressions cost
+            # seconds to compile, the operations are the same
+            add = corrected and foot_contact[leg]
+            for i in range(3):
+                fw[i] = plan_forces[leg, i] + correction[leg, i] if add else plan_forces[leg, i]
             if corrected:  # only feet on the ground, and the ground only pushes
-                if foot_contact[leg]:
-                    fw += correction[leg]
                 fw[2] = max(fw[2], 0.0)
             _rt_mul(R, fw, f)
             for i in range(3):
@@ -132,7 +135,9 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
             applied_fz += force_scale * fw[2]
             damping = stance_damping
         else:
-            _rt_mul(R, des[leg, 0] - base_pos, f)  # r_des
+            for i in range(3):
+                fw[i] = des[leg, 0, i] - base_pos[i]
+            _rt_mul(R, fw, f)  # r_des
             rdot_des = np.empty(3)
             _rt_mul(R, des[leg, 1], rdot_des)
             for i in range(3):
@@ -150,28 +155,62 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     return applied_fz
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _rt_mul(R, v, out):  # pragma: no cover
     """``out = R^T v`` (3,)."""
     for i in range(3):
         out[i] = R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
     """``tau_leg += M J^-1 R^T a_world``: a swing foot's acceleration through the leg's mass
     block (nothing where ``J`` is singular)."""
     acc = np.empty(3)
     _rt_mul(R, a_world, acc)
-    try:
-        qdd = np.linalg.solve(J, acc)
-    except Exception:
+    qdd = np.empty(3)
+    if not _solve3(J, acc, qdd):
         return
     for i in range(3):
         tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
+def _solve3(A, b, x):  # pragma: no cover
+    """``x = A^-1 b`` for a 3x3 ``A`` by Gaussian elimination with partial pivoting (what
+    ``np.linalg.solve`` does, without its LAPACK call, which took 2.5 s to compile); False,
+    ``x`` unset, where ``A`` or ``b`` is not finite or ``A`` is singular."""
+    a = np.empty((3, 4))
+    for i in range(3):
+        for j in range(3):
+            a[i, j] = A[i, j]
+        a[i, 3] = b[i]
+        for j in range(4):
+            if not np.isfinite(a[i, j]):
+                return False
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if a[p, c] == 0.0:
+            return False
+        if p != c:
+            for j in range(4):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+        for r in range(c + 1, 3):
+            f = a[r, c] / a[c, c]
+            for j in range(c, 4):
+                a[r, j] -= f * a[c, j]
+    for i in range(2, -1, -1):
+        v = a[i, 3]
+        for j in range(i + 1, 3):
+            v -= a[i, j] * x[j]
+        x[i] = v / a[i, i]
+    return True
+
+
+@njit(fastmath=False)
 def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: no cover
     """A swing's target ``out`` (3,) world m: the moving average of the leg's MPC
     footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,), its
@@ -186,10 +225,12 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     target[2] = touchdown_z
     if restart or n == 0:
         for k in range(buf.shape[0]):
-            buf[k] = target
+            for i in range(3):
+                buf[k, i] = target[i]
         n = 1
     else:
-        buf[n % buf.shape[0]] = target
+        for i in range(3):
+            buf[n % buf.shape[0], i] = target[i]
         n += 1
     for i in range(3):
         acc = 0.0
@@ -199,7 +240,7 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     return n
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma: no cover
     """Per leg: whether it swings at ``t`` s (``swing`` (4,)), ``stance`` (4,) the scheduled
     stance, in its swing windows ``iv[leg, :iv_n[leg]]`` ([lift-off, touchdown] s, in
@@ -228,7 +269,7 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
         swing[leg] = on
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
                   control_dt, target, des):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
@@ -246,7 +287,7 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
                     des[leg, 1], des[leg, 2])
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swinging, t0, t1,
                 pos, jac, swing, new):  # pragma: no cover
     """A walking tick's first part: the feet ``pos`` (4, 3) and Jacobians ``jac`` (body
@@ -260,7 +301,7 @@ def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swin
     return began
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
@@ -292,7 +333,7 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
                          viscous, friction_velocity, tau)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _safe_torque(tau, limits, qd, damping, out):  # pragma: no cover
     """:func:`safe_torque` into ``out``."""
     for j in range(tau.shape[0]):

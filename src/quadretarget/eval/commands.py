@@ -43,6 +43,7 @@ from quadretarget.eval.checks import (
     check_run_length,
     json_safe,
 )
+from quadretarget.extras import require
 from quadretarget.fileio import staged_dir
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -274,6 +275,7 @@ def execute(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
     from quadretarget.eval.view import ViewerObserver, check_view
+    from quadretarget.runtime import warmup
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -283,6 +285,8 @@ def execute(
     latency = check_latency(latency)
     payload, friction = check_perturbations(robot, payload, friction)
     check_view(view, sim_kind)
+    if video:
+        require("video", "--video")
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     recorder = None
@@ -292,6 +296,7 @@ def execute(
         with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
             if video:
                 recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
+            warmup.wait()  # its lines before the bar's
             bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
                               disable=not progress)
             observers = [o for o in (recorder, bar, viewer) if o is not None]
@@ -333,15 +338,20 @@ def run(args: argparse.Namespace) -> int:
         raise QuadretargetError("--terrain-rms and --payload-offset need --sim mujoco")
     settings = settings_with_state(load_control_settings(args.preset), args.state)
     check_view(args.view, args.sim)
+    if args.video:
+        require("video", "--video")
+    check_out_dir(args.out)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
                     friction=friction, view=args.view, perturbations=perturbations)
     if args.policy is not None:
+        start_warmup((args.sim,), str(args.target))  # while the policy rolls out
         metrics = retarget_policy(args, robot, settings, run_opts)
     else:
         _refuse_policy_options(args)
         reference = load_reference(args.reference, robot, settings)
         check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
+        start_warmup((args.sim,), str(args.target))  # the input is good: two processes compile
         metrics = execute(robot, reference, args.out, **run_opts)
     print_summary(metrics, args.out)
     return 0
@@ -393,6 +403,16 @@ def retarget_policy(
         ref.save_npz(stage / "reference.npz")
         metrics = execute(robot, reference, stage, **run_opts)
     return metrics
+
+
+def start_warmup(sims: tuple[str, ...], robot: str, say=None) -> None:
+    """Begin compiling the closed loop's kernels ahead (:mod:`quadretarget.runtime.warmup`:
+    nothing where they are compiled already); ``say``: its progress lines (default: on
+    stderr, ``quadretarget: ...``)."""
+    from quadretarget.runtime import warmup
+
+    warmup.start(sims, robot, say or (lambda m: print(f"quadretarget: {m}", file=sys.stderr,
+                                                      flush=True)))
 
 
 def settings_with_state(settings: ControlSettings, state: str | None) -> ControlSettings:

@@ -8,7 +8,7 @@ the current directory, else the ``shared/data`` next to this repository):
    tracked by HKD-MPC on the Mini Cheetah in MuJoCo (:func:`track_reference`);
 2. ``laikago_pace``: the Laikago pace policy, the same;
 3. ``a1_left_turn``: the A1 left-turn policy, the same;
-4. ``a1_pace``: the A1 pace_03 policy, the same (issue 10's stretch case: a hop on one
+4. ``a1_pace``: the A1 pace_03 policy, the same (the stretch case: a hop on one
    diagonal);
 5. ``baseline``: the paper's Fig. 4, the A1 trot policy executed directly on the Mini
    Cheetah in PyBullet (:func:`quadretarget.source.baseline.run_baseline`).
@@ -432,6 +432,7 @@ def track_reference(
     from quadretarget.eval.video import VideoRecorder, frame_stride
     from quadretarget.eval.view import ViewerObserver
     from quadretarget.robots import get_robot
+    from quadretarget.runtime import warmup
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -456,6 +457,7 @@ def track_reference(
             recorder = VideoRecorder(folder / "video.mp4", fps, width=width, height=FRAME_SIZE[1])
         frames = _CaseFrames(dt, snap_t, recorder, stride, source,
                              (source[2] if source else "", f"target: {cat.target} ({sim})"))
+        warmup.wait()  # its lines before the bar's
         bar = ProgressBar(f"{name} closed loop", every=100, leave=False, disable=prog.quiet)
         viewer = ViewerObserver(reference, dt) if view else None
         try:
@@ -651,6 +653,10 @@ def run(args: argparse.Namespace) -> int:
     names = CATALOGUE.parse_cases(args.cases)
     readme = check_readme(args.readme)
     check_latency(args.latency)
+    if args.video:
+        from quadretarget.extras import require
+
+        require("video", "--video")
     entries = reproduce(args.out, data=args.data, duration=args.duration, video=args.video,
                         cases=names, quiet=args.quiet, latency=args.latency,
                         margins=args.margins)

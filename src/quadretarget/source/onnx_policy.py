@@ -32,7 +32,7 @@ class OnnxPolicy:
     """An ONNX actor: ``__call__(obs [obs_dim] or [N, obs_dim]) -> action [act_dim] or
     [N, act_dim]``; ``batch_ok``: the model takes N rows at once (else one at a time)."""
 
-    session: Any = field(repr=False)
+    engine: Any = field(repr=False)
     input_name: str
     obs_dim: int
     act_dim: int
@@ -42,7 +42,7 @@ class OnnxPolicy:
 
     def _run(self, x: np.ndarray) -> np.ndarray:
         feed = x if self.rank == 2 else x[0]
-        y = np.asarray(self.session.run(None, {self.input_name: feed})[0], dtype=float)
+        y = np.asarray(self.engine.run(None, {self.input_name: feed})[0], dtype=float)
         return y.reshape(len(x), self.act_dim)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
@@ -72,11 +72,11 @@ def load_onnx(path: str | Path) -> OnnxPolicy:
     opts.log_severity_level = 3  # errors only: no warnings on stderr
     opts.intra_op_num_threads = 1  # one observation at a time: threads cost more than they give
     try:
-        session = ort.InferenceSession(data, sess_options=opts, providers=["CPUExecutionProvider"])
+        engine = ort.InferenceSession(data, sess_options=opts, providers=["CPUExecutionProvider"])
     except Exception as exc:  # onnxruntime's own exception types (InvalidProtobuf, Fail, ...)
         text = " ".join(str(exc).split())[:200]
         raise QuadretargetError(f"{where} is not a valid ONNX model ({text})") from None
-    inputs, outputs = session.get_inputs(), session.get_outputs()
+    inputs, outputs = engine.get_inputs(), engine.get_outputs()
     if len(inputs) != 1:
         names = ", ".join(f"{i.name} {i.shape}" for i in inputs)
         raise QuadretargetError(f"{where} takes {len(inputs)} inputs ({names}); a policy of"
@@ -92,7 +92,7 @@ def load_onnx(path: str | Path) -> OnnxPolicy:
     obs_dim = int(din[-1])
     probe = np.zeros((1, obs_dim) if len(din) == 2 else (obs_dim,), dtype=np.float32)
     try:
-        y = np.asarray(session.run(None, {inputs[0].name: probe})[0])
+        y = np.asarray(engine.run(None, {inputs[0].name: probe})[0])
     except Exception as exc:
         text = " ".join(str(exc).split())[:200]
         raise QuadretargetError(f"{where}: the model does not run on a zero observation"
@@ -102,5 +102,5 @@ def load_onnx(path: str | Path) -> OnnxPolicy:
         raise QuadretargetError(f"{where}: output {outputs[0].name} declares {dout[-1]}"
                                 f" values but gives {act_dim}")
     batch_ok = len(din) == 2 and din[0] is None
-    return OnnxPolicy(session, inputs[0].name, obs_dim, act_dim, len(din), batch_ok,
+    return OnnxPolicy(engine, inputs[0].name, obs_dim, act_dim, len(din), batch_ok,
                       source=p.name)
