@@ -335,3 +335,19 @@ def test_a_leg_that_does_not_land_is_held_at_the_plan_s_joints():
     q12[6:9] = q_up
     fk, _ = model.kin.fk_jac(q12)
     np.testing.assert_allclose(data.last_swing_target[2], state.base_pos + state.R @ fk[2], atol=1e-12)
+
+
+def test_the_feedforward_3x3_solve_is_numpys():
+    from quadretarget.control.lowlevel import _solve3
+
+    rng = np.random.default_rng(3)
+    x = np.empty(3)
+    for _ in range(200):
+        A = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+        b = rng.normal(size=3)
+        assert _solve3(A, b, x)
+        np.testing.assert_allclose(x, np.linalg.solve(A, b), rtol=1e-12, atol=1e-12)
+    assert not _solve3(np.ones((3, 3)), np.ones(3), x)  # singular
+    bad = np.eye(3)
+    bad[1, 2] = np.nan
+    assert not _solve3(bad, np.ones(3), x) and not _solve3(np.eye(3), np.array([1, np.inf, 0]), x)

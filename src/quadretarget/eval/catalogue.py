@@ -3,8 +3,8 @@ the policies and motions it names, loaded and checked before anything runs.
 
 A case's ``velocity_scale`` and ``max_height`` are a positive number or ``"auto"`` (the
 automatic size adaptation of :mod:`quadretarget.reference.scaling`); ``paper`` holds the
-paper's hand-set values for comparison. Two named threshold sets (issue 6's and issue
-10's stricter one) and the ``--margins`` perturbations are catalogue entries too."""
+paper's hand-set values for comparison. Two named threshold sets (the paper bars and
+the stricter fidelity bars) and the ``--margins`` perturbations are catalogue entries too."""
 
 from __future__ import annotations
 
@@ -34,21 +34,32 @@ class PaperScales:
 class Case:
     """One policy retargeted onto the target robot.
 
-    source: the source robot (registry name); policy, motion: paths relative to the data
-    folder; velocity_scale (a number or ``"auto"``); height_scale (None: target / source
-    nominal CoM height); max_height: CoM height cap, m (a number, ``"auto"`` or None:
-    none); paper: the paper's values (None: not a case of the paper).
+    source: the source robot (registry name); policy: path relative to the data folder;
+    a motion-imitation policy gives ``motion`` (its clip), a velocity-command policy
+    ``policy_config`` (its description) and ``commands`` (a SPEC of
+    :mod:`quadretarget.source.command_schedule`; None: ``demo``), paths relative to the
+    data folder or, where it lacks them, to the packaged data; velocity_scale (a number or
+    ``"auto"``); height_scale (None: target / source nominal CoM height); max_height: CoM
+    height cap, m (a number, ``"auto"`` or None: none); paper: the paper's values (None:
+    not a case of the paper).
     """
 
     name: str
     source: str
     policy: str
-    motion: str
     title: str
     velocity_scale: float | str
     height_scale: float | None
     max_height: float | str | None
+    motion: str | None = None
+    policy_config: str | None = None
+    commands: str | None = None
     paper: PaperScales | None = None
+
+    @property
+    def is_command(self) -> bool:
+        """A velocity-command policy (run in MuJoCo on its robot), not a motion-imitation one."""
+        return self.policy_config is not None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -69,7 +80,8 @@ class BaselineCase:
 @dataclasses.dataclass(frozen=True)
 class Thresholds:
     """Largest RMS tracking errors of a retargeted case: vx, vy m/s; z m; roll, pitch rad;
-    yaw rad (None: not bounded). ``label``: the set's name in the report."""
+    yaw rad (None: not bounded). ``key``: the set's key in ``summary.json`` (``meets``);
+    ``label``: its name in printed lines and the report."""
 
     vx: float
     vy: float
@@ -77,12 +89,33 @@ class Thresholds:
     roll: float
     pitch: float
     yaw: float | None = None
+    key: str = ""
     label: str = ""
 
     def items(self) -> list[tuple[str, float]]:
         """(RMS key, limit) of every bounded key, in the RMS keys' order."""
         return [(f.name, float(getattr(self, f.name))) for f in dataclasses.fields(self)
-                if f.name != "label" and getattr(self, f.name) is not None]
+                if f.name not in ("key", "label") and getattr(self, f.name) is not None]
+
+    def describe(self) -> str:
+        """The bars in words: ``no fall, RMS vx, vy <= 0.15 m/s, z <= 0.03 m, ...``."""
+        limits = dict(self.items())
+        units = {"vx": "m/s", "vy": "m/s", "z": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
+        parts: list[str] = []
+        for group in (("vx", "vy"), ("z",), ("roll", "pitch"), ("yaw",)):
+            keys = [k for k in group if k in limits]
+            if not keys:
+                continue
+            if len({limits[k] for k in keys}) == 1:
+                parts.append(f"{', '.join(keys)} <= {limits[keys[0]]:g} {units[keys[0]]}")
+            else:
+                parts += [f"{k} <= {limits[k]:g} {units[k]}" for k in keys]
+        return "no fall, RMS " + ", ".join(parts)
+
+
+# deprecated aliases of the ``meets`` keys, still written for one release (CHANGELOG 0.2.0)
+DEPRECATED_MEETS_KEYS = {"paper_bars": "issue 6", "fidelity_bars": "issue 10"}  # deprecated alias
+BASELINE_MEETS_KEY = "baseline_falls_within_{s:g}s"  # the baseline's key in ``meets``
 
 
 @dataclasses.dataclass(frozen=True)
@@ -144,7 +177,7 @@ class Catalogue:
 
     @property
     def threshold_sets(self) -> tuple[Thresholds, ...]:
-        """Every named threshold set, the report's order: issue 6's, then issue 10's."""
+        """Every named threshold set, the report's order: the paper bars, then the fidelity bars."""
         return (self.thresholds, self.strict_thresholds)
 
     @property
@@ -241,6 +274,11 @@ def _case(where: str, cname: Any, raw: Any) -> Case:
                   height_scale=paper.height_scale, max_height=paper.max_height)
         if paper.velocity_scale is None:
             raise QuadretargetError(f"{w} paper: velocity_scale must be a positive number")
+    if (case.motion is None) == (case.policy_config is None):
+        raise QuadretargetError(f"{w}: give motion (a motion-imitation policy) or policy_config"
+                                " (a command policy), one of them")
+    if case.commands is not None and case.policy_config is None:
+        raise QuadretargetError(f"{w}: commands need a policy_config")
     _positive(w, height_scale=case.height_scale)
     velocity_scale = _scale(w, "velocity_scale", case.velocity_scale, none_ok=False)
     assert velocity_scale is not None
@@ -320,12 +358,42 @@ def resolve_data_dir(data: str | Path | None) -> Path:
 
 @dataclasses.dataclass
 class Inputs:
-    """A case's loaded policy (callable obs -> action) and motion clip, and their paths."""
+    """A case's loaded policy (callable obs -> action) and motion clip, and their paths;
+    a command policy's :class:`~quadretarget.source.command_source.CommandSource` in
+    ``command`` (its clip None, its ``motion_path`` the description's)."""
 
     policy: Any
     clip: Any
     policy_path: Path
     motion_path: Path
+    command: Any = None
+
+    @property
+    def motion_label(self) -> str:
+        """What the policy followed: the clip's path, or ``commands <SPEC>``."""
+        return str(self.motion_path) if self.command is None else f"commands {self.command.commands}"
+
+
+def data_file(data: Path, rel: str) -> Path:
+    """``data/rel``, or the packaged data's ``rel`` where ``data`` lacks it (the packaged
+    policies' descriptions)."""
+    p = data / rel
+    if p.exists():
+        return p
+    packaged = packaged_data_dir() / rel
+    return packaged if packaged.exists() else p
+
+
+def _command_inputs(case: Case, data: Path) -> Inputs:
+    from quadretarget.source.command_source import load_command_source
+
+    assert case.policy_config is not None
+    pol, cfg = data_file(data, case.policy), data_file(data, case.policy_config)
+    for what, p in (("policy", pol), ("policy description", cfg)):
+        if not p.is_file():
+            raise QuadretargetError(f"{case.name}: {what} file not found: {p}")
+    src = load_command_source(pol, cfg, robot=case.source, commands=case.commands)
+    return Inputs(src.policy, None, pol, cfg, command=src)
 
 
 def load_inputs(cat: Catalogue, data: Path, names: list[str]) -> dict[str, Inputs]:
@@ -340,6 +408,10 @@ def load_inputs(cat: Catalogue, data: Path, names: list[str]) -> dict[str, Input
         if name not in names:
             continue
         case = cat.entry(name)
+        if isinstance(case, Case) and case.is_command:
+            out[case.name] = _command_inputs(case, data)
+            continue
+        assert case.motion is not None
         pol, mot = data / case.policy, data / case.motion
         for what, p in (("policy", pol), ("motion", mot)):
             if not p.is_file():

@@ -36,6 +36,7 @@ class CaseNotes:
     size_adaptation: str = ""
     reference_checks: str = ""
     margins: dict[str, Metrics] = dataclasses.field(default_factory=dict)
+    direct_transfer: str = ""
 
 
 def summary_entry(m: Metrics | BaselineMetrics) -> dict[str, Any]:
@@ -57,7 +58,7 @@ def holds(run: dict[str, Any], duration: float) -> bool:
 def criteria(cat: Catalogue, name: str, e: dict[str, Any], duration: float,
              thresholds: Thresholds | None = None) -> tuple[bool, str]:
     """Whether summary entry ``e`` of case ``name`` meets ``thresholds`` (None: the
-    catalogue's first set, issue 6's) over a run of ``duration`` s, and why not. The
+    catalogue's first set, the paper bars) over a run of ``duration`` s, and why not. The
     baseline's claim (it falls within ``fall_before``) is the same for every set."""
     if name == cat.baseline.name:
         limit = cat.baseline.fall_before
@@ -110,7 +111,7 @@ def _margins_line(cat: Catalogue, latency: float | None) -> str:
     mass = get_robot(cat.target).total_mass
     lag = (f"fixed {latency:g} s" if latency is not None else "each solve's measured time")
     return (
-        "Margins (`--margins`, issue 10): per retargeted case, closed loops over the same"
+        "Margins (`--margins`): per retargeted case, closed loops over the same"
         " whole reference with one perturbation each, alone: "
         + "; ".join(m.describe(mass) for m in cat.margins)
         + f" (the policy lag otherwise as in the main run: {lag}). The \"holds\" columns:"
@@ -222,6 +223,8 @@ def _case_section(cat: Catalogue, i: int, name: str, e: dict[str, Any], m: Metri
         lines.append(_timeline_line(notes))
     if notes is not None and notes.reference_checks:
         lines.append(f"- reference checks: {notes.reference_checks}")
+    if notes is not None and notes.direct_transfer:
+        lines.append(f"- direct transfer: {notes.direct_transfer}")
     else:
         lines.append(f"- the reference opens with a {info.lead_time_s:.2f} s stand and blend-in")
     lines += [

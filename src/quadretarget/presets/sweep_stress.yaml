@@ -1,5 +1,5 @@
-# Built-in campaign `quadretarget sweep stress [--reference R]`: how much a retarget takes
-# (issue 13). 8 s per case from the reference's start, fixed 3 ms policy lag (so the runs
+# Built-in campaign `quadretarget sweep stress [--reference R]`: how much a retarget takes.
+# 8 s per case from the reference's start, fixed 3 ms policy lag (so the runs
 # are reproducible), the state estimator on. Pushes come after 3 s (the built-in trot is
 # at speed then), each at four phases of the stride that follows (phase 0: the first
 # touchdown of the first stepping leg at or after 3 s; core.perturb.Push.phase); payloads
