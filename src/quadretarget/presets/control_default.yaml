@@ -33,6 +33,13 @@ size:
     velocity_integral.max: [0, 0.5]
     attitude_integral.time: [0, 0.5]
     load.window: [0, 0.5]
+    swing.capture_deadband: [0, 0.5]
+    swing.capture_max: [0, 1]
+    swing.rough_deadband: [0, 1]
+    swing.rough_max: [0, 1]
+    recovery.speed: [0, 0.5]
+    recovery.window: [0, 0.5]
+    recovery.hold: [0, 0.5]
 mpc_preset: mpc_default  # MPC weights preset (quadretarget.mpc)
 # The SRB model's stance forces already carry the legs' weight: add the legs' own gravity
 # torques (Pinocchio, URDF masses), else the feet push harder than planned.
@@ -112,9 +119,37 @@ swing:
   # 0.19 -> 0.077 (passes); A1 left turn fell at 2-5 s -> runs 20 s (roll 0.079/0.090,
   # vy 0.168/0.157); Laikago pace roll 0.125/0.148 -> 0.099/0.123
   feedforward: true
+  # Capture-point step adjustment: each swing target moves by capture_gain x sqrt(z_ref / g)
+  # x the CoM velocity's error from the reference's less capture_deadband (the error's
+  # capture point), at most capture_max; within the dead band the MPC's footholds are
+  # kept. Off: on top of the MPC's own footholds (which follow the measured state) it
+  # stepped too far. `sweep stress`, built-in trot, pushes up to 1 m/s at four stride
+  # phases: 123/128 held without, 90/128 with gain 1 (shanks on the ground after lateral
+  # pushes); without the dead band the A1 trot roll-out fell at 1.6 s.
+  capture_gain: 0.0
+  capture_deadband: 0.25      # m/s
+  capture_max: 0.1            # m
+  # Rough ground: the swing curve's height grows by rough_gain x (r - rough_deadband), at
+  # most rough_max, where r is the running mean of how far each stance foot, 20 ms into
+  # its stance, stands above or below the other feet's last stances (0 on flat ground).
+  rough_gain: 2.0
+  rough_deadband: 0.005       # m
+  rough_max: 0.06             # m
 stance:
   kd: [15.0, 15.0, 15.0]      # N s/m (facts 7)
   joint_damping: 0.0          # N m s/rad
+# Step timing after a disturbance: while the CoM velocity's error from the reference's is
+# more than `speed` above its running mean over `window` (a push, not a motion tracked
+# loosely all along), and `hold` s after, the MPC tracks the reference with its flights
+# filled by the stance before them, so a pushed body is not thrown into a flight it cannot
+# steer in (the authors' A1 trot CSV runs with 66 ms flights; a reference without flights:
+# no change). On the error itself (no mean) the A1 pace_03 was in recovery most of its
+# run and fell at 7.2 s instead of 15.9 s.
+recovery:
+  enabled: true
+  speed: 0.4          # m/s
+  window: 1.0         # s
+  hold: 0.4           # s
 fall:
   max_tilt_deg: 40.0
   min_height_ratio: 0.5
