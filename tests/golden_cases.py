@@ -34,7 +34,8 @@ def _reference(name: str, shared: Path):
     # the options as they were when the logs were recorded (the size adaptation's "auto"
     # came later): unscaled velocities, the nominal-height ratio, no cap
     opts = reference_options(velocity_scale=1.0, height_scale=None, max_height=None,
-                             time_scale=1.0, balance_time=0.0, restore_stances=False)
+                             time_scale=1.0, balance_time=0.0, restore_stances=False,
+                             stance_width="target")
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)

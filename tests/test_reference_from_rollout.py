@@ -333,6 +333,34 @@ def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
     assert same_width >= 0.9 * total and forward_differs >= 0.5 * total
 
 
+def test_stance_width_source_is_the_source_s_spread(trot):
+    """With stance_width source, a source foothold's lateral offset from the target's CoM
+    (heading frame, mid-stance) is the source's spread (x the height scale, here 1); with
+    target, the target's nominal spread plus the source's deviation from its own: the two
+    differ per leg by the source's nominal half-width minus the target's."""
+    from quadretarget.core.schedule import true_runs
+    from quadretarget.robots.kinematics import centred_footprint
+
+    tgt, src = get_robot("go2"), get_robot("a1")
+    opts = {**RAW, "height_scale": 1.0}
+    own = from_rollout(trot, tgt, **{**opts, "stance_width": "target"})
+    wide = from_rollout(trot, tgt, **{**opts, "stance_width": "source"})
+    want = centred_footprint(src)[:, 1] - centred_footprint(tgt)[:, 1]
+    agree, total = 0, 0
+    for leg in range(4):
+        for k0, k1 in true_runs(own.contact[:, leg]):
+            km = (k0 + k1 - 1) // 2
+            c, s = np.cos(own.eul[km, 0]), np.sin(own.eul[km, 0])
+            a, b = own.foot_rel[km, leg], wide.foot_rel[km, leg]
+            shift = (-s * b[0] + c * b[1]) - (-s * a[0] + c * a[1])
+            agree += abs(shift - want[leg]) < 1e-3
+            total += 1
+    assert total > 10 and agree >= 0.8 * total
+    assert np.all(np.abs(want) > 0.005)  # the two robots' spreads differ
+    with pytest.raises(QuadretargetError, match="stance width"):
+        from_rollout(trot, tgt, **{**opts, "stance_width": "wide"})
+
+
 def test_reference_options_come_from_the_preset(tmp_path):
     """The preset is the one source of the defaults, checked on load; the dataclass has none."""
     import dataclasses

@@ -35,3 +35,11 @@ balance_time: 0.3          # s after the blend-in: over the stand, the blend and
 # Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
 # sway or bounce; one CoM height). Not used by any shipped experiment.
 level_body: false
+# The stance feet's sideways spread: target (the target's own nominal footprint, plus the
+# source's lateral deviations) or source (the source's spread x the height scale: each
+# support line stands where it stood under the source's CoM, relative to its height, so a
+# pace's sway is one the target can balance). Whole references, fixed 3 ms lag, RMS vy
+# target -> source: Laikago pace onto the Go2 0.116 -> 0.072, onto the A1 0.109 -> 0.069,
+# onto the Mini Cheetah 0.082 -> 0.068; the trots within 0.008, the A1 left turn onto the
+# Mini Cheetah vy 0.088 -> 0.079, pitch 0.051 -> 0.058.
+stance_width: source

@@ -105,6 +105,9 @@ def add_reference_options(parser: argparse.ArgumentParser | argparse._ArgumentGr
                         " support, s (default: %(default)s; 0: keep them)")
     parser.add_argument("--max-leg-extension", type=number(0, 1, lo_open=True), default=d.max_leg_extension,
                         help="stance feet within this fraction of thigh + calf (default: %(default)s)")
+    parser.add_argument("--stance-width", choices=("target", "source"), default=d.stance_width,
+                        help="the stance feet's sideways spread: the target's own footprint, or"
+                             " the source's scaled by the height scale (default: %(default)s)")
     parser.add_argument("--policy-rate-timing", action="store_true",
                         help="time contact changes at the 30 Hz policy steps only")
     parser.add_argument("--level-body", action="store_true",
@@ -142,6 +145,7 @@ def options_from_args(args: argparse.Namespace):
         max_leg_extension=args.max_leg_extension,
         substep_timing=preset.substep_timing and not args.policy_rate_timing,
         level_body=preset.level_body or args.level_body,
+        stance_width=args.stance_width,
     )
 
 

@@ -98,6 +98,7 @@ from quadretarget.robots.kinematics import (
 from quadretarget.spatial import rot2, rot_zyx
 
 AUTO = "auto"  # velocity_scale / max_height chosen by the automatic size adaptation
+STANCE_WIDTHS = ("target", "source")  # RolloutReferenceOptions.stance_width
 PRESET = "reference_default"
 
 
@@ -127,7 +128,11 @@ class RolloutReferenceOptions:
     :mod:`.leadout`). balance_time: s after the blend over which the lead-in's horizontal
     CoM is made balanceable and joins the reference's (0: not; :mod:`.balance`).
     level_body: experimental (off), the authors' post-processing: no roll/pitch, sway or
-    bounce.
+    bounce. stance_width: how far apart the target's stance feet are sideways: ``target``,
+    its own nominal footprint (plus the source's lateral deviations from the source's);
+    ``source``, the source's, scaled by the height scale (the support lines stand where
+    they stood under the source's CoM, relative to its height: a pace's sway is then the
+    one the target can balance).
     """
 
     mpc_preset: str
@@ -151,8 +156,12 @@ class RolloutReferenceOptions:
     end_stand_time: float
     balance_time: float
     level_body: bool
+    stance_width: str
 
     def __post_init__(self) -> None:
+        if self.stance_width not in STANCE_WIDTHS:
+            raise QuadretargetError(f"stance width must be one of {', '.join(STANCE_WIDTHS)},"
+                                    f" got {self.stance_width!r}")
         if self.dt is None or self.min_phase is None:
             timing = node_timing(self.mpc_preset)
             if self.dt is None:
@@ -450,7 +459,8 @@ class _Clock:
 class _Frames(NamedTuple):
     """What every stance's foothold is computed from (step 5): the reference's pos [n,3],
     eul [n,3] and body rotations [n,3,3]; the source's unwrapped eul [K,3], rotations
-    [K,3,3], CoM [K,3] and toe centres [K,4,3]; both robots' centred footprints [4,3]."""
+    [K,3,3], CoM [K,3] and toe centres [K,4,3]; both robots' centred footprints [4,3];
+    the reference's height scale."""
 
     pos: np.ndarray
     eul: np.ndarray
@@ -461,6 +471,7 @@ class _Frames(NamedTuple):
     toe_src: np.ndarray
     feet_c: np.ndarray
     src_c: np.ndarray
+    height_scale: float
 
 
 def _load(rollout, where: str = "roll-out") -> tuple[Rollout, str]:
@@ -597,7 +608,7 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     """Step 5 for one stance of ``leg`` at nodes [k0, k1): its foothold (3,) world, and
     whether it came from the source (0/1) and was pulled in to stay within reach (0/1)."""
     ro, t_src, tau, dt = s.ro, s.t_src, k.tau, opts.dt
-    pos, eul, rot, eul_src, rot_src, com_src, toe_src, feet_c, src_c = fr
+    pos, eul, rot, eul_src, rot_src, com_src, toe_src, feet_c, src_c, _ = fr
     km = (k0 + k1 - 1) // 2
     anchor = pos[km] + rot[km] @ feet_c[leg]
     foothold = np.array([anchor[0], anchor[1], tgt.foot_radius])
@@ -613,6 +624,8 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     src_anchor = com_src[i_m] + rot_src[i_m] @ src_c[leg]
     d = toe_src[sel, leg, :2].mean(axis=0) - src_anchor[:2]
     off = rot2(-eul_src[i_m, 0]) @ d  # source heading frame
+    if opts.stance_width == "source":  # the source's width, x the height scale
+        off[1] = (src_c[leg, 1] + off[1]) * fr.height_scale - feet_c[leg, 1]
     stride = float(opts.velocity_scale) * k.sigma  # fore-aft offsets scale with the stride
     want = anchor[:2] + w[km] * (rot2(eul[km, 0]) @ (off * np.array([stride, 1.0])))
     checks = [k0, km, k1 - 1]
@@ -638,12 +651,12 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
 
 def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceOptions,
           contact: np.ndarray, joint: np.ndarray, pos: np.ndarray, eul: np.ndarray,
-          eul_src: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, int, int]:
+          eul_src: np.ndarray, w: np.ndarray, hs: float) -> tuple[np.ndarray, int, int]:
     """Step 5: ``foot_rel`` [n,4,3] (stance: foothold - CoM; swing: FK of the joints) and
     the numbers of source footholds and of those pulled in."""
     rot = rot_zyx(eul)
     fr = _Frames(pos, eul, rot, eul_src, rot_zyx(eul_src), s.ro.com[s.idx], s.ro.toe_pos[s.idx],
-                 centred_footprint(tgt), centred_footprint(src))
+                 centred_footprint(tgt), centred_footprint(src), float(hs))
     feet = np.empty((k.n, 4, 3))
     for leg in range(4):
         q3 = joint[:, 3 * leg : 3 * leg + 3]
@@ -706,7 +719,7 @@ def from_rollout_info(
     w, dw = _blend(k, opts.blend_time)
     pos, vel, eul, omega, eul_src, hs = _body(s, k, w, dw, tgt, src, opts)
     joint = _joints(s, k, w, tgt)
-    feet, n_hold, n_clip = _feet(s, k, tgt, src, opts, contact, joint, pos, eul, eul_src, w)
+    feet, n_hold, n_clip = _feet(s, k, tgt, src, opts, contact, joint, pos, eul, eul_src, w, hs)
 
     schedule = ContactSchedule.from_samples(k.time, contact)
     desc = (
