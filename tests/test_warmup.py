@@ -65,7 +65,10 @@ def test_the_workers_build_the_libraries_the_mpc_loads(monkeypatch, tmp_path):
     from quadretarget.mpc.controller import MPCModel
     from quadretarget.robots import get_robot
 
+    from quadretarget.solver._backward import _kernel
+
     monkeypatch.setenv("QUADRETARGET_CACHE", str(tmp_path))
+    _kernel.cache_clear()  # an earlier test in this process may hold it from another cache
     warmup.build_libraries("mini_cheetah")
     built = sorted(p.name for p in tmp_path.glob("*.so"))
     assert len(built) == 2, built
