@@ -78,3 +78,49 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     out.update({f: np.asarray(getattr(log, f)) for f in REPLAN_FIELDS})
     out.update({f: np.asarray(getattr(log, f)) for f in SCALARS})
     return out
+
+
+# --------------------------------------------------------------------------- defaults
+# Two more golden runs with every default of the closed loop as it was before the
+# simulators' leg self-collision and the controller's leg avoidance existed (recorded by
+# golden/record.py --defaults): the built-in trot and the A1 left turn roll-out (its fast
+# yaw change near 1 s of roll-out time is in the 4 s), default control, MPC and reference
+# presets, MuJoCo, fixed 3 ms lag. ``adjust`` (settings -> settings) is applied to the
+# control settings (the paper's setting, ``--self-collision off``, in test_golden.py).
+DEFAULT_CASES = ("defaults_builtin_trot", "defaults_a1_left_turn")
+
+
+def _default_reference(name: str, shared: Path, reference_options=None):
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    target = get_robot("mini_cheetah")
+    if name == "defaults_builtin_trot":
+        return make_gait(target, "trot", speed=0.5, duration=DURATION + 1.0)
+    from quadretarget.reference.from_rollout import from_rollout
+    from quadretarget.source.rollout import run_rollout
+
+    data = shared / "data"
+    steps = int(np.ceil((0.25 + DURATION + 2.0) / (1.0 / 30.0)))
+    ro = run_rollout(data / "policies/A1/left_turn_01.zip", data / "motions/A1/left_turn0.txt",
+                     "a1", steps, progress=False)
+    return from_rollout(ro, target, reference_options)
+
+
+def run_default_case(name: str, shared: Path, adjust=None,
+                     reference_options=None) -> dict[str, np.ndarray]:
+    """The stored arrays of default golden run ``name`` with the code as it is now."""
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.robots import get_robot
+    from quadretarget.runtime.experiment import run
+
+    ref = _default_reference(name, shared, reference_options)
+    robot = get_robot("mini_cheetah")
+    settings = load_control_settings()
+    if adjust is not None:
+        settings = adjust(settings)
+    log = run(robot, ref, settings, sim_kind="mujoco", duration=DURATION, latency=LATENCY)
+    out = {f: np.asarray(getattr(log, f))[::STRIDE] for f in TICK_FIELDS}
+    out.update({f: np.asarray(getattr(log, f)) for f in REPLAN_FIELDS})
+    out.update({f: np.asarray(getattr(log, f)) for f in SCALARS})
+    return out

@@ -42,3 +42,26 @@ def test_golden_builtin_trot():
 @pytest.mark.slow
 def test_golden_a1_trot_rollout(shared_dir):
     _compare("a1_trot_rollout", shared_dir)
+
+
+def _compare_defaults(name: str, shared: Path) -> None:
+    from golden_cases import run_default_case
+
+    with np.load(GOLDEN / f"{name}.npz") as g:
+        want = {k: g[k] for k in g.files}
+    got = run_default_case(name, shared)
+    assert set(got) == set(want)
+    for key, w in want.items():
+        a = np.asarray(got[key])
+        assert a.shape == w.shape, f"{name}.{key}: shape {a.shape} != {w.shape}"
+        assert np.array_equal(a, w), f"{name}.{key} differs (max {np.max(np.abs(a - w))})"
+
+
+@pytest.mark.slow
+def test_golden_defaults_builtin_trot():
+    _compare_defaults("defaults_builtin_trot", Path("."))
+
+
+@pytest.mark.slow
+def test_golden_defaults_a1_left_turn(shared_dir):
+    _compare_defaults("defaults_a1_left_turn", shared_dir)

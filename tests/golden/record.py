@@ -1,6 +1,10 @@
 """Record the golden closed-loop logs (run once, before a refactor; see test_golden.py).
 
     .venv/bin/python tests/golden/record.py ../shared
+    .venv/bin/python tests/golden/record.py ../shared --defaults
+
+The defaults' two runs (``golden_cases.DEFAULT_CASES``) were recorded with every default
+of the closed loop as it was before the simulators' leg self-collision existed.
 
 Two 4 s runs on the Mini Cheetah in MuJoCo with a fixed 3 ms policy lag: the built-in
 trot (0.5 m/s) and the A1 trot policy's roll-out turned into a reference. Every field of
@@ -17,13 +21,17 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from golden_cases import STRIDE, run_case  # noqa: E402
+from golden_cases import DEFAULT_CASES, STRIDE, run_case, run_default_case  # noqa: E402
 
 
 def main() -> None:
     shared = Path(sys.argv[1])
-    for name in ("builtin_trot", "a1_trot_rollout"):
-        arrays = run_case(name, shared)
+    if "--defaults" in sys.argv[2:]:
+        cases = [(name, run_default_case) for name in DEFAULT_CASES]
+    else:
+        cases = [(name, run_case) for name in ("builtin_trot", "a1_trot_rollout")]
+    for name, case in cases:
+        arrays = case(name, shared)
         np.savez_compressed(HERE / f"{name}.npz", **arrays)
         print(name, {k: v.shape for k, v in arrays.items()}, "stride", STRIDE)
 
