@@ -68,7 +68,8 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     constraints = dataclasses.replace(mpc_settings.constraints, friction_mu=0.6)
     mpc = HKDMPC(robot, ref, dataclasses.replace(mpc_settings, force_reference="static",
                                                  weights=weights, constraints=constraints))
-    sim = make_simulator("mujoco", robot, control_dt=settings.control_dt)
+    # the legs' self-collision came later (the paper's simulation: none)
+    sim = make_simulator("mujoco", robot, control_dt=settings.control_dt, self_collision=False)
     try:
         log = run_closed_loop(robot, ref, sim, mpc, settings, duration=DURATION,
                               latency=LATENCY)

@@ -45,11 +45,15 @@ def test_golden_a1_trot_rollout(shared_dir):
 
 
 def _compare_defaults(name: str, shared: Path) -> None:
+    """``--self-collision off`` (what the closed-loop commands do with it) reproduces the
+    defaults' golden run bit for bit."""
     from golden_cases import run_default_case
+    from quadretarget.eval.commands import settings_with_self_collision
 
     with np.load(GOLDEN / f"{name}.npz") as g:
         want = {k: g[k] for k in g.files}
-    got = run_default_case(name, shared)
+    got = run_default_case(name, shared,
+                           adjust=lambda s: settings_with_self_collision(s, "off"))
     assert set(got) == set(want)
     for key, w in want.items():
         a = np.asarray(got[key])

@@ -148,6 +148,10 @@ class ControlSettings:
     # what the controller reads (runtime.estimator): "true", the simulator's state, or
     # "estimated", the IMU, the encoders and the Kalman filter over the stance legs
     state: str
+    # the simulated target's legs collide with each other, as on hardware (each leg against
+    # the other legs: quadretarget.sim.factory.make_simulator); false: the paper's
+    # simulation, contacts with the floor only
+    self_collision: bool
     load: LoadSettings
     velocity_integral: IntegralSettings
     attitude_integral: IntegralSettings

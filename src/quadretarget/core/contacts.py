@@ -1,4 +1,5 @@
-"""Foot contact flags of a record: the paper's debounce and the gait they show.
+"""Foot contact flags of a record: the paper's debounce and the gait they show; the pairs
+of legs that can touch each other (:data:`LEG_PAIRS`, the simulators' self-collision).
 
 Flags are bool arrays (T, L): T samples, legs FR, FL, HR, HL (any number L for the
 debounce). Used by the roll-out record (:mod:`quadretarget.core.rollout`), the roll-out ->
@@ -14,7 +15,22 @@ import numpy as np
 
 from quadretarget.errors import QuadretargetError
 
-__all__ = ["PAIRS", "DebounceConfig", "classify_gait", "debounce", "stride_period"]
+__all__ = ["LEG_PAIRS", "LEG_PAIR_NAMES", "PAIRS", "DebounceConfig", "classify_gait", "debounce",
+           "leg_pair_index", "stride_period"]
+
+# The pairs of different legs (FR, FL, HR, HL = 0..3), in this order, with their names:
+# the columns of a closed-loop log's ``leg_contact`` and the keys of ``leg_contact_ticks``.
+LEG_PAIRS: tuple[tuple[int, int], ...] = ((0, 1), (0, 2), (0, 3), (1, 2), (1, 3), (2, 3))
+LEG_PAIR_NAMES: tuple[str, ...] = ("FR-FL", "FR-HR", "FR-HL", "FL-HR", "FL-HL", "HR-HL")
+
+
+def leg_pair_index() -> np.ndarray:
+    """(4, 4) int: the :data:`LEG_PAIRS` index of legs (i, j), either order; -1 on the
+    diagonal."""
+    out = np.full((4, 4), -1, dtype=np.int64)
+    for k, (i, j) in enumerate(LEG_PAIRS):
+        out[i, j] = out[j, i] = k
+    return out
 
 
 @dataclass(frozen=True)

@@ -1,8 +1,8 @@
 """The log of one closed-loop run (:class:`ClosedLoopLog`), its per-tick recorder
 (:class:`LogWriter`) and its ``log.npz`` writer.
 
-A run's per-tick arrays (:data:`TICK_FIELDS`, float64 and bool) take 624 bytes a tick,
-312 kB per simulated second at 500 Hz (187 MB for 10 minutes). :class:`LogWriter` keeps
+A run's per-tick arrays (:data:`TICK_FIELDS`, float64 and bool) take 630 bytes a tick,
+315 kB per simulated second at 500 Hz (189 MB for 10 minutes). :class:`LogWriter` keeps
 them in memory, pre-sized, for a short run; for a long one it holds one chunk of ticks at
 a time and streams each full chunk to a temporary file per field, and the log's arrays
 are then read-only memory maps of those files (the files are unnamed: they go when the
@@ -19,6 +19,7 @@ from typing import IO, Any
 
 import numpy as np
 
+from quadretarget.core.contacts import LEG_PAIR_NAMES
 from quadretarget.core.state import NX
 
 # per-tick fields of the log: name -> (shape of one tick's entry, dtype)
@@ -28,7 +29,18 @@ TICK_FIELDS: dict[str, tuple[tuple[int, ...], type]] = {
     "q": ((12,), float), "qd": ((12,), float), "tau": ((12,), float),
     "foot_contact": ((4,), bool), "stance": ((4,), bool),
     "ref_state": ((NX,), float), "plan_age": ((), float),
+    "leg_contact": ((6,), bool),
 }
+
+
+def leg_contact_ticks(leg_contact: np.ndarray) -> dict[str, int]:
+    """Ticks of leg-leg contact of per-tick flags ``leg_contact`` (K, 6) (columns
+    :data:`LEG_PAIR_NAMES`): ``total``, the ticks with any pair in contact, then per pair
+    (``{"total": 14, "FR-FL": 12, ...}``)."""
+    c = np.asarray(leg_contact, dtype=bool).reshape(-1, len(LEG_PAIR_NAMES))
+    out = {"total": int(np.count_nonzero(c.any(axis=1)))}
+    out.update({name: int(n) for name, n in zip(LEG_PAIR_NAMES, c.sum(axis=0), strict=True)})
+    return out
 
 
 class LogWriter:
@@ -134,6 +146,9 @@ class ClosedLoopLog:
       ref_state: (K, 24) reference HKD state (:mod:`quadretarget.core.state`) at
         ``time``.
       plan_age: (K,) s since the plan in use was requested.
+      leg_contact: (K, 6) bool, two legs touch each other in the simulator, per pair
+        (:data:`LEG_PAIR_NAMES`; all False without self-collision); counted in
+        :attr:`leg_contact_ticks`.
       replan_time: (M,) reference time of each request, s.
       solve_ms: (M,) wall time of each solve, ms.  solve_ok: (M,) bool, plan accepted.
       fell: whether the fall detector fired.  fall_reason: why ("" if not).
@@ -172,6 +187,13 @@ class ClosedLoopLog:
     mass_kg: float = math.nan
     torque_limits: np.ndarray = dataclasses.field(
         default_factory=lambda: np.full(12, np.inf))
+    leg_contact: np.ndarray = dataclasses.field(
+        default_factory=lambda: np.zeros((0, 6), dtype=bool))
+
+    @property
+    def leg_contact_ticks(self) -> dict[str, int]:
+        """Ticks with two legs in contact: ``total`` and per pair (:func:`leg_contact_ticks`)."""
+        return leg_contact_ticks(self.leg_contact)
 
     @property
     def applied_tau(self) -> np.ndarray:
@@ -180,7 +202,12 @@ class ClosedLoopLog:
         return np.asarray(np.clip(self.tau, -lim, lim), dtype=float)
 
     def save_npz(self, path: str) -> None:
-        """Write every field to ``path`` (.npz; strings and scalars as 0-d arrays)."""
+        """Write every field to ``path`` (.npz; strings and scalars as 0-d arrays), and
+        ``leg_contact_ticks`` (7,) int with its names ``leg_contact_names`` (7,) (``total``,
+        then :data:`LEG_PAIR_NAMES`)."""
         data = {f.name: np.asarray(getattr(self, f.name)) for f in dataclasses.fields(self)}
+        ticks = self.leg_contact_ticks
+        data["leg_contact_ticks"] = np.array(list(ticks.values()), dtype=np.int64)
+        data["leg_contact_names"] = np.array(list(ticks))
         with open(path, "wb") as fh:
             np.savez_compressed(fh, **data)  # type: ignore[arg-type]

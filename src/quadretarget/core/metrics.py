@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from quadretarget.constants import GRAVITY
-from quadretarget.core.log import ClosedLoopLog
+from quadretarget.core.log import ClosedLoopLog, leg_contact_ticks
 from quadretarget.core.state import StateView
 
 RMS_KEYS = ("vx", "vy", "z", "roll", "pitch", "yaw")
@@ -143,6 +143,8 @@ class RunLabels:
     friction: float | None = None
     state: str | None = None  # what the controller read: "true" or "estimated"
     perturbations: str | None = None  # the others, core.perturb.Perturbations.label()
+    # whether the simulated legs collided with each other (None: not told)
+    self_collision: bool | None = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -177,7 +179,10 @@ class Metrics:
     realtime_factor: simulated / wall time (``reproduce``: rendering excluded); sim_s,
     wall_s: simulated and wall time of the loop, s; compile_s: of the wall time, the part
     numba spent compiling kernels (0 but on a machine's first run), s; cot: cost of transport over the
-    tracked ticks (None: not defined, see :func:`log_cost_of_transport`). ``run``: what
+    tracked ticks (None: not defined, see :func:`log_cost_of_transport`);
+    leg_contact_ticks: ticks of the tracking with two legs touching each other, ``total``
+    and per pair (``{"total": 14, "FR-FL": 12, ...}``,
+    :func:`quadretarget.core.log.leg_contact_ticks`; zeros without self-collision). ``run``: what
     ran (None: unlabelled); ``render_s``: wall time spent rendering, s (``reproduce``); ``case``: the
     ``reproduce`` case.
     """
@@ -193,6 +198,8 @@ class Metrics:
     wall_s: float
     compile_s: float = 0.0
     cot: float | None = None
+    leg_contact_ticks: dict[str, int] = dataclasses.field(
+        default_factory=lambda: leg_contact_ticks(np.zeros((0, 6), dtype=bool)))
     run: RunLabels | None = None
     render_s: float | None = None
     case: CaseInfo | None = None
@@ -226,6 +233,7 @@ class Metrics:
             wall_s=float(log.wall_s),
             compile_s=round(float(log.compile_s), 3),
             cot=log_cost_of_transport(log),
+            leg_contact_ticks=log.leg_contact_ticks,
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -242,12 +250,13 @@ class Metrics:
             "wall_s": self.wall_s,
             "compile_s": self.compile_s,
             "cot": self.cot,
+            "leg_contact_ticks": dict(self.leg_contact_ticks),
         }
         if self.run is not None:
             out.update(target=self.run.target, sim=self.run.sim,
                        reference=self.run.reference, latency_s=self.run.latency_s,
                        payload_kg=self.run.payload_kg, friction=self.run.friction)
-            for key in ("state", "perturbations"):
+            for key in ("state", "perturbations", "self_collision"):
                 if getattr(self.run, key) is not None:
                     out[key] = getattr(self.run, key)
         if self.render_s is not None:
@@ -260,15 +269,18 @@ class Metrics:
         """The ``summary.json`` entry."""
         return _summary_entry(self.fell, self.fall_reason, self.survived_s, self.duration_s,
                               self.rms.as_dict(), self.solve_ms.median, self.solve_ms.p90,
-                              self.realtime_factor, self.run.sim if self.run is not None else None)
+                              self.realtime_factor, self.run.sim if self.run is not None else None,
+                              dict(self.leg_contact_ticks))
 
 
 def _summary_entry(
     fell: bool, fall_reason: str, survived_s: float, duration_s: float,
     rms: dict[str, float | None], median: float | None, p90: float | None,
     realtime_factor: float | None, sim: str | None,
+    leg_contacts: dict[str, int] | None = None,
 ) -> dict[str, Any]:
-    """One ``summary.json`` entry: the keys every case has, in their order."""
+    """One ``summary.json`` entry: the keys every case has, in their order
+    (``leg_contact_ticks`` None: not tracked by the MPC, the baseline)."""
     return {
         "fell": fell,
         "fall_reason": fall_reason,
@@ -278,6 +290,7 @@ def _summary_entry(
         "solve_ms": {"median": median, "p90": p90},
         "realtime_factor": realtime_factor,
         "sim": sim,
+        "leg_contact_ticks": leg_contacts,
     }
 
 

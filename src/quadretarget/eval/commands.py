@@ -190,6 +190,15 @@ def add_run_arguments(
     parser.add_argument("--state", choices=("true", "estimated"), default=None,
                         help="what the controller reads: the simulator's true state or the"
                         " state estimator's (default: the preset's)")
+    add_self_collision_argument(parser)
+
+
+def add_self_collision_argument(parser: argparse.ArgumentParser) -> None:
+    """``--self-collision on|off`` (:func:`settings_with_self_collision`)."""
+    parser.add_argument("--self-collision", choices=("on", "off"), default=None,
+                        help="the simulated legs collide with each other, as on hardware, and"
+                        " the controller keeps them apart (on, the preset's default), or"
+                        " neither (off: the paper's simulation)")
 
 
 # --------------------------------------------------------------------------- input
@@ -302,7 +311,8 @@ def execute(
                                reference=str(getattr(reference, "source", "")),
                                latency_s=latency, payload_kg=payload, friction=friction,
                                state=settings.state, perturbations=None if perturbations is None
-                               else perturbations.label())
+                               else perturbations.label(),
+                               self_collision=settings.self_collision)
             metrics = dataclasses.replace(Metrics.from_log(log), run=labels)
             write_metrics(tmp / "metrics.json", metrics)
             write_run_files(tmp, log, title or f"{robot.name} ({sim_kind})")
@@ -328,7 +338,8 @@ def run(args: argparse.Namespace) -> int:
     if perturbations is not None and args.sim != "mujoco" and (
             perturbations.terrain_rms > 0 or any(perturbations.payload_offset)):
         raise QuadretargetError("--terrain-rms and --payload-offset need --sim mujoco")
-    settings = settings_with_state(load_control_settings(args.preset), args.state)
+    settings = settings_with_self_collision(
+        settings_with_state(load_control_settings(args.preset), args.state), args.self_collision)
     check_view(args.view, args.sim)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
@@ -396,8 +407,32 @@ def settings_with_state(settings: ControlSettings, state: str | None) -> Control
     return settings if state is None else dataclasses.replace(settings, state=state)
 
 
+def settings_with_self_collision(settings: ControlSettings, value: str | None) -> ControlSettings:
+    """``settings`` with ``--self-collision`` (None: the preset's): ``on`` the simulated
+    legs collide with each other; ``off`` they pass through each other (the paper's
+    simulation, the closed loop exactly as before self-collision existed)."""
+    if value is None:
+        return settings
+    if value not in ("on", "off"):
+        raise QuadretargetError(f"--self-collision must be on or off, got {value!r}")
+    return dataclasses.replace(settings, self_collision=value == "on")
+
+
+def leg_contact_line(m: Metrics) -> str:
+    """``leg-leg contact: none`` or ``leg-leg contact in 111 ticks (FR-FL 111)``, and
+    whether the simulated legs could touch at all."""
+    ticks = m.leg_contact_ticks
+    off = m.run is not None and m.run.self_collision is False
+    if off:
+        return "leg-leg contact: not simulated (--self-collision off)"
+    if not ticks.get("total"):
+        return "leg-leg contact: none"
+    pairs = ", ".join(f"{k} {v}" for k, v in ticks.items() if k != "total" and v)
+    return f"leg-leg contact in {ticks['total']} ticks ({pairs})"
+
+
 def print_summary(m: Metrics, out: str | Path) -> None:
-    """The run's outcome on stdout, three lines."""
+    """The run's outcome on stdout, four lines."""
     rms = m.rms.as_dict()
     parts = " ".join(f"{k}={v:.3f}" for k, v in rms.items() if v is not None)
     state = f"FELL at {m.survived_s:.2f} s ({m.fall_reason})" if m.fell else "no fall"
@@ -405,6 +440,7 @@ def print_summary(m: Metrics, out: str | Path) -> None:
     compiling = (f" (of the loop's {m.wall_s:.1f} s, {m.compile_s:.1f} s compiled numba kernels:"
                  " a machine's first run; the next runs load them)"
                  if m.compile_s >= COMPILE_NOTE_S else "")
+    print(leg_contact_line(m))
     print(f"solve ms median {m.solve_ms.median:.2f} p90 {m.solve_ms.p90:.2f}"
           f" max {m.solve_ms.max:.2f}; realtime factor {m.realtime_factor:.2f}{compiling}")
     print(f"wrote {out}")

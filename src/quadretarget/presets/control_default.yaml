@@ -28,6 +28,12 @@ plan_feedback: true
 # +30 % and mu 0.5 runs with it (before, on mu 0.5 the Laikago pace fell at 2.5 s and the
 # A1 left turn at 13.4 s), RMS within 0.01 of the true state's.
 state: estimated
+# Self-collision as on hardware: the simulated target's legs collide with each other (each
+# leg's links against the other legs'; pairs touching in the nominal stance and a leg's
+# own or the trunk's links left out), in MuJoCo and PyBullet. Leg-leg contacts are counted
+# (leg_contact_ticks, per pair) and are not falls. false (`--self-collision off`): the
+# paper's simulation, where the legs pass through each other.
+self_collision: true
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance

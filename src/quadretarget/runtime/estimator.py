@@ -208,6 +208,7 @@ class StateEstimator:
             base_quat=quat, eul=z[Z_EUL:Z_EUL + 3], R=R, base_vel=self.xhat[KF_VEL].copy(),
             omega=z[Z_OMEGA:Z_OMEGA + 3], q=z[Z_Q:Z_Q + 12], qd=z[Z_QD:Z_QD + 12],
             foot_pos=feet_w, foot_contact=stance.copy(), body_contact=state.body_contact,
+            leg_contact=state.leg_contact,
             tau=state.tau)
 
 

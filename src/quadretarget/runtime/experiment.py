@@ -52,7 +52,8 @@ def run(
     friction = check_friction(friction)
     mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt, payload=payload,
-                         friction=friction, perturbations=perturbations)
+                         friction=friction, perturbations=perturbations,
+                         self_collision=settings.self_collision)
     try:
         return run_closed_loop(robot, reference, sim, mpc, settings, duration=duration,
                                latency=latency, observers=observers,

@@ -243,7 +243,8 @@ class Runner:
             com, vel = com_state(self.low.body, state)
         c0 = _time.perf_counter() if timer is not None else 0.0
         rec.add_row(t, com, vel, state.eul, state.omega, state.base_pos, state.q, state.qd,
-                    tau, state.foot_contact, stance, ref_x, t - self.plan_t)  # TICK_FIELDS' order
+                    tau, state.foot_contact, stance, ref_x, t - self.plan_t,
+                    state.leg_contact)  # TICK_FIELDS' order
         if timer is not None:
             timer.add(TickTimer.LOG, _time.perf_counter() - c0)
         return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""

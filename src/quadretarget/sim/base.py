@@ -83,6 +83,9 @@ class SimState:
       body_contact: bool, some non-foot body touches the ground (a fall).
       tau: (12,) torque applied during the last step after clipping, project
         convention, N m (zeros after reset).
+      leg_contact: (6,) bool, two legs touch each other, per pair of
+        :data:`quadretarget.core.contacts.LEG_PAIRS` (FR-FL, FR-HR, FR-HL, FL-HR, FL-HL,
+        HR-HL); all False without self-collision. Not a fall.
     """
 
     time: float
@@ -98,6 +101,7 @@ class SimState:
     foot_contact: np.ndarray
     body_contact: bool
     tau: np.ndarray
+    leg_contact: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(6, dtype=bool))
 
 
 # --------------------------------------------------------------------------- state
@@ -190,6 +194,7 @@ class Simulator(abc.ABC):
       payload: mass added to the base at its CoM, kg (0: none).
       friction: Coulomb friction coefficient of the robot-floor contacts (set by the back
         end: the given one or the preset's).
+      self_collision: whether the legs collide with each other (set by the back end).
     """
 
     kind: str = ""
@@ -199,6 +204,7 @@ class Simulator(abc.ABC):
     ) -> None:
         self.payload = check_payload(payload, robot.total_mass)
         self.friction = float("nan")
+        self.self_collision = False
         self.robot = robot
         self.control_dt = float(control_dt)
         self.physics_dt = float(physics_dt)
@@ -260,7 +266,8 @@ class Simulator(abc.ABC):
         buffer, filled by one kernel from the engine's arrays)."""
         self._check_open()
         buf = np.empty(_STATE_LEN)
-        foot_contact, body_contact = self._read_into(buf)
+        leg_contact = np.zeros(6, dtype=bool)
+        foot_contact, body_contact = self._read_into(buf, leg_contact)
         # the frozen dataclass's fields set as its __init__ would (object.__setattr__ per
         # field costs ~2 us a tick), in one dict update
         st = object.__new__(SimState)
@@ -278,6 +285,7 @@ class Simulator(abc.ABC):
             foot_contact=foot_contact,
             body_contact=body_contact,
             tau=self._tau.copy(),
+            leg_contact=leg_contact,
         )
         return st
 
@@ -350,9 +358,10 @@ class Simulator(abc.ABC):
         """Hold URDF-convention torques for n_substeps physics steps."""
 
     @abc.abstractmethod
-    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _read_into(self, buf: np.ndarray, leg_contact: np.ndarray) -> tuple[np.ndarray, bool]:
         """Fill ``buf`` (:data:`_STATE_LEN`,) with the state (:meth:`_fill`, or a kernel
-        of the same layout) and return (foot_contact (4,) bool, a fresh array;
+        of the same layout) and ``leg_contact`` (6,) bool (zeros on entry) with the leg
+        pairs in contact, and return (foot_contact (4,) bool, a fresh array;
         body_contact)."""
 
     @abc.abstractmethod

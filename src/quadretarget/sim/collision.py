@@ -15,13 +15,16 @@ directions, always including the six axis directions). Nothing else changes: ine
 joints, primitives (the feet are spheres already), scale attributes and origins are kept
 as written, and visual meshes point to the original files.
 
-Why the floor contacts stay the same: self-collision is off, so the only collisions are
-link-floor. A set of points touches or penetrates the half-space below a plane exactly when
-its convex hull does, with the same deepest point, because both have the same support
-function. The exact hull therefore leaves every link-floor contact test unchanged (the
-fall detector's ``body_contact`` included); the reduced hull is an inner approximation
-whose support function differs by at most :func:`hull_error` (reported by the function,
-checked in the tests to be a few millimetres, well below the links' sizes).
+Why the floor contacts stay the same: a set of points touches or penetrates the half-space
+below a plane exactly when its convex hull does, with the same deepest point, because both
+have the same support function. The exact hull therefore leaves every link-floor contact
+test unchanged (the fall detector's ``body_contact`` included); the reduced hull is an
+inner approximation whose support function differs by at most :func:`hull_error`
+(reported by the function, checked in the tests to be a few millimetres, well below the
+links' sizes). With the legs' self-collision on (the simulators' default) two legs' links
+collide as their hulls do: a link's hull contains the link's own (concave) mesh, so legs
+touch up to the hull's gaps (the space a concave link encloses) and the same few
+millimetres of the reduced hull's inner approximation.
 
 :func:`cached_hull_urdf` keeps that copy in ``hulls/<urdf>-<key>/`` under
 :func:`quadretarget.fileio.user_cache_dir` (``key``: the URDF's bytes, its collision

@@ -26,6 +26,7 @@ def make_simulator(
     payload: float = 0.0,
     friction: float | None = None,
     perturbations: Perturbations | None = None,
+    self_collision: bool = True,
 ) -> Simulator:
     """Build a simulator of ``robot`` on flat ground.
 
@@ -44,6 +45,10 @@ def make_simulator(
         :class:`~quadretarget.core.perturb.Perturbations` (its payload and friction, when
         given, replace ``payload`` and ``friction``): payload offset and terrain (MuJoCo
         only), motor strength, extra joint damping.
+      self_collision: the legs collide with each other, as on hardware (each leg against
+        the other legs; not a leg against itself or the trunk): the default. False: the
+        paper's simulation, the robot's links touch the floor only. Leg-leg contacts are
+        reported per pair in ``SimState.leg_contact`` and are not a fall.
     """
     # checked here too, so that a bad value fails before either engine is imported
     from quadretarget.sim.params import check_friction, check_payload
@@ -66,14 +71,15 @@ def make_simulator(
         offset = (0.0, 0.0, 0.0) if p is None else p.payload_offset
         sim = MujocoSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
                               payload=payload, friction=friction, payload_offset=offset,
-                              terrain=terrain)
+                              terrain=terrain, self_collision=self_collision)
     elif kind == "pybullet":
         from quadretarget.sim.pybullet_sim import PybulletSimulator
 
         if p is not None and (p.terrain_rms > 0 or any(p.payload_offset)):
             raise QuadretargetError("uneven terrain and an off-centre payload need --sim mujoco")
         sim = PybulletSimulator(robot, control_dt=control_dt, physics_dt=physics_dt,
-                                payload=payload, friction=friction)
+                                payload=payload, friction=friction,
+                                self_collision=self_collision)
     else:
         raise QuadretargetError(f"unknown simulator {kind!r} (known: {', '.join(SIM_KINDS)})")
     if p is not None:

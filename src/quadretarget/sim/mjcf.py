@@ -9,9 +9,15 @@ The URDF (from ``pybullet_data``) is parsed by MuJoCo's own URDF importer into a
   +- ``robot.torque_limits``;
 - per joint: ``armature`` (reflected rotor inertia), ``damping``, ``frictionloss`` (dry
   friction) from the registry;
-- contacts only between robot geoms and the floor (robot geoms ``contype=1,
-  conaffinity=0``, floor ``contype=0, conaffinity=1``): no self-collision, as in the paper;
-  every contact uses the preset's friction coefficient;
+- contacts between robot geoms and the floor (floor ``contype=0, conaffinity=1``) and,
+  with ``self_collision`` (the default of the simulators, as on hardware), between the
+  legs: each leg's geoms against the other legs' (leg ``i``'s geoms ``contype=1 | 2 <<
+  i``, ``conaffinity`` the other legs' bits; the trunk's ``contype=1, conaffinity=0``: no
+  leg-trunk or same-leg contact), less the body pairs of different legs that touch in the
+  nominal stance (:func:`nominal_leg_contacts`, excluded by ``<exclude>``; none for the
+  four registry robots). Without it (the paper's setting) every robot geom has
+  ``contype=1, conaffinity=0``: no self-collision. Every contact uses the preset's
+  friction coefficient;
 - ``fusestatic`` off, so the URDF's fixed toe links stay bodies and their collision spheres
   are the feet; visual-only URDF elements are discarded (rendering shows collision shapes);
 - ``inertiafromgeom`` off: masses and inertias exactly as in the URDF, except where a
@@ -79,6 +85,11 @@ class MujocoModelInfo:
       foot_geoms: (4,) geom id of each foot sphere, FR FL HR HL.
       floor_geom: geom id of the floor.
       fixed_inertia: names of the links whose inertia tensor was made valid.
+      geom_leg: (ngeom,) the leg (0..3, FR FL HR HL) of each geom's body, -1 for the
+        trunk's, the floor's and any other.
+      self_collision: whether the legs collide with each other.
+      excluded: the body pairs of different legs left out of the self-collision
+        (``"a/b"``: they touch in the nominal stance).
     """
 
     qpos_adr: np.ndarray
@@ -88,6 +99,9 @@ class MujocoModelInfo:
     foot_geoms: np.ndarray
     floor_geom: int
     fixed_inertia: tuple[str, ...]
+    geom_leg: np.ndarray
+    self_collision: bool = False
+    excluded: tuple[str, ...] = ()
 
 
 FLOOR_NAME = "floor"
@@ -113,7 +127,7 @@ def _mesh_files(urdf: Path) -> list[list[Any]]:
 
 
 def model_key(robot: Robot, physics_dt: float, params: SimParams, payload: float,
-              payload_offset: tuple[float, float, float]) -> str:
+              payload_offset: tuple[float, float, float], self_collision: bool = False) -> str:
     """The cache key (hex) of a compiled model without terrain: see the module docstring.
     Raises OSError where a source cannot be read."""
     from quadretarget.sim import physics
@@ -133,6 +147,8 @@ def model_key(robot: Robot, physics_dt: float, params: SimParams, payload: float
         "physics_dt": float(physics_dt), "params": dataclasses.asdict(params),
         "payload": float(payload), "payload_offset": arr(payload_offset),
     }
+    if self_collision:  # the key of a model without it is the one it always was
+        parts["self_collision"] = True
     h.update(json.dumps(parts, sort_keys=True).encode())
     return h.hexdigest()[:32]
 
@@ -140,30 +156,34 @@ def model_key(robot: Robot, physics_dt: float, params: SimParams, payload: float
 def cached_mujoco_model(
     robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0,
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    terrain: Terrain | None = None,
+    terrain: Terrain | None = None, self_collision: bool = False,
 ) -> tuple[mujoco.MjModel, MujocoModelInfo]:
     """:func:`build_mujoco_model`, from the cache of compiled models where it holds this
     one (module docstring)."""
     from quadretarget.fileio import user_cache_dir, write_atomic, write_text_atomic
 
+    build = (robot, physics_dt, params, payload, payload_offset)
     if terrain is not None:
-        return build_mujoco_model(robot, physics_dt, params, payload, payload_offset, terrain)
+        return build_mujoco_model(*build, terrain, self_collision=self_collision)
     try:
-        key = model_key(robot, physics_dt, params, payload, payload_offset)
+        key = model_key(*build, self_collision=self_collision)
     except OSError:
-        return build_mujoco_model(robot, physics_dt, params, payload, payload_offset)
+        return build_mujoco_model(*build, self_collision=self_collision)
     folder = user_cache_dir() / CACHE_SUBDIR
     mjb, side = folder / f"{robot.name}-{key}.mjb", folder / f"{robot.name}-{key}.json"
     try:
-        fixed = json.loads(side.read_text())["fixed_inertia"]
+        notes = json.loads(side.read_text())
+        fixed = [str(f) for f in notes["fixed_inertia"]]
+        excluded = [str(f) for f in notes.get("excluded", [])]
         model = mujoco.MjModel.from_binary_path(str(mjb))
-        return model, _model_info(model, robot, [str(f) for f in fixed])
+        return model, _model_info(model, robot, fixed, self_collision, excluded)
     except (OSError, ValueError, KeyError, TypeError):
         pass  # not cached yet (or damaged): compiled and stored
-    model, info = build_mujoco_model(robot, physics_dt, params, payload, payload_offset)
+    model, info = build_mujoco_model(*build, self_collision=self_collision)
     try:
         write_atomic(mjb, ".mjb", lambda tmp: mujoco.mj_saveModel(model, tmp, None))
-        write_text_atomic(side, json.dumps({"fixed_inertia": list(info.fixed_inertia)}))
+        write_text_atomic(side, json.dumps({"fixed_inertia": list(info.fixed_inertia),
+                                            "excluded": list(info.excluded)}))
         _prune(folder)
     except (OSError, ValueError, RuntimeError, QuadretargetError):
         pass  # a cache that cannot be written costs the next run the compilation
@@ -181,10 +201,37 @@ def _prune(folder: Path) -> None:
 def build_mujoco_model(
     robot: Robot, physics_dt: float, params: SimParams, payload: float = 0.0,
     payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
-    terrain: Terrain | None = None,
+    terrain: Terrain | None = None, self_collision: bool = False,
 ) -> tuple[mujoco.MjModel, MujocoModelInfo]:
     """Compile the MuJoCo model of ``robot`` (see the module docstring); ``payload`` kg
-    on the base at its CoM (+ ``payload_offset``); ``terrain``: a height-field floor."""
+    on the base at its CoM (+ ``payload_offset``); ``terrain``: a height-field floor;
+    ``self_collision``: the legs collide with each other."""
+    spec, fixed = _robot_spec(robot, physics_dt, params, payload, payload_offset, terrain)
+    excluded: list[str] = []
+    if self_collision:
+        _leg_collision_masks(spec, robot)
+        excluded = nominal_leg_contacts(_compile(spec, robot), robot)
+        for pair in excluded:
+            a, b = pair.split("/")
+            spec.add_exclude(bodyname1=a, bodyname2=b)
+    model = _compile(spec, robot)
+    return model, _model_info(model, robot, fixed, self_collision, excluded)
+
+
+def _compile(spec: mujoco.MjSpec, robot: Robot) -> mujoco.MjModel:
+    try:
+        return spec.compile()
+    except Exception as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise QuadretargetError(f"MuJoCo cannot compile {robot.urdf_path.name}: {msg}") from None
+
+
+def _robot_spec(
+    robot: Robot, physics_dt: float, params: SimParams, payload: float,
+    payload_offset: tuple[float, float, float], terrain: Terrain | None,
+) -> tuple[mujoco.MjSpec, list[str]]:
+    """The model's spec before compilation, no self-collision; and the links whose
+    inertia was made valid."""
     try:
         spec = mujoco.MjSpec.from_file(str(robot.urdf_path))
     except Exception as exc:  # mujoco raises ValueError with a multi-line text
@@ -243,12 +290,80 @@ def build_mujoco_model(
         act.ctrlrange = [-float(robot.torque_limits[i]), float(robot.torque_limits[i])]
 
     _add_scene(spec, mu, params, terrain)
-    try:
-        model = spec.compile()
-    except Exception as exc:
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise QuadretargetError(f"MuJoCo cannot compile {robot.urdf_path.name}: {msg}") from None
-    return model, _model_info(model, robot, fixed)
+    return spec, fixed
+
+
+def _leg_bodies(robot: Robot, body_names: list[str], parent: list[int],
+                joint_body: dict[str, int]) -> list[int]:
+    """(nbody,) the leg of each body: the child link of a leg's first joint and every
+    body below it; -1 for the others. ``parent``: each body's parent index,
+    ``joint_body``: each joint's body index."""
+    leg_of = [-1] * len(body_names)
+    roots = {}
+    for leg in range(4):
+        name = robot.joint_names[3 * leg]
+        if name not in joint_body:
+            raise QuadretargetError(f"joint {name!r} not in {robot.urdf_path.name}")
+        roots[joint_body[name]] = leg
+    for b in range(len(body_names)):
+        k = b
+        while k > 0 and k not in roots:
+            k = parent[k]
+        if k in roots:
+            leg_of[b] = roots[k]
+    return leg_of
+
+
+def _spec_leg_bodies(spec: mujoco.MjSpec, robot: Robot) -> dict[str, int]:
+    """Body name -> leg of the spec's bodies below a leg's first joint."""
+    bodies = list(spec.bodies)
+    index = {b.name: i for i, b in enumerate(bodies)}
+    parent = [index.get(b.parent.name, 0) if b.name != "world" else 0 for b in bodies]
+    joint_body = {j.name: index[j.parent.name] for j in spec.joints}
+    legs = _leg_bodies(robot, [b.name for b in bodies], parent, joint_body)
+    return {b.name: leg for b, leg in zip(bodies, legs, strict=True) if leg >= 0}
+
+
+def _leg_collision_masks(spec: mujoco.MjSpec, robot: Robot) -> None:
+    """Each leg's geoms collide with the floor and the other legs' geoms (module
+    docstring)."""
+    legs = _spec_leg_bodies(spec, robot)
+    every = sum(2 << k for k in range(4))
+    for geom in spec.geoms:
+        leg = legs.get(geom.parent.name, -1)
+        if leg >= 0:
+            geom.contype = 1 | (2 << leg)
+            geom.conaffinity = every & ~(2 << leg)
+
+
+def nominal_leg_contacts(model: mujoco.MjModel, robot: Robot) -> list[str]:
+    """The body pairs (``"a/b"``, sorted) of different legs that touch with the robot in its
+    nominal stance (``robot.nominal_q``, level, its base at ``robot.nominal_height``)."""
+    data = mujoco.MjData(model)
+    data.qpos[:] = model.qpos0
+    data.qpos[2] = robot.nominal_height
+    data.qpos[3:7] = [1.0, 0.0, 0.0, 0.0]
+    q = np.asarray(robot.to_urdf(np.asarray(robot.nominal_q, dtype=float).reshape(12)), float)
+    for j, name in enumerate(robot.joint_names):
+        data.qpos[model.joint(name).qposadr[0]] = q[j]
+    mujoco.mj_forward(model, data)
+    leg = _geom_legs(model, robot)
+    pairs = set()
+    for c in data.contact[: data.ncon]:
+        g1, g2 = int(c.geom[0]), int(c.geom[1])
+        if c.dist <= 0 and leg[g1] >= 0 and leg[g2] >= 0 and leg[g1] != leg[g2]:
+            names = sorted((model.body(model.geom_bodyid[g1]).name,
+                            model.body(model.geom_bodyid[g2]).name))
+            pairs.add(f"{names[0]}/{names[1]}")
+    return sorted(pairs)
+
+
+def _geom_legs(model: mujoco.MjModel, robot: Robot) -> np.ndarray:
+    """(ngeom,) the leg of each geom's body (-1: none), see :class:`MujocoModelInfo`."""
+    names = [model.body(b).name for b in range(model.nbody)]
+    joint_body = {model.joint(j).name: int(model.jnt_bodyid[j]) for j in range(model.njnt)}
+    body_leg = _leg_bodies(robot, names, [int(p) for p in model.body_parentid], joint_body)
+    return np.array([body_leg[int(b)] for b in model.geom_bodyid], dtype=np.int64)
 
 
 def _add_payload(base: mujoco.MjsBody, payload: float, robot: Robot) -> None:
@@ -334,7 +449,9 @@ def _add_scene(spec: mujoco.MjSpec, mu: float, params: SimParams,
     spec.visual.global_.offheight = 1088
 
 
-def _model_info(model: mujoco.MjModel, robot: Robot, fixed: list[str]) -> MujocoModelInfo:
+def _model_info(model: mujoco.MjModel, robot: Robot, fixed: list[str],
+                self_collision: bool = False, excluded: list[str] | None = None
+                ) -> MujocoModelInfo:
     qpos_adr, dof_adr, act_ids = [], [], []
     for jname in robot.joint_names:
         j = model.joint(jname)
@@ -363,4 +480,7 @@ def _model_info(model: mujoco.MjModel, robot: Robot, fixed: list[str]) -> Mujoco
         foot_geoms=np.array(foot_geoms),
         floor_geom=model.geom(FLOOR_NAME).id,
         fixed_inertia=tuple(fixed),
+        geom_leg=_geom_legs(model, robot),
+        self_collision=bool(self_collision),
+        excluded=tuple(excluded or ()),
     )

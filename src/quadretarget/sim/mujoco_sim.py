@@ -20,7 +20,7 @@ from quadretarget.sim._gl import choose_gl_backend
 from quadretarget.sim.base import Simulator, _fill_state
 from quadretarget.sim.mjcf import cached_mujoco_model
 from quadretarget.sim.params import SimParams, sim_params, with_friction
-from quadretarget.sim.physics import FOOT_ZONE
+from quadretarget.sim.physics import FOOT_ZONE, leg_pair_index
 
 choose_gl_backend()  # before mujoco is imported: MUJOCO_GL is read then
 
@@ -40,16 +40,20 @@ _BAD_WARNINGS = (
 
 @numba.njit(cache=True)
 def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
-              foot_contact):  # pragma: no cover
+              foot_contact, geom_leg, pair_index, leg_contact):  # pragma: no cover
     """The contacts of :meth:`MujocoSimulator._read_into` from MuJoCo's contact arrays (``dist`` (n,),
-    ``geom`` (n, 2), ``pos`` (n, 3)): sets ``foot_contact`` (4,), returns whether a
-    non-foot body touches the floor."""
+    ``geom`` (n, 2), ``pos`` (n, 3)): sets ``foot_contact`` (4,) and ``leg_contact`` (6,)
+    (a contact between geoms of two legs, ``geom_leg`` (ngeom,), sets their pair's entry,
+    ``pair_index`` (4, 4)), returns whether a non-foot body touches the floor."""
     body_contact = False
     for i in range(dist.shape[0]):
         if dist[i] > 0.0:
             continue
         g1, g2 = geom[i, 0], geom[i, 1]
         if g1 != floor and g2 != floor:
+            l1, l2 = geom_leg[g1], geom_leg[g2]
+            if l1 >= 0 and l2 >= 0 and l1 != l2:
+                leg_contact[pair_index[l1, l2]] = True
             continue
         g = g2 if g1 == floor else g1
         leg = foot_index[g]
@@ -72,7 +76,7 @@ def _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, 
 @numba.njit(cache=True)
 def _read_state(qpos, qvel, qpos_adr, dof_adr, geom_xpos, foot_geoms, sign, zero, out,
                 dist, geom, pos, floor, foot_index, geom_body, calf_bodies, zone,
-                foot_contact):  # pragma: no cover
+                foot_contact, geom_leg, pair_index, leg_contact):  # pragma: no cover
     """:meth:`MujocoSimulator._read_into`: the state buffer ``out`` by
     :func:`~quadretarget.sim.base._fill_state` from MuJoCo's ``qpos``, ``qvel`` (the joints
     at ``qpos_adr``, ``dof_adr``) and the foot geoms' positions, then :func:`_contacts`."""
@@ -88,7 +92,7 @@ def _read_state(qpos, qvel, qpos_adr, dof_adr, geom_xpos, foot_geoms, sign, zero
     _fill_state(qpos[0:3], qpos[3:7], qvel[0:3], qvel[3:6], q, qd, feet.reshape(-1), sign,
                 zero, out)
     return _contacts(dist, geom, pos, floor, foot_index, geom_body, calf_bodies, feet, zone,
-                     foot_contact)
+                     foot_contact, geom_leg, pair_index, leg_contact)
 
 
 @numba.njit(cache=True)
@@ -130,6 +134,7 @@ class MujocoSimulator(Simulator):
         friction: float | None = None,
         payload_offset: tuple[float, float, float] = (0.0, 0.0, 0.0),
         terrain: Terrain | None = None,
+        self_collision: bool = True,
     ) -> None:
         params = params if params is not None else sim_params(robot.name)
         self.params = with_friction(params, friction)
@@ -139,7 +144,9 @@ class MujocoSimulator(Simulator):
         self.model, self.info = cached_mujoco_model(robot, self.physics_dt, self.params,
                                                    payload=self.payload,
                                                    payload_offset=payload_offset,
-                                                   terrain=terrain)
+                                                   terrain=terrain,
+                                                   self_collision=bool(self_collision))
+        self.self_collision = bool(self_collision)
         self.data = mujoco.MjData(self.model)
         self._renderer: mujoco.Renderer | None = None
         self._camera: mujoco.MjvCamera | None = None
@@ -160,6 +167,8 @@ class MujocoSimulator(Simulator):
         self._dof_adr = c(self.info.dof_adr, dtype=np.int64)
         self._foot_geoms = c(self.info.foot_geoms, dtype=np.int64)
         self._geom_body = c(self.model.geom_bodyid)
+        self._geom_leg = c(self.info.geom_leg, dtype=np.int64)
+        self._pair_index = leg_pair_index()
         self._zone = FOOT_ZONE * self.robot.foot_radius
         self._bad_warnings = np.array([int(k) for k, _ in _BAD_WARNINGS], dtype=np.int64)
 
@@ -183,18 +192,20 @@ class MujocoSimulator(Simulator):
         mujoco.mj_kinematics(self.model, self.data)
         mujoco.mj_collision(self.model, self.data)
 
-    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _read_into(self, buf: np.ndarray, leg_contact: np.ndarray) -> tuple[np.ndarray, bool]:
         """The state and the contacts (:func:`_read_state`). A contact of a foot's parent
         link (the calf) within FOOT_ZONE foot radii of the foot centre counts as that
         foot's: some calf meshes (Mini Cheetah) end at the foot sphere; any other
-        robot-floor contact is a body contact."""
+        robot-floor contact is a body contact. A contact between two legs' geoms sets
+        their pair in ``leg_contact``."""
         d, info = self.data, self.info
         foot_contact = np.zeros(4, dtype=bool)
         con = d.contact
         body = _read_state(d.qpos, d.qvel, self._qpos_adr, self._dof_adr, d.geom_xpos,
                            self._foot_geoms, self._sign, self._zero, buf, con.dist, con.geom,
                            con.pos, info.floor_geom, self._foot_index, self._geom_body,
-                           self._calf_bodies, self._zone, foot_contact)
+                           self._calf_bodies, self._zone, foot_contact, self._geom_leg,
+                           self._pair_index, leg_contact)
         return foot_contact, bool(body)
 
     def _add_base_velocity(self, dv: np.ndarray) -> None:

@@ -1,17 +1,22 @@
 """What both target back ends share without importing either physics engine: the foot
-contact zone, the URDF inertia fix-up (:mod:`.mjcf` for MuJoCo, :mod:`.pybullet_sim`) and
-the trunk payload's inertia."""
+contact zone, the leg pairs' index of the legs' self-collision
+(:data:`quadretarget.core.contacts.LEG_PAIRS`: each leg's links against the other
+legs'), the URDF inertia fix-up
+(:mod:`.mjcf` for MuJoCo, :mod:`.pybullet_sim`) and the trunk payload's inertia."""
 
 from __future__ import annotations
 
 import numpy as np
 
+from quadretarget.core.contacts import leg_pair_index
 from quadretarget.errors import QuadretargetError
 
-__all__ = ["FOOT_ZONE", "PAYLOAD_RADIUS", "payload_inertia", "physical_inertia", "valid_inertia"]
+__all__ = ["FOOT_ZONE", "PAYLOAD_RADIUS", "leg_pair_index", "payload_inertia", "physical_inertia",
+           "valid_inertia"]
 
 # a calf contact within this many foot radii of the foot centre is the foot's contact
 FOOT_ZONE = 2.0
+
 
 # the trunk payload is a uniform solid sphere of this radius centred on the base's CoM
 PAYLOAD_RADIUS = 0.05  # m

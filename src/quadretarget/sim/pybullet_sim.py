@@ -1,7 +1,13 @@
 """PyBullet target simulator: the robot's URDF loaded from ``pybullet_data`` in DIRECT mode.
 
-- ``loadURDF`` with ``URDF_USE_INERTIA_FROM_FILE`` (masses and inertias from the URDF);
-  self-collision off (PyBullet's default), a plane at z = 0.
+- ``loadURDF`` with ``URDF_USE_INERTIA_FROM_FILE`` (masses and inertias from the URDF),
+  a plane at z = 0. With ``self_collision`` (the default, as on hardware) also
+  ``URDF_USE_SELF_COLLISION``, and then every pair of the robot's links that are not of
+  two different legs (the trunk and its other links against anything, two links of one
+  leg: adjacent links among them) is switched off by ``setCollisionFilterPair``, and so is
+  every pair of different legs that touches in the nominal stance (none for the four
+  registry robots): each leg collides with the other legs only. Without it (the paper's
+  setting) the robot is loaded as PyBullet's default, no self-collision at all.
 - Every joint motor is disabled (``VELOCITY_CONTROL`` with force 0) and the joints are
   driven by ``TORQUE_CONTROL``. A joint's dry friction (registry ``joint_friction``) is
   modelled the usual PyBullet way, as a velocity motor with target 0 and force limit equal
@@ -50,7 +56,7 @@ from quadretarget.quat import multiply as quat_multiply_xyzw
 from quadretarget.sim.base import Simulator, _fill_state
 from quadretarget.sim.collision import cached_hull_urdf, hull_urdf
 from quadretarget.sim.params import SimParams, sim_params, with_friction
-from quadretarget.sim.physics import FOOT_ZONE, payload_inertia, physical_inertia
+from quadretarget.sim.physics import FOOT_ZONE, leg_pair_index, payload_inertia, physical_inertia
 from quadretarget.spatial import rot_from_quat
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -77,7 +83,8 @@ class PybulletSimulator(Simulator):
     collision meshes replaced by light convex hulls (:mod:`quadretarget.sim.collision`);
     False loads the raw meshes (slower, same floor contacts up to a few millimetres).
     ``friction`` (not None) replaces the preset's ``foot_friction``; ``payload`` kg is
-    added to the base at its CoM."""
+    added to the base at its CoM; ``self_collision``: the legs collide with each other
+    (module docstring)."""
 
     kind = "pybullet"
 
@@ -90,6 +97,7 @@ class PybulletSimulator(Simulator):
         hull_collision: bool = True,
         payload: float = 0.0,
         friction: float | None = None,
+        self_collision: bool = True,
     ) -> None:
         self.hull_collision = bool(hull_collision)
         params = params if params is not None else sim_params(robot.name)
@@ -97,6 +105,7 @@ class PybulletSimulator(Simulator):
         dt = self.params.pybullet_dt if physics_dt is None else float(physics_dt)
         super().__init__(robot, control_dt, dt, payload=payload)
         self.friction = self.params.foot_friction * _PLANE_FRICTION
+        self.self_collision = bool(self_collision)
         with _quiet_c_output():  # PyBullet prints connection and importer chatter
             self._client = bullet_client.BulletClient(connection_mode=pybullet.DIRECT)
         c = self._client
@@ -111,6 +120,9 @@ class PybulletSimulator(Simulator):
         c.changeDynamics(self._plane, -1, lateralFriction=_PLANE_FRICTION)
         self._robot_id = self._load_robot()
         self._map_joints()
+        self.excluded: tuple[str, ...] = ()  # leg pairs touching in the nominal stance
+        if self.self_collision:
+            self._filter_self_collision()
         self._configure_dynamics()
         if self.payload > 0:
             self._add_payload(self.payload)
@@ -132,6 +144,8 @@ class PybulletSimulator(Simulator):
         if not os.path.exists(path):
             raise QuadretargetError(f"URDF not found: {path}")
         flags = pybullet.URDF_USE_INERTIA_FROM_FILE
+        if self.self_collision:
+            flags |= pybullet.URDF_USE_SELF_COLLISION
         tmp = None
         load_path: str | Path
         if self.hull_collision:
@@ -175,6 +189,42 @@ class PybulletSimulator(Simulator):
         self._leg_of_foot = {link: leg for leg, link in enumerate(self._feet)}
         self._links = list(range(c.getNumJoints(rid)))
         self._link_names = {i: name for name, i in by_link.items()}
+        # the leg of every link (-1: the base and the trunk's other links), index link + 1
+        parent = {i: c.getJointInfo(rid, i)[16] for i in self._links}
+        roots = {self._joints[3 * leg]: leg for leg in range(4)}
+        leg_of = [-1] * (len(self._links) + 1)
+        for i in self._links:
+            k = i
+            while k >= 0 and k not in roots:
+                k = parent[k]
+            leg_of[i + 1] = roots.get(k, -1)
+        self._leg_of_link = leg_of
+        self._pair_index = leg_pair_index()
+
+    def _filter_self_collision(self) -> None:
+        """Switch off every self-collision pair but those of two different legs, then the
+        leg pairs that touch in the nominal stance (their link names in ``excluded``)."""
+        c, rid, leg_of = self._client, self._robot_id, self._leg_of_link
+        links = [-1, *self._links]
+        for a, b in itertools.combinations(links, 2):
+            la, lb = leg_of[a + 1], leg_of[b + 1]
+            if la < 0 or lb < 0 or la == lb:
+                c.setCollisionFilterPair(rid, rid, a, b, 0)
+        q = np.asarray(self.robot.to_urdf(np.asarray(self.robot.nominal_q, float).reshape(12)))
+        c.resetBasePositionAndOrientation(rid, [0.0, 0.0, self.robot.nominal_height + 1.0],
+                                          [0.0, 0.0, 0.0, 1.0])
+        for j, qj in zip(self._joints, q):
+            c.resetJointState(rid, j, float(qj), 0.0)
+        c.performCollisionDetection()
+        touching = set()
+        for pt in c.getContactPoints(bodyA=rid, bodyB=rid):
+            a, b = sorted((pt[3], pt[4]))
+            if pt[8] <= 0.0 and leg_of[a + 1] >= 0 and leg_of[b + 1] >= 0:
+                touching.add((a, b))
+        for a, b in sorted(touching):
+            c.setCollisionFilterPair(rid, rid, a, b, 0)
+        self.excluded = tuple(sorted(f"{self._link_names.get(a, 'base')}/{self._link_names[b]}"
+                                     for a, b in touching))
 
     def _configure_dynamics(self) -> None:
         c, rid, p = self._client, self._robot_id, self.params
@@ -276,7 +326,7 @@ class PybulletSimulator(Simulator):
                          [s[1] for s in states])
         return self._raw
 
-    def _read_into(self, buf: np.ndarray) -> tuple[np.ndarray, bool]:
+    def _read_into(self, buf: np.ndarray, leg_contact: np.ndarray) -> tuple[np.ndarray, bool]:
         """The base-link state from PyBullet's centre-of-mass frame: ``R = R_com com_R^T``,
         origin ``com - R com_pos``, velocity ``v_com - w x (R com_pos)``, body angular
         velocity ``R^T w``, quaternion of ``R`` (the products and norms in numpy, the rest
@@ -295,7 +345,20 @@ class PybulletSimulator(Simulator):
         _base_state(np.array(com), np.array(v_com), w_world, R @ self._com_pos, parts,
                     math.sqrt(parts.dot(parts)), R.T @ w_world, np.array(q), np.array(qd),
                     np.array(feet), self._sign, self._zero, buf)
+        if self.self_collision:
+            self._leg_contacts(leg_contact)
         return self._contacts(feet)
+
+    def _leg_contacts(self, leg_contact: np.ndarray) -> None:
+        """``leg_contact`` (6,): the pairs of legs whose links touch (distance <= 0)."""
+        leg_of, pairs = self._leg_of_link, self._pair_index
+        for pt in pybullet.getContactPoints(bodyA=self._robot_id, bodyB=self._robot_id,
+                                            physicsClientId=self._cid):
+            if pt[8] > 0.0:
+                continue
+            la, lb = leg_of[pt[3] + 1], leg_of[pt[4] + 1]
+            if la >= 0 and lb >= 0 and la != lb:
+                leg_contact[pairs[la, lb]] = True
 
     def _contacts(self, feet: list[tuple[float, float, float]]) -> tuple[np.ndarray, bool]:
         """Foot contacts (4,) and whether a non-foot link touches the floor; a calf contact
