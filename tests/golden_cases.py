@@ -33,8 +33,9 @@ def _reference(name: str, shared: Path):
     data = shared / "data"
     # the options as they were when the logs were recorded (the size adaptation's "auto"
     # came later): unscaled velocities, the nominal-height ratio, no cap
+    # (and the legs kept apart and the slips' yaw came later too)
     opts = reference_options(velocity_scale=1.0, height_scale=None, max_height=None,
-                             time_scale=1.0)
+                             time_scale=1.0, leg_gap=None, slip_yaw_rate=None)
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)
@@ -65,7 +66,10 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
     weights = dataclasses.replace(mpc_settings.weights,
                                   vel=(mpc_settings.weights.vel[0], 1.0,
                                        mpc_settings.weights.vel[2]))
-    constraints = dataclasses.replace(mpc_settings.constraints, friction_mu=0.6)
+    # (and no legs' distance constraint: it came later)
+    constraints = dataclasses.replace(
+        mpc_settings.constraints, friction_mu=0.6,
+        leg_gap=dataclasses.replace(mpc_settings.constraints.leg_gap, enabled=False))
     mpc = HKDMPC(robot, ref, dataclasses.replace(mpc_settings, force_reference="static",
                                                  weights=weights, constraints=constraints))
     # the legs' self-collision came later (the paper's simulation: none)
@@ -91,35 +95,42 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 DEFAULT_CASES = ("defaults_builtin_trot", "defaults_a1_left_turn")
 
 
-def _default_reference(name: str, shared: Path, reference_options=None):
+def _default_reference(name: str, shared: Path, settings=None):
+    """The reference of default golden run ``name``: from a roll-out with the reference
+    options ``retarget --policy`` takes for the closed loop's ``settings`` (None: the
+    preset's options)."""
     from quadretarget.reference.gait import make_gait
     from quadretarget.robots import get_robot
 
     target = get_robot("mini_cheetah")
     if name == "defaults_builtin_trot":
         return make_gait(target, "trot", speed=0.5, duration=DURATION + 1.0)
-    from quadretarget.reference.from_rollout import from_rollout
+    from quadretarget.reference.from_rollout import from_rollout, reference_options
     from quadretarget.source.rollout import run_rollout
 
     data = shared / "data"
     steps = int(np.ceil((0.25 + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/left_turn_01.zip", data / "motions/A1/left_turn0.txt",
                      "a1", steps, progress=False)
-    return from_rollout(ro, target, reference_options)
+    opts = reference_options()
+    if settings is not None:
+        from quadretarget.eval.commands import reference_options_for
+
+        opts = reference_options_for(settings, opts)
+    return from_rollout(ro, target, opts)
 
 
-def run_default_case(name: str, shared: Path, adjust=None,
-                     reference_options=None) -> dict[str, np.ndarray]:
+def run_default_case(name: str, shared: Path, adjust=None) -> dict[str, np.ndarray]:
     """The stored arrays of default golden run ``name`` with the code as it is now."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.robots import get_robot
     from quadretarget.runtime.experiment import run
 
-    ref = _default_reference(name, shared, reference_options)
     robot = get_robot("mini_cheetah")
     settings = load_control_settings()
     if adjust is not None:
         settings = adjust(settings)
+    ref = _default_reference(name, shared, settings if adjust is not None else None)
     log = run(robot, ref, settings, sim_kind="mujoco", duration=DURATION, latency=LATENCY)
     out = {f: np.asarray(getattr(log, f))[::STRIDE] for f in TICK_FIELDS}
     out.update({f: np.asarray(getattr(log, f)) for f in REPLAN_FIELDS})

@@ -15,6 +15,7 @@ import pytest
 from quadretarget.hkd import HKDModel, HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.symbolic import (
+    BIG,
     HKDSymbolic,
     relaxed_barrier,
     relaxed_barrier_d1,
@@ -54,8 +55,9 @@ def _sample(rng, robot, c):
     par[L.P_WU] = rng.uniform(0.01, 1, 24)
     par[L.P_UP] = u + rng.normal(0, 1, 24)
     par[L.P_WS] = rng.uniform(0, 0.1, 24)
-    par[L.P_BAR] = (0.1, 1.0, 0.1, 0.01)
+    par[L.P_BAR] = (0.1, 1.0, 0.1, 0.01, 0.05, 0.01)
     par[L.P_GLOB] = (0.011, 0.6)
+    par[L.P_GAP] = (0.08, 0.07, 0.6, 0.02)
     return x, u, par
 
 
@@ -73,7 +75,7 @@ def test_dynamics_jacobians(sym, c):
 def test_running_cost_derivatives(sym, c, clearance):
     rng = np.random.default_rng(2)
     x, u, par = _sample(rng, sym.robot, c)
-    par[L.P_BAR] = (0.1, 30.0, clearance, 0.02)  # delta 30 N: both barrier branches visited
+    par[L.P_BAR][:4] = (0.1, 30.0, clearance, 0.02)  # delta 30 N: both barrier branches visited
     o = sym.node_full(x, u, par)
     lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
     lxx, luu, lux = np.array(o[6]), np.array(o[7]), np.array(o[8]).T
@@ -100,6 +102,127 @@ def test_running_cost_derivatives(sym, c, clearance):
             ddb = float(relaxed_barrier_d2(h(x), 0.02))
             gn += 0.011 * clearance * ddb * np.outer(hx, hx)
         np.testing.assert_allclose(lxx, rest + gn, rtol=1e-5, atol=1e-5 * np.abs(lxx).max())
+
+
+@pytest.fixture(scope="module")
+def sym_gap():
+    return HKDSymbolic(get_robot("mini_cheetah"), leg_gap=True)
+
+
+def _gaps_numpy(robot, x, par):
+    """The legs' distance constraint's (g, active) list of the model: per lateral pair the
+    footholds' lateral gap (a stance leg's foothold, a lifting leg's ``lift``) less the
+    pair's minimum, relieved with their fore-aft distance, active where one of them has
+    just landed and the other holds a foothold."""
+    c, lift, lift_on = par[L.P_C], par[L.P_LIFT].reshape(4, 2), par[L.P_LIFT_ON]
+    td = par[L.P_TD]
+    psi = x[0]  # the body's heading
+    left = np.array([-np.sin(psi), np.cos(psi)])
+    ahead = np.array([np.cos(psi), np.sin(psi)])
+    slope, soft = par[L.P_GAP][2], par[L.P_GAP][3]
+    out = []
+    for k, (r, l) in enumerate(((0, 1), (2, 3))):
+        hold = {i: x[L.leg(i)][:2] if c[i] else lift[i] for i in (r, l)}
+        has = {i: 1.0 if c[i] else float(lift_on[i]) for i in (r, l)}
+        d = hold[l] - hold[r]
+        relief = slope * (np.hypot(ahead @ d, soft) - soft)
+        active = td[r] * has[l] + td[l] * has[r] * (1 - td[r])
+        out.append((float(left @ d - par[L.P_GAP][k] + relief), float(active)))
+    return out
+
+
+@pytest.mark.parametrize("c", CONTACTS)
+def test_leg_gap_values(sym_gap, c):
+    """The constraint's gaps are the lateral distances of feet, footholds and knees in the
+    body's heading frame (numpy kinematics), less the pair's minimum."""
+    import casadi as ca
+
+    rng = np.random.default_rng(7)
+    x, _u, par = _sample(rng, sym_gap.robot, c)
+    _lifting(rng, x, par)
+    pairs = sym_gap.leg_gaps(sym_gap.x, sym_gap.par)
+    f = ca.Function("gaps", [sym_gap.x, sym_gap.par],
+                    [ca.vertcat(*[ca.vertcat(g, a) for g, a in pairs])])
+    got = np.array(f(x, par)).reshape(-1, 2)
+    want = np.array(_gaps_numpy(sym_gap.robot, x, par), dtype=float)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    # per pair: active where a leg has just landed and the other holds a foothold
+    td, lift_on = par[L.P_TD], par[L.P_LIFT_ON]
+    has = [1.0 if c[i] else lift_on[i] for i in range(4)]
+    active = sum(1.0 if (td[r] and has[l]) or (td[l] and has[r]) else 0.0
+                 for r, l in ((0, 1), (2, 3)))
+    assert want[:, 1].sum() == active
+
+
+def _lifting(rng, x, par, share=0.6):
+    """Each stance leg just landed (chance ``share``); each swing leg lifting (lift_on 1)
+    from a foothold near the body (chance ``share``)."""
+    feet = x[3:5] + rng.normal(0, 0.15, (4, 2))
+    par[L.P_LIFT] = feet.ravel()
+    stance = par[L.P_C] > 0.5
+    par[L.P_TD] = stance & (rng.random(4) < share)
+    par[L.P_LIFT_ON] = ~stance & (rng.random(4) < share)
+
+
+@pytest.mark.parametrize("c", CONTACTS)
+def test_leg_gap_derivatives(sym_gap, c):
+    """The running cost with the legs' distance constraint: its gradient against finite
+    differences of the cost, its state Hessian the exact Hessian of the rest plus the
+    Gauss-Newton dt eps B''(g) g_x g_x^T of every active gap, both barrier branches
+    visited, the control blocks untouched (the gap is on the state); the gaps' smallest
+    active slack is the third gmin entry."""
+    rng = np.random.default_rng(8)
+    robot = sym_gap.robot
+    x, u, par = _sample(rng, robot, c)
+    _lifting(rng, x, par, share=1.0)
+    gaps = _gaps_numpy(robot, x, par)
+    # minimums that put the front pair's gap below delta and the hind pair's above it
+    for k, want in ((0, 0.004), (1, 0.03)):
+        par[L.P_GAP][k] += gaps[k][0] - want
+    eps, delta = 0.05, 0.01
+    par[L.P_BAR][2] = 0.0  # no clearance barrier (Gauss-Newton too: its own test)
+    par[L.P_BAR][4:6] = (eps, delta)
+    o = sym_gap.node_full(x, u, par)
+    lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
+    lxx, luu, lux = np.array(o[6]), np.array(o[7]), np.array(o[8]).T
+    cost = lambda xx, uu: float(sym_gap.node_val(xx, uu, par)[1])  # noqa: E731
+    assert_jacobian(lambda zz: cost(zz, u), lx, x, what="lx")
+    assert_jacobian(lambda zz: cost(x, zz), lu, u, what="lu")
+    p0 = par.copy()
+    p0[L.P_BAR][4] = 0.0
+    rest = fd_jacobian(lambda z: np.array(sym_gap.node_full(z, u, p0)[4]).ravel(), x)
+    gn = np.zeros((24, 24))
+    values = _gaps_numpy(robot, x, par)
+    for j, (g, active) in enumerate(values):
+        if active:
+            gx = fd_jacobian(lambda z, j=j: _gaps_numpy(robot, z, par)[j][0], x).ravel()
+            gn += 0.011 * eps * float(relaxed_barrier_d2(g, delta)) * np.outer(gx, gx)
+    actives = [(k, g) for k, (g, a) in enumerate(values) if a]
+    if len(actives) == 2:  # both pairs: both branches of the barrier
+        assert min(g for _k, g in actives) < delta < max(g for _k, g in actives)
+    np.testing.assert_allclose(lxx, rest + gn, rtol=1e-5, atol=1e-5 * np.abs(lxx).max())
+    plain = HKDSymbolic(robot).node_full(x, u, par)
+    np.testing.assert_allclose(luu, np.array(plain[7]), atol=1e-12)
+    np.testing.assert_allclose(lux, np.array(plain[8]).T, atol=1e-12)
+    gmin = np.array(sym_gap.node_val(x, u, par)[2]).ravel()
+    assert gmin.shape == (3,)
+    assert gmin[2] == pytest.approx(min([g for _k, g in actives] or [BIG]), abs=1e-12)
+    # without the constraint the model's gmin has two entries, the same
+    assert np.array(plain[9]).ravel().shape == (2,)
+    np.testing.assert_allclose(gmin[:2], np.array(plain[9]).ravel(), atol=1e-12)
+
+
+def test_leg_gap_needs_a_landing_leg(sym_gap):
+    """Nothing is constrained where no leg lands, whatever the feet's gap."""
+    rng = np.random.default_rng(9)
+    x, u, par = _sample(rng, sym_gap.robot, (1, 1, 1, 1))
+    par[L.P_GAP][:2] = 1.0  # every gap far too small
+    par[L.P_TD] = 0.0
+    assert all(not a for _g, a in _gaps_numpy(sym_gap.robot, x, par))
+    plain = HKDSymbolic(sym_gap.robot).node_val(x, u, par)
+    assert float(sym_gap.node_val(x, u, par)[1]) == pytest.approx(float(plain[1]), abs=1e-12)
+    par[L.P_TD][1] = 1.0  # FL lands beside the standing FR: the barrier's relaxed side
+    assert float(sym_gap.node_val(x, u, par)[1]) > float(plain[1]) + 1.0
 
 
 def test_relaxed_barrier_derivatives():
@@ -171,12 +294,17 @@ def test_casadi_feet_match_numpy_kinematics(sym):
     np.testing.assert_allclose(np.array(sym.feet(x)).T, want, atol=1e-12)
 
 
-def test_compiled_batch_matches_casadi(sym):
-    """hkd_derivs / hkd_rollout of the generated C give CasADi's numbers node by node."""
+@pytest.mark.parametrize("leg_gap", [False, True])
+def test_compiled_batch_matches_casadi(sym, sym_gap, leg_gap):
+    """hkd_derivs / hkd_rollout of the generated C give CasADi's numbers node by node (the
+    model without and with the legs' distance constraint)."""
     rng = np.random.default_rng(6)
+    sym = sym_gap if leg_gap else sym
     robot = sym.robot
     n = 4
-    prob = HKDProblem(HKDModel(load_library(robot), n, load_mpc_settings().constraints.rules))
+    lib = load_library(robot, leg_gap=leg_gap)
+    assert lib.n_gmin == (3 if leg_gap else 2) and lib.leg_gap == leg_gap
+    prob = HKDProblem(HKDModel(lib, n, load_mpc_settings().constraints.rules))
     flags = [(1, 0, 0, 1), (1, 0, 0, 1), (1, 1, 1, 1), (0, 1, 1, 0), (0, 1, 1, 0)]
     xs = np.zeros((n + 1, 24))
     us = np.zeros((n, 24))
@@ -205,6 +333,8 @@ def test_compiled_batch_matches_casadi(sym):
         np.testing.assert_allclose(d.luu[k], np.array(o[7]), rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lux[k], np.array(o[8]).T, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(d.lu[k], np.array(o[5]).ravel(), rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(prob.data._gmin_d[k], np.array(o[9]).ravel(), rtol=1e-12,
+                                   atol=1e-12)
     # the declared sparsity covers every non-zero the code wrote
     sp = d.sparsity
     for name in ("A", "B", "luu", "lux"):

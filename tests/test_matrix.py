@@ -11,6 +11,7 @@ from quadretarget.eval.matrix import SETTINGS, parse_names, source_names
 
 KEYS = {"source", "source_robot", "target", "self_retarget", "fell", "fall_reason",
         "survived_s", "reference_s", "rms", "scales", "solve_ms", "cot", "realtime_factor",
+        "leg_contact_ticks",
         "baseline_fell", "baseline_survived_s", "baseline_fall_reason"}
 
 

@@ -102,7 +102,7 @@ def test_warm_start_shift_equals_numpy(mpc, shift):
     pflags[kc] = ~pflags[kc]  # one node whose flags changed
     prev = _Prev(rng, n)
     prob = mpc.problem
-    prob.par[:, L.P_BAR] = rng.random((n + 1, 4))
+    prob.par[:, L.P_BAR] = rng.random((n + 1, 6))
     prob.rpar[:, L.R_SIGMA] = rng.random((n + 1, 4))
     prob.rpar[:, L.R_LAM] = rng.random((n + 1, 4))
     par0, rpar0 = prob.par.copy(), prob.rpar.copy()
@@ -127,7 +127,8 @@ def test_warm_start_shift_equals_numpy(mpc, shift):
     np.testing.assert_array_equal(xbar, xb)
     np.testing.assert_array_equal(up, upn)
     cs = mpc.settings.constraints
-    bar = (cs.friction_eps, cs.friction_delta, cs.clearance_eps, cs.clearance_delta)
+    bar = (cs.friction_eps, cs.friction_delta, cs.clearance_eps, cs.clearance_delta,
+           cs.leg_gap.eps, cs.leg_gap.delta)
     np.testing.assert_array_equal(prob.par[:, L.P_BAR], np.tile(bar, (n + 1, 1)))
     sig = rpar0[:, L.R_SIGMA].copy()
     sig[:keep] = rpar0[shift:shift + keep, L.R_SIGMA]  # sigma travels with its node

@@ -7,7 +7,9 @@ Notation: legs l = 0..3 (FR, FL, HR, HL); ``q``, ``qd``, ``tau`` (12,) project c
 - swing:  ``tau_l = J_l^T (Kp (r_des - r) + Kd (rdot_des - J_l qd_l)) - b_sw qd_l``, with
   ``r_des = R^T (p_des - p_base)``, ``rdot_des = R^T (v_des - v_base) - omega x r`` from the
   Bezier swing curve (world) between lift-off and the MPC foothold (moving average over
-  ``swing.foothold_window``);
+  ``swing.foothold_window``), with ``leg_avoidance`` its shank kept clear of the other
+  leg of its pair's (:func:`~quadretarget.control.swing.keep_clear`: ``clearance`` times
+  the pair's nominal lateral foot spacing);
 - stance: ``tau_l = J_l^T (-R^T f_l + Kd (rdot_st - J_l qd_l)) - b_st qd_l``, with ``f_l`` the
   MPC's world-frame ground reaction force and ``rdot_st = -R^T v_base - omega x r`` the
   body-frame velocity of a foot that stays put on the ground;
@@ -41,8 +43,10 @@ import numpy as np
 
 from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
 from quadretarget.control.settings import ControlSettings
-from quadretarget.control.swing import swing_curve
+from quadretarget.control.small3 import leg_chain
+from quadretarget.control.swing import keep_clear, swing_curve
 from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
+from quadretarget.robots.kinematics import centred_footprint
 
 if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.reference import ContactSchedule
@@ -228,12 +232,39 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
 
 
 @numba.njit(cache=True, fastmath=False)
+def _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, leg,
+                   out):  # pragma: no cover
+    """``out`` (2, 3) world m: the foot (``pos[leg]``, base frame) and the knee joint's
+    origin (the chain's numbers and ``q``) of ``leg``, base at ``base_pos``, ``R``."""
+    orig = np.empty((3, 3))
+    axes = np.empty((3, 3))
+    frames = np.empty((3, 3, 3))
+    leg_chain(rot, trans, axis, sign, zero, q, leg, orig, axes, frames)
+    for i in range(3):
+        out[0, i] = base_pos[i] + R[i, 0] * pos[leg, 0] + R[i, 1] * pos[leg, 1] \
+            + R[i, 2] * pos[leg, 2]
+        out[1, i] = base_pos[i] + R[i, 0] * orig[2, 0] + R[i, 1] * orig[2, 1] \
+            + R[i, 2] * orig[2, 2]
+
+
+@numba.njit(cache=True, fastmath=False)
 def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                  control_dt, target, des):  # pragma: no cover
+                  control_dt, target, des, avoid, gaps, chain, q, R, base_pos,
+                  pos):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
     foothold, :func:`_swing_target` of ``footholds[leg]``) and its curve's position,
     velocity and acceleration ``des[leg]`` (3, 3) at ``t`` (:func:`swing_curve` from the
-    lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``)."""
+    lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``); with ``avoid``
+    its shank kept ``gaps[leg // 2]`` m from the other leg of its pair's
+    (:func:`~quadretarget.control.swing.keep_clear`; knees and feet from ``q``, ``pos``
+    (4, 3) the feet, base frame, ``chain`` the legs' (rot, trans, axis, sign, zero))."""
+    rot, trans, axis, sign, zero = chain
+    points = np.empty((2, 3))  # the other leg's foot and knee, world
+    own = np.empty((2, 3))  # this leg's (its knee used)
+    out = np.zeros(3)  # outward, horizontal
+    left = np.empty(2)
+    n = np.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0])
+    left[0], left[1] = -R[1, 0] / max(n, 1e-9), R[0, 0] / max(n, 1e-9)
     for leg in range(4):
         if not swing[leg]:
             continue
@@ -243,6 +274,14 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
         duration = max(t1[leg] - t0[leg], control_dt)
         swing_curve(p0[leg], target[leg], height, duration, t - t0[leg], des[leg, 0],
                     des[leg, 1], des[leg, 2])
+        if avoid:
+            other = leg ^ 1  # FR <-> FL, HR <-> HL
+            _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, other, points)
+            _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, leg, own)
+            side = 1.0 if leg % 2 else -1.0
+            out[0], out[1] = side * left[0], side * left[1]
+            keep_clear(out, own[1], points[1], points[0], gaps[leg // 2],
+                       (t - t0[leg]) / duration, des[leg, 0], des[leg, 1], des[leg, 2])
 
 
 @numba.njit(cache=True, fastmath=False)
@@ -263,12 +302,13 @@ def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swin
 def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
-                 friction_velocity,
+                 friction_velocity, avoid, gaps,
                  p0, t0, t1, fh_buf, fh_n, target, des, swing, mass, grav, no_mass, no_grav,
                  t, footholds, R, base_pos, base_vel, w, qd, q, pos, jac, plan_forces,
                  correction, corrected, foot_contact, force_scale, tau):  # pragma: no cover
-    """A walking tick's second part: :func:`_swing_points` for the swinging legs, the legs'
-    gravity torques (``gravity_on``) and, with ``feedforward`` while a leg swings, their
+    """A walking tick's second part: :func:`_swing_points` for the swinging legs (kept
+    clear of the other leg of their pair with ``avoid``, ``gaps`` (2,) m front and hind),
+    the legs' gravity torques (``gravity_on``) and, with ``feedforward`` while a leg swings, their
     mass blocks (:func:`~quadretarget.control.wholebody.leg_terms_kernel` of the whole
     body's numbers, into ``grav`` and ``mass``; ``no_grav``, ``no_mass``: the zeros used
     otherwise), then :func:`_track_kernel` into ``tau``; returns its vertical force.
@@ -279,7 +319,8 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
         any_swing = any_swing or swing[leg]
     if any_swing:
         _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                      control_dt, target, des)
+                      control_dt, target, des, avoid, gaps, (rot, trans, axis, sign, zero), q,
+                      R, base_pos, pos)
     ff = feedforward and any_swing
     if gravity_on or ff:
         leg_terms_kernel(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature,
@@ -332,6 +373,8 @@ class LowLevelModel:
     n_average: int  # samples in the foothold moving average
     feedforward: bool  # swing acceleration feed-forward through the leg mass block
     swing_height: float  # m, the swing curve's height
+    avoid: bool  # swing curves kept clear of the other leg of their pair
+    swing_gaps: np.ndarray  # (2,) m, the shanks' clearance kept, front and hind pair
     control_dt: float  # s
     torque_args: tuple[Any, ...]  # _legs_torque's leading arguments: the constants above
 
@@ -360,11 +403,16 @@ class LowLevelModel:
         put("feedforward", settings.swing.feedforward)
         put("swing_height", settings.swing.height)
         put("control_dt", settings.control_dt)
+        avoid = settings.leg_avoidance
+        put("avoid", bool(avoid.enabled and avoid.clearance > 0))
+        feet = centred_footprint(robot)
+        put("swing_gaps", _frozen(avoid.clearance * np.array(
+            [feet[1, 1] - feet[0, 1], feet[3, 1] - feet[2, 1]], dtype=float)))
         put("torque_args", (
             *self.body.kernel_args, self.gravity, self.feedforward, self.touchdown_z,
             self.swing_height, self.control_dt, self.swing_kp, self.swing_kd, self.stance_kd,
             self.swing_damping, self.stance_damping, self.friction, self.viscous,
-            self.friction_velocity))
+            self.friction_velocity, self.avoid, self.swing_gaps))
 
     def __setattr__(self, name: str, value: object) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to set {name!r})")

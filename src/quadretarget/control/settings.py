@@ -117,6 +117,22 @@ class IntegralSettings:
 
 
 @dataclass(frozen=True)
+class LegAvoidanceSettings:
+    """The controller keeps the legs apart (with ``enabled``): the MPC's legs' distance
+    constraint (its preset's ``constraints.leg_gap``; ``enabled`` false switches it off
+    there too) and the swing curve that keeps the swing shank ``clearance`` times the
+    pair's nominal lateral foot spacing from the other leg of its pair's (front or hind;
+    :mod:`quadretarget.control.swing`; 0: not kept clear)."""
+
+    enabled: bool
+    clearance: float  # share of the pair's nominal lateral foot spacing
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.clearance < 1.0:
+            raise ValueError(f"leg_avoidance.clearance must be in [0, 1), got {self.clearance}")
+
+
+@dataclass(frozen=True)
 class FallSettings:
     """Fall detector thresholds."""
 
@@ -152,6 +168,7 @@ class ControlSettings:
     # the other legs: quadretarget.sim.factory.make_simulator); false: the paper's
     # simulation, contacts with the floor only
     self_collision: bool
+    leg_avoidance: LegAvoidanceSettings
     load: LoadSettings
     velocity_integral: IntegralSettings
     attitude_integral: IntegralSettings

@@ -43,3 +43,8 @@ class Controller(Protocol):
         """Track the reference pitch and roll plus ``bias`` (2,) rad (pitch, roll), from
         the next solve on."""
         ...
+
+    def set_measured_feet(self, feet: np.ndarray | None) -> None:
+        """The measured feet (4, 3) world m, for the next solves (where a leg that lifted
+        off stands: the legs' distance constraint)."""
+        ...

@@ -385,7 +385,7 @@ def retarget_policy(
     missing = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is None]
     if missing:
         raise QuadretargetError(f"--policy needs {' and '.join(missing)}")
-    opts = options_from_args(args)
+    opts = reference_options_for(settings, options_from_args(args))
     check_out_dir(args.out)
     ro = roll_out(args.policy, args.motion, args.source, args.steps)  # inputs checked first
     if ro.fell:
@@ -407,15 +407,31 @@ def settings_with_state(settings: ControlSettings, state: str | None) -> Control
     return settings if state is None else dataclasses.replace(settings, state=state)
 
 
+def reference_options_for(settings: ControlSettings, opts: Any) -> Any:
+    """The roll-out reference options ``opts``
+    (:class:`~quadretarget.reference.from_rollout.RolloutReferenceOptions`) for a closed
+    loop of ``settings``: without the controller's leg avoidance (``--self-collision off``,
+    the paper's setting) the reference is the paper's too, its legs as the source did them
+    and its yaw not held where the source's feet slip (slips are still reported)."""
+    import dataclasses as dc
+
+    if settings.leg_avoidance.enabled:
+        return opts
+    return dc.replace(opts, leg_gap=None, slip_yaw_rate=None)
+
+
 def settings_with_self_collision(settings: ControlSettings, value: str | None) -> ControlSettings:
     """``settings`` with ``--self-collision`` (None: the preset's): ``on`` the simulated
-    legs collide with each other; ``off`` they pass through each other (the paper's
-    simulation, the closed loop exactly as before self-collision existed)."""
+    legs collide with each other and the controller keeps them apart
+    (``leg_avoidance``); ``off`` they pass through each other and the controller is the
+    paper's (the closed loop exactly as before self-collision existed)."""
     if value is None:
         return settings
     if value not in ("on", "off"):
         raise QuadretargetError(f"--self-collision must be on or off, got {value!r}")
-    return dataclasses.replace(settings, self_collision=value == "on")
+    on = value == "on"
+    return dataclasses.replace(settings, self_collision=on, leg_avoidance=dataclasses.replace(
+        settings.leg_avoidance, enabled=on))
 
 
 def leg_contact_line(m: Metrics) -> str:

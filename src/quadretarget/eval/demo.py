@@ -30,7 +30,12 @@ import json
 from pathlib import Path
 
 from quadretarget.checks import out_dir
-from quadretarget.eval.commands import add_run_arguments, print_summary, settings_with_state
+from quadretarget.eval.commands import (
+    add_run_arguments,
+    print_summary,
+    settings_with_self_collision,
+    settings_with_state,
+)
 
 PRESET = "demo"
 DEMO_MAX_S = 600.0  # s, the longest --duration (as reproduce's)
@@ -94,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.eval.view import check_view
 
     demo = load_demo_settings()
-    settings = settings_with_state(load_control_settings(args.preset), args.state)
+    settings = settings_with_self_collision(
+        settings_with_state(load_control_settings(args.preset), args.state), args.self_collision)
     check_out_dir(args.out)
     check_duration(args.duration, max_s=DEMO_MAX_S)
     check_latency(args.latency)

@@ -38,6 +38,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              " demo's default); a fixed lag makes the run independent of the"
                              " machine's load")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
+    from quadretarget.eval.commands import add_self_collision_argument
+
+    add_self_collision_argument(parser)
 
 
 def process_age() -> float | None:
@@ -61,13 +64,16 @@ def peak_rss_mb() -> float:
 
 def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
                preset: str = "control_default", latency: float | None = None,
-               launch: float | None = None) -> dict:
+               launch: float | None = None, self_collision: str | None = None) -> dict:
     """One timed closed-loop run; ``latency``: fixed policy lag, s (None: measured);
-    ``launch``: ``time.perf_counter()`` at the process's launch (None: :func:`process_age`)."""
+    ``launch``: ``time.perf_counter()`` at the process's launch (None: :func:`process_age`);
+    ``self_collision``: ``on``/``off`` (None: the preset's; see
+    :func:`~quadretarget.eval.commands.settings_with_self_collision`)."""
     import numpy as np
 
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.checks import check_duration, check_latency
+    from quadretarget.eval.commands import settings_with_self_collision
     from quadretarget.eval.demo import DEMO_GAIT, gait_reference, load_demo_settings
     from quadretarget.robots import get_robot
     from quadretarget.runtime import experiment
@@ -77,7 +83,7 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     check_latency(latency)
     gait = load_demo_settings().gait
     robot = get_robot(gait.robot)
-    settings = load_control_settings(preset)
+    settings = settings_with_self_collision(load_control_settings(preset), self_collision)
     reference = gait_reference(robot, DEMO_GAIT, gait, duration)
     timer = TickTimer()
     log = experiment.run(robot, reference, settings, sim_kind=sim_kind, duration=duration,
@@ -99,7 +105,9 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
     first_tick_s = (float(timer.first_tick - launch) if launch is not None else float("nan"))
     return {
         "robot": robot.name, "reference": f"built-in {DEMO_GAIT} {gait.speed} m/s",
-        "sim": sim_kind, "duration_s": float(duration), "latency_s": latency, "ticks": int(timer.n),
+        "sim": sim_kind, "self_collision": settings.self_collision,
+        "leg_avoidance": settings.leg_avoidance.enabled,
+        "duration_s": float(duration), "latency_s": latency, "ticks": int(timer.n),
         "stand_ticks": int(timer.n_stand), "fell": bool(log.fell),
         "survived_s": float(log.survived_s), "wall_s": round(float(log.wall_s), 3),
         "realtime_factor": round(float(log.sim_s / log.wall_s), 3),
@@ -117,12 +125,15 @@ def bench_loop(duration: float = DEFAULT_DURATION, sim_kind: str = "mujoco",
 
 
 def run(args: argparse.Namespace) -> int:
-    out = bench_loop(args.duration, args.sim, args.preset, args.latency)
+    out = bench_loop(args.duration, args.sim, args.preset, args.latency,
+                     self_collision=args.self_collision)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
     lag = "measured lag" if out["latency_s"] is None else f"lag {out['latency_s']:g} s"
-    print(f"{out['robot']}, {out['reference']}, {out['sim']}, {lag}: {out['duration_s']:g} s tracked"
+    legs = "self-collision " + ("on" if out["self_collision"] else "off")
+    print(f"{out['robot']}, {out['reference']}, {out['sim']}, {lag}, {legs}:"
+          f" {out['duration_s']:g} s tracked"
           f" ({out['ticks']} ticks, {out['stand_ticks']} of them standing up)"
           + (f", fell at {out['survived_s']:.2f} s" if out["fell"] else ""))
     print(f"  real-time factor {out['realtime_factor']:.2f} ({out['wall_s']:.2f} s wall)")

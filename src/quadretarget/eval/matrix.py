@@ -53,10 +53,11 @@ from quadretarget.errors import QuadretargetError
 from quadretarget.eval.catalogue import Case, Inputs
 from quadretarget.eval.checks import json_safe
 from quadretarget.eval.commands import write_metrics, write_run_files
-from quadretarget.eval.report import fmt
+from quadretarget.eval.report import fmt, leg_contact_cell
 from quadretarget.fileio import staged_dir
 
 if TYPE_CHECKING:  # pragma: no cover
+    from quadretarget.control.settings import ControlSettings
     from quadretarget.core.log import ClosedLoopLog
     from quadretarget.core.rollout import Rollout
     from quadretarget.reference.from_rollout import RolloutReferenceInfo, RolloutReferenceOptions
@@ -181,6 +182,7 @@ class PairResult:
                          "max": m.solve_ms.max},
             "cot": m.cot,
             "realtime_factor": m.realtime_factor,
+            "leg_contact_ticks": dict(m.leg_contact_ticks),
             "baseline_fell": self.baseline_fell,
             "baseline_survived_s": self.baseline_survived_s,
             "baseline_fall_reason": self.baseline_fall_reason,
@@ -200,12 +202,15 @@ def motion_window(info: RolloutReferenceInfo, opts: RolloutReferenceOptions,
 
 
 def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
-             latency: float | None, baseline_s: float, rollout_wall: float
+             latency: float | None, baseline_s: float, rollout_wall: float,
+             settings: ControlSettings | None = None,
              ) -> tuple[PairResult, ClosedLoopLog]:
     """Reference (auto scales) -> closed loop on ``target`` over the whole reference, and
     for a cross pair the direct transfer; writes ``out/<source>-<target>/``. Returns the
-    pair's result and the closed loop's log."""
+    pair's result and the closed loop's log. ``settings``: the closed loop's (None: the
+    preset ``control_default``)."""
     from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.commands import reference_options_for
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
     from quadretarget.robots import get_robot
     from quadretarget.runtime.experiment import run
@@ -215,14 +220,15 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     folder = out / name
     folder.mkdir(parents=True, exist_ok=True)
     robot = get_robot(target)
-    opts = reference_options(velocity_scale=case.velocity_scale,
-                             height_scale=case.height_scale, max_height=case.max_height)
+    settings = settings or load_control_settings()
+    opts = reference_options_for(settings, reference_options(
+        velocity_scale=case.velocity_scale, height_scale=case.height_scale,
+        max_height=case.max_height))
     try:
         reference, info = from_rollout_info(ro, robot, opts)
     except QuadretargetError as exc:
         raise QuadretargetError(f"{name}: no reference from the roll-out: {exc}") from None
     reference.save_npz(folder / "reference.npz")
-    settings = load_control_settings()
     try:
         log = run(robot, reference, settings, sim_kind=SETTINGS.sim, duration=None,
                   latency=latency)
@@ -231,7 +237,7 @@ def run_pair(case: Case, inputs: Inputs, ro: Rollout, target: str, out: Path,
     metrics = dataclasses.replace(
         Metrics.from_log(log),
         run=RunLabels(target=target, sim=SETTINGS.sim, reference=str(reference.source),
-                      latency_s=latency),
+                      latency_s=latency, self_collision=settings.self_collision),
         case=CaseInfo(
             case=case.name, source=case.source, policy=str(inputs.policy_path),
             motion=str(inputs.motion_path), velocity_scale=float(info.velocity_scale),
@@ -369,9 +375,9 @@ def write_matrix_md(path: Path, pairs: list[dict[str, Any]], native: list[dict[s
         "",
         "| source | target | fell | survived [s] | reference [s] | RMS vx | RMS vy | RMS z |"
         " RMS roll | RMS pitch | RMS yaw | v scale | t scale | z scale | z cap [m] |"
-        " solve median [ms] | solve p90 [ms] | solve max [ms] | CoT |"
+        " solve median [ms] | solve p90 [ms] | solve max [ms] | CoT | leg-leg contact [ticks] |"
         " direct transfer survived [s] |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in pairs:
         r, sc, sm = e["rms"], e["scales"], e["solve_ms"]
@@ -389,10 +395,16 @@ def write_matrix_md(path: Path, pairs: list[dict[str, Any]], native: list[dict[s
             f" | {_cell(sc['height_scale'])} | {_cell(sc['max_height'])}"
             f" | {_cell(sm['median'], 2)} | {_cell(sm['p90'], 2)} | {_cell(sm['max'], 0)}"
             f" | {_cell(e['cot'], 2)}"
+            f" | {leg_contact_cell(e.get('leg_contact_ticks')) if head.get('self_collision', True) else '-'}"
             f" | {base} |")
     held = [e for e in pairs if not e["fell"]]
     cross = [e for e in pairs if e["baseline_survived_s"] is not None]
     lines += [
+        "",
+        ("Self-collision as on hardware: each target's legs collide with each other, the"
+         " controller keeps them apart; leg-leg contact: control ticks with two legs"
+         " touching (not a fall)." if head.get("self_collision", True) else
+         "`--self-collision off`: the paper's simulation (the legs pass through each other)."),
         "",
         f"Held (no fall over the whole reference): {len(held)} of {len(pairs)} pairs."
         + "".join(f" Fell: {e['source']} -> {e['target']} at {e['survived_s']:.2f} s."
@@ -521,8 +533,10 @@ class _Bar:
 
 
 def _command_line(sources: list[str], targets: list[str], duration: float,
-                  latency: float | None) -> str:
+                  latency: float | None, self_collision: bool = True) -> str:
     parts = ["quadretarget matrix"]
+    if not self_collision:
+        parts.append("--self-collision off")
     if list(sources) != list(SETTINGS.sources):
         parts.append("--sources " + " ".join(sources))
     if list(targets) != list(SETTINGS.targets):
@@ -542,10 +556,13 @@ def matrix(
     latency: float | None = None,
     data: str | Path | None = None,
     quiet: bool = False,
+    settings: ControlSettings | None = None,
 ) -> dict[str, Any]:
     """Run every (source, target) pair and write the matrix; returns ``matrix.json``'s
     dictionary. ``sources``: ``reproduce`` case names; ``targets``: registry robots
-    (None: the preset's); ``duration``: s of source motion; ``latency``: fixed lag, s."""
+    (None: the preset's); ``duration``: s of source motion; ``latency``: fixed lag, s;
+    ``settings``: the closed loops' (None: the preset ``control_default``)."""
+    from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.reproduce import CATALOGUE, _rollout_steps, checked_run_inputs
     from quadretarget.reference.from_rollout import reference_options
     from quadretarget.robots import robot_names
@@ -561,6 +578,7 @@ def matrix(
     for key in ("source", "retargeted"):
         parse_names([getattr(nat, key)], source_names(), f"matrix.yaml native {key}", ())
     native_robot = CATALOGUE.case(nat.source).source
+    settings = settings or load_control_settings()
     bar = _Bar(len(srcs) * len(tgts), quiet)
     try:
         with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
@@ -582,16 +600,17 @@ def matrix(
                 for tname in tgts:
                     bar.doing(f"{sname} -> {tname}")
                     res, log = run_pair(case, inputs[sname], ro, tname, tmp, latency,
-                                        SETTINGS.baseline_duration, wall)
+                                        SETTINGS.baseline_duration, wall, settings)
                     results.append(res)
                     if sname in (nat.source, nat.retargeted) and tname == native_robot:
                         logs[sname] = log  # kept for the native comparison
                     bar.done()
             pairs = [r.entry() for r in results]
             native = native_rows(results, rollouts, logs)
-            head = {"command": _command_line(srcs, tgts, dur, latency),
+            head = {"command": _command_line(srcs, tgts, dur, latency, settings.self_collision),
                     "data": os.path.relpath(data_dir),
                     "duration": dur, "latency": latency, "sim": SETTINGS.sim,
+                    "self_collision": settings.self_collision,
                     "baseline_duration": SETTINGS.baseline_duration,
                     "wall_s": _time.perf_counter() - t0}
             doc = {**head, "sources": srcs, "targets": tgts, "pairs": pairs, "native": native}
@@ -604,8 +623,12 @@ def matrix(
 
 
 def run(args: argparse.Namespace) -> int:
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.eval.commands import settings_with_self_collision
+
+    settings = settings_with_self_collision(load_control_settings(), args.self_collision)
     doc = matrix(args.out, sources=args.sources, targets=args.targets, duration=args.duration,
-                 latency=args.latency, data=args.data, quiet=args.quiet)
+                 latency=args.latency, data=args.data, quiet=args.quiet, settings=settings)
     for e in doc["pairs"]:
         state = (f"FELL at {e['survived_s']:.2f} s" if e["fell"]
                  else f"held {e['survived_s']:.2f} s")

@@ -44,9 +44,21 @@ def summary_entry(m: Metrics | BaselineMetrics) -> dict[str, Any]:
 
 
 def margins_entry(margins: dict[str, Metrics]) -> dict[str, dict[str, Any]]:
-    """``summary.json``'s ``margins`` of a case: name -> {fell, survived_s}."""
-    return {n: json_safe({"fell": m.fell, "survived_s": m.survived_s})
+    """``summary.json``'s ``margins`` of a case: name -> {fell, survived_s,
+    leg_contact_ticks}."""
+    return {n: json_safe({"fell": m.fell, "survived_s": m.survived_s,
+                          "leg_contact_ticks": dict(m.leg_contact_ticks)})
             for n, m in margins.items()}
+
+
+def leg_contact_cell(ticks: dict[str, int] | None) -> str:
+    """A report cell of ``leg_contact_ticks``: ``0``, ``111 (FR-FL 111)``, ``-`` (none
+    recorded)."""
+    if not ticks:
+        return "-"
+    total = int(ticks.get("total", 0))
+    pairs = ", ".join(f"{k} {v}" for k, v in ticks.items() if k != "total" and v)
+    return f"{total} ({pairs})" if total else "0"
 
 
 def holds(run: dict[str, Any], duration: float) -> bool:
@@ -119,10 +131,11 @@ def _margins_line(cat: Catalogue, latency: float | None) -> str:
 
 
 def _command(cat: Catalogue, duration: float, video: bool, latency: float | None,
-             margins: bool = False) -> str:
+             margins: bool = False, self_collision: bool = True) -> str:
     return ("`quadretarget reproduce"
             + (f" --duration {duration:g}" if duration != cat.duration else "")
             + (" --margins" if margins else "")
+            + ("" if self_collision else " --self-collision off")
             + (f" --latency {latency:g}" if latency is not None else "")
             + (" --video" if video else "") + "`")
 
@@ -177,6 +190,9 @@ def _margins_case_line(cat: Catalogue, n: CaseNotes, duration: float) -> str:
         state = ("held" if holds(run, duration) else
                  (f"fell at {m.survived_s:.2f} s ({m.fall_reason})" if m.fell
                   else f"ran {m.survived_s:.2f} s"))
+        contact = m.leg_contact_ticks.get("total", 0)
+        if contact:
+            state += f", leg-leg contact in {contact} ticks"
         parts.append(f"{margin.name} {state}")
     return "- margins: " + "; ".join(parts)
 
@@ -227,7 +243,8 @@ def _case_section(cat: Catalogue, i: int, name: str, e: dict[str, Any], m: Metri
     lines += [
         f"- fell: {fmt(e['fell'])}"
         + (f" at {e['survived_s']:.2f} s ({e['fall_reason']})" if e["fell"] else "")
-        + f"; tracked {e['survived_s']:.2f} of {e['duration_s']:.2f} s",
+        + f"; tracked {e['survived_s']:.2f} of {e['duration_s']:.2f} s"
+        + f"; leg-leg contact: {leg_contact_cell(e.get('leg_contact_ticks'))} ticks",
         f"- MPC solves: {sm.get('count')} ({sm.get('failed')} not accepted); first (cold)"
         f" {fmt(sm.get('initial'), 1)} ms, then median {fmt(sm.get('median'), 2)},"
         f" p90 {fmt(sm.get('p90'), 2)}, max {fmt(sm.get('max'), 2)} ms",
@@ -257,8 +274,9 @@ def _holds_cell(e: dict[str, Any], margin: str) -> str:
     run = e.get("margins", {}).get(margin)
     if run is None:
         return "-"
+    contact = (run.get("leg_contact_ticks") or {}).get("total", 0)
     if holds(run, float(e["duration_s"])):
-        return "yes"
+        return "yes" + (f" ({contact} leg-leg contact ticks)" if contact else "")
     return f"no ({'fell at ' if run['fell'] else 'ran '}{run['survived_s']:.2f} s)"
 
 
@@ -266,12 +284,13 @@ def write_report(
     cat: Catalogue, out: Path, entries: dict[str, dict[str, Any]],
     metrics: dict[str, Metrics | BaselineMetrics], duration: float, data: Path, video: bool,
     wall_s: float, latency: float | None = None, notes: dict[str, CaseNotes] | None = None,
-    margins: bool = False,
+    margins: bool = False, self_collision: bool = True,
 ) -> None:
     """``out/report.md``: the table of every case, then per case its details and figures.
     ``duration``: the ``--duration`` (s of source motion per case); ``notes``: per
     retargeted case, :class:`CaseNotes`; ``margins``: the ``--margins`` runs were made (the
-    table's "holds" columns)."""
+    table's "holds" columns); ``self_collision``: the target's legs collided with each
+    other (else ``--self-collision off``, the paper's simulation)."""
     notes = notes or {}
     n_ret = sum(1 for n in entries if n != cat.baseline.name)
     n_base = n_ret + 1
@@ -279,13 +298,14 @@ def write_report(
 
     warm_up = reference_options().start_time
     head = (["case", "fell", "survived [s]", "reference [s]"] + [f"RMS {k}" for k in RMS_KEYS]
-            + ["solve median [ms]", "solve p90 [ms]", "real-time factor"]
+            + ["solve median [ms]", "solve p90 [ms]", "real-time factor",
+               "leg-leg contact [ticks]"]
             + [f"meets {t.label}" for t in cat.threshold_sets]
             + ([m.column for m in cat.margins] if margins else []))
     lines = [
         "# Reproducing the paper's simulation results",
         "",
-        "Generated by " + _command(cat, duration, video, latency, margins)
+        "Generated by " + _command(cat, duration, video, latency, margins, self_collision)
         + f" from the policies in `{os.path.relpath(data)}`; whole command {wall_s:.0f} s"
         " wall time.",
         "",
@@ -297,7 +317,13 @@ def write_report(
         " survived and RMS are over all of it. RMS against the (adjusted) roll-out"
         " reference: velocities in the heading frame (m/s), CoM height (m), angles (rad)."
         " Solve time: MPC solves after the first, ms. Real-time factor: simulated / wall"
-        " time of the closed loop (rendering excluded)."
+        " time of the closed loop (rendering excluded). "
+        + ("Self-collision as on hardware: the Mini Cheetah's legs collide with each other"
+           " in MuJoCo, and the controller keeps them apart; leg-leg contact: control ticks"
+           " with two legs touching (not a fall), in all and per pair."
+           if self_collision else
+           "`--self-collision off`: the paper's simulation, the legs pass through each other"
+           " and the controller is the paper's (no leg avoidance).")
         + (f" Case {n_base}: the A1 trot policy run directly on the Mini Cheetah in PyBullet"
            " (paper Fig. 4)." if cat.baseline.name in entries else ""),
         "",
@@ -311,7 +337,8 @@ def write_report(
                  fmt(e["duration_s"], 2) if retargeted else "-"]
         cells += [fmt(r.get(k)) for k in RMS_KEYS]
         cells += [fmt(s.get("median"), 2), fmt(s.get("p90"), 2),
-                  fmt(e.get("realtime_factor"), 2)]
+                  fmt(e.get("realtime_factor"), 2),
+                  leg_contact_cell(e.get("leg_contact_ticks")) if self_collision else "-"]
         cells += [_meets(cat, name, e, t) for t in cat.threshold_sets]
         if margins:
             cells += [_holds_cell(e, m.name) for m in cat.margins]

@@ -70,6 +70,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from quadretarget.checks import input_file, number, out_dir
+from quadretarget.control.settings import load_control_settings
 from quadretarget.core.metrics import BaselineMetrics, CaseInfo, Metrics, RunLabels
 from quadretarget.errors import QuadretargetError
 from quadretarget.eval.catalogue import (
@@ -84,7 +85,7 @@ from quadretarget.eval.catalogue import (
     resolve_data_dir,
 )
 from quadretarget.eval.checks import LATENCY_MAX_S, check_duration, check_latency, check_out_dir
-from quadretarget.eval.commands import write_metrics, write_run_files
+from quadretarget.eval.commands import add_self_collision_argument, write_metrics, write_run_files
 from quadretarget.eval.readme import README_BEGIN, README_END, check_readme, update_readme
 from quadretarget.eval.report import (
     CaseNotes,
@@ -147,6 +148,7 @@ def add_source_run_arguments(parser: argparse.ArgumentParser, out: str, duration
                         metavar="S",
                         help="fixed policy lag of every closed loop, s (default: each"
                         " solve's measured time); makes runs reproducible")
+    add_self_collision_argument(parser)
 
 
 # --------------------------------------------------------------------------- progress
@@ -185,6 +187,7 @@ def run_case(
     ``out/<case>/``. Returns the metrics and the report's notes on the case. ``cache``:
     the roll-out through :func:`quadretarget.source.cache.cached_rollout` (``demo``);
     ``track``: :func:`track_reference`'s ``settings``, ``sim``, ``view``."""
+    from quadretarget.eval.commands import reference_options_for
     from quadretarget.eval.snapshots import PoseReplay
     from quadretarget.reference.checks import check_reference
     from quadretarget.reference.from_rollout import from_rollout_info, reference_options
@@ -195,8 +198,10 @@ def run_case(
 
     folder = out / case.name
     folder.mkdir(parents=True, exist_ok=True)
-    opts = reference_options(velocity_scale=case.velocity_scale,
-                             height_scale=case.height_scale, max_height=case.max_height)
+    settings = track.get("settings") or load_control_settings()
+    opts = reference_options_for(settings, reference_options(
+        velocity_scale=case.velocity_scale, height_scale=case.height_scale,
+        max_height=case.max_height))
     cfg = env_config(case.source)
     steps = _rollout_steps(duration, opts.start_time, cfg.dt)
 
@@ -264,16 +269,17 @@ def run_case(
     if margins:
         for margin in CATALOGUE.margins:
             notes.margins[margin.name] = run_margin(reference, folder, case.name, margin, prog,
-                                                    index, latency)
+                                                    index, latency, settings)
     return metrics, notes
 
 
 def run_margin(
     reference: Reference, folder: Path, name: str, margin: Margin, prog: Progress,
-    index: int, latency: float | None = None,
+    index: int, latency: float | None = None, settings: ControlSettings | None = None,
 ) -> Metrics:
     """One ``--margins`` closed loop over the whole ``reference``: the margin's
-    perturbation alone (the policy lag otherwise ``latency``); metrics only, written to
+    perturbation alone (the policy lag otherwise ``latency``; ``settings`` None: the
+    preset ``control_default``); metrics only, written to
     ``folder/margins/<margin>/{metrics.json, log.npz}``."""
     from quadretarget.control.settings import load_control_settings
     from quadretarget.robots import get_robot
@@ -290,7 +296,8 @@ def run_margin(
              f" {float(reference.duration):.2f} s")
     bar = ProgressBar(f"{name} {margin.name}", every=100, leave=False, disable=prog.quiet)
     try:
-        log = run(target, reference, load_control_settings(), sim_kind=cat.sim, duration=None,
+        settings = settings or load_control_settings()
+        log = run(target, reference, settings, sim_kind=cat.sim, duration=None,
                   latency=lag, observers=[bar], payload=payload, friction=margin.friction)
     except QuadretargetError as exc:
         raise QuadretargetError(f"{name}: margin {margin.name}: closed loop failed: {exc}"
@@ -300,7 +307,8 @@ def run_margin(
     metrics = dataclasses.replace(
         Metrics.from_log(log),
         run=RunLabels(target=cat.target, sim=cat.sim, reference=str(reference.source),
-                      latency_s=lag, payload_kg=payload, friction=margin.friction),
+                      latency_s=lag, payload_kg=payload, friction=margin.friction,
+                      self_collision=settings.self_collision),
     )
     log.save_npz(str(sub / "log.npz"))
     write_metrics(sub / "metrics.json", metrics)
@@ -429,7 +437,7 @@ def track_reference(
             Metrics.from_log(log),
             realtime_factor=float(log.sim_s / max(log.wall_s - frames.render_s, 1e-9)),
             run=RunLabels(target=cat.target, sim=sim, reference=str(reference.source),
-                          latency_s=latency),
+                          latency_s=latency, self_collision=settings.self_collision),
         )
         write_run_files(folder, log, f"{title}: solid retargeted, dashed roll-out reference")
 
@@ -561,10 +569,12 @@ def reproduce(
     quiet: bool = False,
     latency: float | None = None,
     margins: bool = False,
+    settings: ControlSettings | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Run the chosen cases and write the report; returns the ``summary.json`` dict.
     ``duration``: s of source motion per case (None: the catalogue's); ``latency``: fixed
-    policy lag, s; ``margins``: also the catalogue's margins per retargeted case."""
+    policy lag, s; ``margins``: also the catalogue's margins per retargeted case;
+    ``settings``: the closed loops' (None: the preset ``control_default``)."""
     import json
 
     cat = CATALOGUE
@@ -585,7 +595,7 @@ def reproduce(
             else:
                 metrics[name], notes[name] = run_case(cat.case(name), inputs[name], tmp,
                                                       duration, video, prog, i, latency,
-                                                      margins)
+                                                      margins, settings=settings)
             e = entries[name] = summary_entry(metrics[name])
             if margins and name in notes:
                 e["margins"] = margins_entry(notes[name].margins)
@@ -593,19 +603,23 @@ def reproduce(
                      + " ".join(f"{k}:{fmt(v)}" for k, v in e["rms"].items() if v is not None))
         (tmp / "summary.json").write_text(json.dumps(entries, indent=2) + "\n")
         write_report(cat, tmp, entries, metrics, duration, data_dir, video,
-                     _time.perf_counter() - t0, latency, notes=notes, margins=margins)
+                     _time.perf_counter() - t0, latency, notes=notes, margins=margins,
+                     self_collision=(settings or load_control_settings()).self_collision)
     if not quiet:
         print(f"[{_time.perf_counter() - t0:6.1f} s] done", file=sys.stderr)
     return entries
 
 
 def run(args: argparse.Namespace) -> int:
+    from quadretarget.eval.commands import settings_with_self_collision
+
     names = CATALOGUE.parse_cases(args.cases)
     readme = check_readme(args.readme)
     check_latency(args.latency)
+    settings = settings_with_self_collision(load_control_settings(), args.self_collision)
     entries = reproduce(args.out, data=args.data, duration=args.duration, video=args.video,
                         cases=names, quiet=args.quiet, latency=args.latency,
-                        margins=args.margins)
+                        margins=args.margins, settings=settings)
     for name, e in entries.items():
         state = f"FELL at {e['survived_s']:.2f} s" if e["fell"] else f"ran {e['survived_s']:.2f} s"
         rms = " ".join(f"{k}={v:.3f}" for k, v in e["rms"].items() if v is not None)

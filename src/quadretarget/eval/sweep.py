@@ -10,9 +10,10 @@ nodes need quadretarget installed and the reference files at the same paths).
 Writes into ``DIR`` (default ``sweep-<spec name>``):
 
 - ``results.parquet``: one row per case: the axes (reference, target, sim, preset, state,
-  seed, perturbation and its group, case_id, perturbation_spec), fell, fall_reason,
-  survived_s, duration_s, rms.* , solve_ms.median/p90/max, realtime_factor, cot (when the
-  metrics have it), wall_s and cpu_s (the case's wall and CPU time in its worker: on a
+  self_collision, seed, perturbation and its group, case_id, perturbation_spec), fell,
+  fall_reason, survived_s, duration_s, rms.* , solve_ms.median/p90/max, realtime_factor,
+  cot (when the metrics have it), leg_contact_ticks.total and .FR-FL ... (ticks with two
+  legs touching, in all and per pair), wall_s and cpu_s (the case's wall and CPU time in its worker: on a
   busy machine the gap between them is time the case waited for a core) and error
   (empty unless the case raised). It is rewritten
   (under a temporary name, then renamed) after every finished case, so an interrupted
@@ -97,6 +98,8 @@ def metrics_row(metrics: Any) -> dict[str, Any]:
     cot = getattr(metrics, "cot", None)
     if cot is not None:
         row["cot"] = float(cot)
+    for k, v in getattr(metrics, "leg_contact_ticks", {}).items():
+        row[f"leg_contact_ticks.{k}"] = int(v)
     return row
 
 
@@ -109,6 +112,7 @@ def run_case(case: Case) -> dict[str, Any]:
     try:
         from quadretarget.control.settings import load_control_settings
         from quadretarget.core.metrics import Metrics
+        from quadretarget.eval.commands import settings_with_self_collision
         from quadretarget.robots import get_robot
         from quadretarget.runtime.experiment import run
 
@@ -116,6 +120,7 @@ def run_case(case: Case) -> dict[str, Any]:
         settings = load_control_settings(case.preset)
         if case.state:
             settings = dataclasses.replace(settings, state=case.state)
+        settings = settings_with_self_collision(settings, case.self_collision or None)
         ref = _reference(case, robot, settings)
         p = case.perturbation.perturbations
         if case.seed:  # the seed axis shifts the entry's own seeds
@@ -456,10 +461,13 @@ def write_summary(df: pd.DataFrame, spec: SweepSpec, out: Path) -> None:
              f" each, latency {lat}; {len(ok) - int(ok['fell'].astype(bool).sum()) if len(ok) else 0}"
              f" of {len(ok)} survived. Wall time per case: median"
              f" {df['wall_s'].median():.1f} s"
-             + ("" if math.isnan(cpu) else f" (CPU time {cpu:.1f} s)") + ".", ""]
+             + ("" if math.isnan(cpu) else f" (CPU time {cpu:.1f} s)") + "."
+             + (f" Leg-leg contact in {int((ok['leg_contact_ticks.total'] > 0).sum())} of"
+                f" {len(ok)} cases." if "leg_contact_ticks.total" in ok.columns else ""), ""]
     if len(ok):
-        for axis in ("reference", "target", "sim", "preset", "state", "seed", "group"):
-            if ok[axis].nunique() > 1 or axis == "group":
+        for axis in ("reference", "target", "sim", "preset", "state", "self_collision", "seed",
+                     "group"):
+            if axis in ok.columns and (ok[axis].nunique() > 1 or axis == "group"):
                 parts += [f"## Survival by {axis}", "", _rate_table(df, axis), ""]
         for ref, part in ok.groupby("reference", sort=False):
             pushes = _push_table(part)

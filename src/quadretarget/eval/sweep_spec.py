@@ -14,6 +14,8 @@ A spec (every key checked on load; a bad one is one :class:`QuadretargetError` l
       sim: [mujoco]             # [mujoco] mujoco, pybullet
       preset: [control_default] # [control_default] closed-loop presets
       state: [true]             # [the preset's] true or estimated
+      self_collision: [on, off] # [the preset's] on: the legs collide, the controller keeps
+                                # them apart; off: neither (the paper's simulation)
       seed: [0]                 # [0] noise and terrain seeds
       perturbation:             # [none] Perturbations mappings (core.perturb); a list
         - none                  # value of a field expands into one entry per value
@@ -41,7 +43,7 @@ from typing import Any
 from quadretarget.core.perturb import Perturbations, perturbations_from_dict
 from quadretarget.errors import QuadretargetError
 
-AXES = ("reference", "target", "sim", "preset", "state", "seed", "perturbation")
+AXES = ("reference", "target", "sim", "preset", "state", "self_collision", "seed", "perturbation")
 SPEC_KEYS = ("name", "duration", "latency", "mode", "axes", "cases")
 BUILTIN_GAITS = ("trot", "pace", "bound", "turn")
 DEFAULT_SPEED = 0.5  # m/s, a built-in gait named without a speed (the demo's)
@@ -72,11 +74,13 @@ class Case:
     duration: float
     latency: float | None
     base_dir: str  # relative reference paths are relative to it
+    self_collision: str = ""  # "on", "off" or "" (the preset's)
 
     def axes(self) -> dict[str, Any]:
         """The axis columns of the results (the perturbation by its name and group)."""
         return {"case_id": self.case_id, "reference": self.reference, "target": self.target,
                 "sim": self.sim, "preset": self.preset, "state": self.state,
+                "self_collision": self.self_collision,
                 "seed": self.seed, "perturbation": self.perturbation.name,
                 "group": self.perturbation.group, "perturbation_spec": self.perturbation.spec}
 
@@ -150,6 +154,11 @@ def _check_value(key: str, v: Any, where: str) -> Any:
         if s not in ("true", "estimated", ""):
             raise _fail(where, f"state must be true or estimated, got {v!r}")
         return s
+    if key == "self_collision":
+        s = ("on" if v else "off") if isinstance(v, bool) else str(v)
+        if s not in ("on", "off", ""):
+            raise _fail(where, f"self_collision must be on or off, got {v!r}")
+        return s
     if key == "seed":
         if isinstance(v, bool) or not isinstance(v, int) or v < 0:
             raise _fail(where, f"seed must be an integer >= 0, got {v!r}")
@@ -191,6 +200,9 @@ def builtin_gait(reference: str) -> tuple[str, float] | None:
 
 
 def case_id(values: dict[str, Any], duration: float, latency: float | None) -> str:
+    """A case's stable id: the hash of its axis values (an axis at its default, the
+    preset's self-collision, left out: the ids of the specs made before it stay)."""
+    values = {k: v for k, v in values.items() if not (k == "self_collision" and v == "")}
     text = json.dumps({**values, "duration": duration, "latency": latency}, sort_keys=True)
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
@@ -262,7 +274,8 @@ def parse_spec(data: Any, where: str, base_dir: Path,
     duration, latency, mode, axes = _header(data, where)
     defaults: dict[str, list[Any]] = {"reference": ["trot"], "target": ["mini_cheetah"],
                                       "sim": ["mujoco"], "preset": ["control_default"],
-                                      "state": [""], "seed": [0], "perturbation": ["none"]}
+                                      "state": [""], "self_collision": [""], "seed": [0],
+                                      "perturbation": ["none"]}
     values = {k: _axis(axes, k, defaults[k], where) for k in AXES}
     if reference_override is not None:
         values["reference"] = [reference_override]

@@ -19,8 +19,9 @@ if TYPE_CHECKING:
 __all__ = ["HKDData", "HKDLibrary", "HKDModel", "HKDProblem", "PenaltyRules", "load_library"]
 
 
-def load_library(robot: Robot) -> HKDLibrary:
-    """The compiled HKD library of ``robot`` (built on first use, cached on disk).
+def load_library(robot: Robot, leg_gap: bool = False) -> HKDLibrary:
+    """The compiled HKD library of ``robot`` (built on first use, cached on disk);
+    ``leg_gap``: the model with the legs' distance constraint.
 
     The disk cache names each library by the robot and the hash of every number the model
     reads (:func:`quadretarget.hkd.codegen.build_library`); the loaded handle is cached per
@@ -28,7 +29,7 @@ def load_library(robot: Robot) -> HKDLibrary:
     """
     from quadretarget.hkd.codegen import build_library
 
-    return _open(build_library(robot))
+    return _open(build_library(robot, leg_gap))
 
 
 @functools.lru_cache(maxsize=16)

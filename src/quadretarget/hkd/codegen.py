@@ -25,11 +25,13 @@ from quadretarget.hkd import layout as L
 from quadretarget.native import compiled_library
 from quadretarget.robots.model import Robot
 
-# 6: heading-frame horizontal tracking; 7: hkd_derivs returns the cost, hkd_sparsity
-CODE_VERSION = "hkd-7"
+# 6: heading-frame horizontal tracking; 7: hkd_derivs returns the cost, hkd_sparsity;
+# 8: the legs' distance constraint (a model with it, ``leg_gap``), the parameter layout's
+# bar [6] and gap [2], hkd_ngmin
+CODE_VERSION = "hkd-8"
 
 
-def model_key(robot: Robot) -> str:
+def model_key(robot: Robot, leg_gap: bool = False) -> str:
     """Hash of everything the generated code depends on (CasADi's version read from its
     package metadata: importing CasADi costs 14 ms and 9 MB a run does not otherwise need)."""
     from importlib.metadata import version
@@ -43,6 +45,7 @@ def model_key(robot: Robot) -> str:
         "com": arr(robot.com_offset), "radius": robot.foot_radius,
         "sign": arr(robot.joint_sign), "zero": arr(robot.joint_zero),
         "legs": [[arr(c.rot), arr(c.trans), arr(c.axis), arr(c.foot)] for c in robot.legs],
+        "leg_gap": bool(leg_gap), "layout": [L.NX, L.NU, L.NP, L.NR],
     }
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
@@ -58,6 +61,9 @@ _WRAPPER = r"""
 #define NR {NR}
 #define WSZ {WSZ}
 #define IWSZ {IWSZ}
+#define NG {NG}  /* smallest slacks per node: friction, clearance(, the legs' gap) */
+
+int hkd_ngmin(void) {{ return NG; }}
 
 static int all_finite(const casadi_real* a, int n) {{
   /* branch-free, vectorizable: an exponent field of all ones is inf or NaN */
@@ -116,7 +122,7 @@ double hkd_derivs(int N, const casadi_real* xm, const casadi_real* xp, const cas
     arg[0] = xp + k * NX; arg[1] = us + k * NU; arg[2] = par + k * NP;
     res[0] = xn; res[1] = sA; res[2] = sB; res[3] = &l;
     res[4] = lx + k * NX; res[5] = lu + k * NU; res[6] = lxx + k * NX * NX;
-    res[7] = sUU; res[8] = sUX; res[9] = gmin + 2 * k;
+    res[7] = sUU; res[8] = sUX; res[9] = gmin + NG * k;
     hkd_node_full(arg, res, iw, w, 0);
     J += l;
     ok &= all_finite(sA, NNZ_A) & all_finite(sB, NNZ_B) & all_finite(sUU, NNZ_UU)
@@ -187,7 +193,7 @@ double hkd_rollout(int N, const casadi_real* x0, const casadi_real* xbar,
       uk[j] = s;
     }}
     arg[0] = xpk; arg[1] = uk; arg[2] = par + k * NP; res[0] = xm + (k + 1) * NX; res[1] = &l;
-    res[2] = gmin + 2 * k;
+    res[2] = gmin + NG * k;
     hkd_node_val(arg, res, iw, w, 0);
     J += l;
     if (!isfinite(J)) return INFINITY;
@@ -198,13 +204,14 @@ double hkd_rollout(int N, const casadi_real* x0, const casadi_real* xbar,
 """
 
 
-def generate_source(robot: Robot) -> str:
-    """The complete C source (CasADi functions + batch loops) for ``robot``."""
+def generate_source(robot: Robot, leg_gap: bool = False) -> str:
+    """The complete C source (CasADi functions + batch loops) for ``robot``; ``leg_gap``:
+    with the legs' distance constraint (:mod:`quadretarget.hkd.symbolic`)."""
     import casadi as ca
 
     from quadretarget.hkd.symbolic import HKDSymbolic
 
-    sym = HKDSymbolic(robot)
+    sym = HKDSymbolic(robot, leg_gap=leg_gap)
     funcs = sym.functions()
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator("hkd_gen.c", {"with_header": False, "casadi_real": "double"})
@@ -216,7 +223,7 @@ def generate_source(robot: Robot) -> str:
     iwsz = max(int(f.sz_iw()) for f in funcs) + 1
     tables = _scatter_tables(sym.node_full)
     return text + _WRAPPER.format(NX=L.NX, NU=L.NU, NP=L.NP, NR=L.NR, WSZ=wsz, IWSZ=iwsz,
-                                  TABLES=tables)
+                                  NG=3 if leg_gap else 2, TABLES=tables)
 
 
 # node_full outputs passed sparse: (output index, C name); each is the transpose of the
@@ -238,7 +245,9 @@ def _scatter_tables(node_full) -> str:
     return "\n".join(lines)
 
 
-def build_library(robot: Robot) -> Path:
-    """Path of the compiled library for ``robot`` (generated and compiled if missing)."""
-    return compiled_library(f"hkd_{robot.name}", lambda: generate_source(robot),
-                            model_key(robot))
+def build_library(robot: Robot, leg_gap: bool = False) -> Path:
+    """Path of the compiled library for ``robot`` (generated and compiled if missing);
+    ``leg_gap``: the model with the legs' distance constraint (its own library)."""
+    name = f"hkd_{robot.name}" + ("_leg_gap" if leg_gap else "")
+    return compiled_library(name, lambda: generate_source(robot, leg_gap),
+                            model_key(robot, leg_gap))

@@ -19,7 +19,8 @@ One ctypes call evaluates all node derivatives (``hkd_derivs``) or a whole roll-
 Outer-loop penalty updates (facts "Constraints"):
 - touchdown AL per (node, leg): if |h| > touchdown_tol then sigma *= sigma_factor
   (capped), else lambda += sigma h;
-- relaxed barrier per (node, constraint type): if the node's smallest slack is below
+- relaxed barrier per (node, constraint type: friction, clearance and, in a model with
+  the legs' distance constraint, their gap): if the node's smallest slack is below
   -violation_tol then eps *= eps_factor and delta = max(delta_factor delta, delta_min).
 """
 
@@ -74,8 +75,8 @@ def _update_penalties(rules, h, hN, jump, gmin, par, rpar):
 
     rules (8,): :meth:`PenaltyRules.packed`. Touchdown nodes: 0 < k < N with a reset map,
     or k = N (constrained on the terminal state), where some leg goes swing -> stance;
-    h (N+1, 4) / hN (4,) their foot heights; gmin (N, 2) the smallest slack per node and
-    constraint type (friction, clearance).
+    h (N+1, 4) / hN (4,) their foot heights; gmin (N, G) the smallest slack per node and
+    constraint type (friction, clearance, with G = 3 the legs' gap).
     """
     td_tol = rules[_TD_TOL]
     sig_factor = rules[_SIG_FACTOR]
@@ -100,7 +101,7 @@ def _update_penalties(rules, h, hN, jump, gmin, par, rpar):
             else:
                 rpar[k, _LAM0 + leg] += rpar[k, _SIG0 + leg] * hk
     for k in range(n):
-        for j in range(2):
+        for j in range(gmin.shape[1]):
             if gmin[k, j] < -vtol:
                 ok = False
                 ie = _BAR0 + 2 * j
@@ -127,6 +128,11 @@ class HKDLibrary:
         self.rollout.argtypes = [ctypes.c_int] + [_dp] * 5 + [ctypes.c_double] + [_dp] * 9
         self.rollout.restype = ctypes.c_double
         self.sparsity = self._sparsity()
+        ngmin = self.lib.hkd_ngmin
+        ngmin.restype = ctypes.c_int
+        # smallest slacks per node: 2 (friction, clearance), 3 with the legs' gap
+        self.n_gmin = int(ngmin())
+        self.leg_gap = self.n_gmin > 2
 
     def _sparsity(self) -> Sparsity:
         """The structural non-zeros the generated code writes (``hkd_sparsity``)."""
@@ -202,11 +208,11 @@ class HKDData:
         self.rpar = np.zeros((n + 1, L.NR))
         self.jump = np.zeros(n + 1, dtype=np.int8)
         # constraint values recorded by the last roll-out (read by the penalty update)
-        self.gmin = np.zeros((n, 2))
+        self.gmin = np.zeros((n, model.library.n_gmin))
         self.h = np.zeros((n + 1, 4))
         self.hN = np.zeros(4)
         # the same quantities as seen by the last derivative evaluation (scratch)
-        self._gmin_d = np.zeros((n, 2))
+        self._gmin_d = np.zeros((n, model.library.n_gmin))
         self._h_d = np.zeros((n + 1, 4))
         self._hN_d = np.zeros(4)
         d = Derivatives.allocate(n, L.NX, L.NU)
@@ -227,13 +233,17 @@ class HKDData:
 
     # -- named setters of the node parameters ----------------------------------------------
     def set_constants(self, wu: np.ndarray, ws: np.ndarray, dt: float, friction_mu: float,
-                      q_default: np.ndarray) -> None:
+                      q_default: np.ndarray,
+                      leg_gap: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)) -> None:
         """Parameters no solve changes: control weights ``wu`` (24,), smoothness weights
-        ``ws`` (24,), the step ``dt`` s and friction coefficient at every node, and the swing
-        joint angles after lift-off ``q_default`` (12,) at every reset node."""
+        ``ws`` (24,), the step ``dt`` s and friction coefficient at every node, the swing
+        joint angles after lift-off ``q_default`` (12,) at every reset node and the legs'
+        distance constraint's ``leg_gap`` (front gap m, hind gap m, slope, rounding m: the
+        layout's gap; read by a model with the constraint only)."""
         self.par[:, L.P_WU] = wu
         self.par[:, L.P_WS] = ws
         self.par[:, L.P_GLOB] = (dt, friction_mu)
+        self.par[:, L.P_GAP] = leg_gap
         self.rpar[:, L.R_QDEF] = q_default
 
     def stance_flags(self) -> np.ndarray:
@@ -269,8 +279,9 @@ class HKDData:
     def reset_penalties(self, nodes: slice, barrier: np.ndarray, sigma: float,
                         lam: float) -> None:
         """Penalty parameters of ``nodes`` to their initial values: the relaxed barrier's
-        ``barrier`` (4,) (eps_friction, delta_friction, eps_clearance, delta_clearance) and the touchdown
-        augmented Lagrangian's sigma and lambda (every leg)."""
+        ``barrier`` (6,) (eps_friction, delta_friction, eps_clearance, delta_clearance,
+        eps_leg_gap, delta_leg_gap) and the touchdown augmented Lagrangian's sigma and
+        lambda (every leg)."""
         self.par[nodes, L.P_BAR] = barrier
         self.rpar[nodes, L.R_SIGMA] = sigma
         self.rpar[nodes, L.R_LAM] = lam

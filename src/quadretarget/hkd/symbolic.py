@@ -6,7 +6,25 @@ angles; a stance leg's force acts at its foothold on the ground (x, y of qd, z =
 swing joints integrate their velocity command; forward Euler with step ``dt``.
 
 Derivatives are Gauss-Newton: exact for the quadratic costs and the (linear) friction
-barrier, ``B''(h) h_x h_x^T`` for the nonlinear swing clearance and touchdown terms.
+barrier, ``B''(h) h_x h_x^T`` for the nonlinear swing clearance, legs' gap and touchdown
+terms.
+
+The legs' distance constraint (``leg_gap``: a model generated with it): the two legs of
+the front pair (FR, FL) and of the hind pair (HR, HL) put their feet down a lateral gap
+apart, in the body's heading frame (its yaw; left minus right along the heading's left
+axis), of at least the node's ``gap`` parameter (m, per pair), less a relief for feet
+apart fore and aft: a landing foot (its foothold from the reset map, the forward
+kinematics of its swing joints) against the other leg's foothold (its stance foothold, or
+the last one of a leg that lifted off a moment ago: parameters ``lift``, ``lift_on``,
+:func:`quadretarget.mpc._horizon.fill_leg_gap`); a relaxed barrier like the clearance's,
+its own weight and relaxation (``bar[4:6]``), its smallest slack the third ``gmin``
+entry. It is evaluated at the nodes where a leg lands (parameter ``touchdown``), on the
+state after the reset map: linear in the footholds but for the heading, and through the
+reset map's Jacobian it moves the swing joints that make the touchdown. Only footholds:
+the model's swing joints are not what the low level follows (its own swing curve, which
+keeps the swing shank away from the other leg's: :mod:`quadretarget.control.swing`).
+Being lateral in the heading frame it keeps a pair's feet from landing across each other
+however fast the body turns.
 """
 
 from __future__ import annotations
@@ -50,11 +68,17 @@ def relaxed_barrier_d2(g, delta):
     return ca.if_else(g > delta, 1.0 / ca.fmax(g, delta) ** 2, 1.0 / delta**2)
 
 
-class HKDSymbolic:
-    """Symbolic HKD functions for one robot (CasADi ``Function`` objects)."""
+# the lateral pairs of the legs' distance constraint: (right, left) legs, front then hind
+GAP_PAIRS = ((0, 1), (2, 3))
 
-    def __init__(self, robot: Robot) -> None:
+
+class HKDSymbolic:
+    """Symbolic HKD functions for one robot (CasADi ``Function`` objects); ``leg_gap``:
+    with the legs' distance constraint (module docstring)."""
+
+    def __init__(self, robot: Robot, leg_gap: bool = False) -> None:
         self.robot = robot
+        self.leg_gap = bool(leg_gap)
         self.mass = float(robot.total_mass)
         self.inertia = np.asarray(robot.lumped_inertia, float)
         self.com_offset = np.asarray(robot.com_offset, float)
@@ -72,6 +96,36 @@ class HKDSymbolic:
         R = rotation(x[EUL])
         fk = casadi_foot_position(self.robot, i, x[L.leg(i)])
         return x[POS] + ca.mtimes(R, fk - ca.DM(self.com_offset))
+
+    def leg_gaps(self, x, par):
+        """The legs' distance constraint on a running node's state ``x`` (after its reset
+        map): a list of (g, active) SX scalars, g = lateral gap in ``x``'s heading frame
+        minus the pair's minimum (m, >= 0 wanted), one per pair of :data:`GAP_PAIRS`,
+        active where one of the two legs has just landed (its ``touchdown`` flag: the node
+        begins its stance, its foothold the reset map's, the forward kinematics of its
+        swing joints as it landed) and the other one holds a foothold: its stance foothold,
+        or where its ``lift_on`` is 1 (it lifted off a moment ago: the model's joints then
+        jump to their default, under the hip, while the real foot still stands near its
+        foothold) ``lift``. Feet apart fore and aft by ``dx`` pass each other's shanks
+        closer: the gap wanted is less by ``slope (sqrt(dx^2 + soft^2) - soft)`` (``gap``
+        parameters 2 and 3; 0: a plain lateral gap)."""
+        c, lift, lift_on, td = par[L.P_C], par[L.P_LIFT], par[L.P_LIFT_ON], par[L.P_TD]
+        slope, soft = par[L.P_GAP][2], par[L.P_GAP][3]
+        psi = x[EUL_0 + YAW]
+        left = ca.vertcat(-ca.sin(psi), ca.cos(psi))
+        ahead = ca.vertcat(ca.cos(psi), ca.sin(psi))
+        out = []
+        for k, (r, l) in enumerate(GAP_PAIRS):
+            hold, has = {}, {}
+            for i in (r, l):
+                hold[i] = c[i] * x[L.leg(i)][0:2] + (1 - c[i]) * lift[2 * i: 2 * i + 2]
+                has[i] = c[i] + (1 - c[i]) * lift_on[i]
+            d = hold[l] - hold[r]
+            dx = ca.dot(ahead, d)
+            relief = slope * (ca.sqrt(dx * dx + soft * soft) - soft)
+            active = td[r] * has[l] + td[l] * has[r] * (1 - td[r])
+            out.append((ca.dot(left, d) - par[L.P_GAP][k] + relief, active))
+        return out
 
     def flow(self, x, u, c):
         """Continuous dynamics x' [24] for stance flags c [4]."""
@@ -169,18 +223,26 @@ class HKDSymbolic:
         Hxx = dt * (H[: L.NX, : L.NX] + eps_c * gn_hess)
         Huu = dt * H[L.NX:, L.NX:]
         Hux = dt * H[L.NX:, : L.NX]
+        gmins = [gmin_f, gmin_c]
+        if self.leg_gap:
+            eps_g, del_g = par[L.P_BAR][4], par[L.P_BAR][5]
+            gap_cost, gap_grad, gap_hess, gmin_g = self._gap_terms(x, par, del_g)
+            cost += dt * eps_g * gap_cost
+            grad += dt * eps_g * ca.vertcat(gap_grad, ca.SX.zeros(L.NU))
+            Hxx += dt * eps_g * gap_hess
+            gmins.append(gmin_g)
         A = ca.jacobian(xn, x)
         B = ca.jacobian(xn, u)
         d = ca.densify
         # A^T, B^T, Huu, Hux^T keep their structural sparsity (the C wrapper scatters the
         # non-zeros into zero-initialized dense buffers, see codegen.SPARSE_OUTPUTS)
         self.node_val = ca.Function(
-            "hkd_node_val", [x, u, par], [xn, cost, ca.vertcat(gmin_f, gmin_c)]
+            "hkd_node_val", [x, u, par], [xn, cost, ca.vertcat(*gmins)]
         )
         self.node_full = ca.Function(
             "hkd_node_full", [x, u, par],
             [xn, A.T, B.T, cost, d(grad[: L.NX]), d(grad[L.NX:]), d(Hxx), Huu, Hux.T,
-             ca.vertcat(gmin_f, gmin_c)],
+             ca.vertcat(*gmins)],
         )
         # terminal (tracking with the node-N weights) + touchdown AL at node N
         phi, phix, phixx, hvec = self._touchdown(x, rpar)
@@ -200,6 +262,22 @@ class HKDSymbolic:
         )
         feet = ca.horzcat(*[self.foot_world(x, i) for i in range(L.N_LEGS)])
         self.feet = ca.Function("hkd_feet", [x], [d(feet)])
+
+    def _gap_terms(self, x, par, delta):
+        """The legs' distance constraint's barrier on the node's state ``x``: its sum over
+        the active gaps, gradient (NX,), Gauss-Newton Hessian (NX, NX) and smallest active
+        slack (BIG: none)."""
+        cost = 0
+        grad = ca.SX.zeros(L.NX)
+        hess = ca.SX.zeros(L.NX, L.NX)
+        gmin = ca.SX(BIG)
+        for g, active in self.leg_gaps(x, par):
+            gx = ca.jacobian(g, x)
+            cost += active * relaxed_barrier(g, delta)
+            grad += active * relaxed_barrier_d1(g, delta) * gx.T
+            hess += active * relaxed_barrier_d2(g, delta) * ca.mtimes(gx.T, gx)
+            gmin = ca.fmin(gmin, active * g + (1 - active) * BIG)
+        return cost, grad, hess, gmin
 
     def _touchdown(self, x, rpar):
         """AL of the touchdown equality h = foot height = 0 for legs swing -> stance."""

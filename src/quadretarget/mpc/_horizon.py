@@ -25,17 +25,20 @@ W_BODY0 = 0
 W_JOINT0 = BODY.stop
 W_FOOT0 = W_JOINT0 + 3
 W_COLS = W_FOOT0 + 3
-# the packed initial penalty parameters (HKDMPC's model): the barrier's 4 (P_BAR order),
+# the packed initial penalty parameters (HKDMPC's model): the barriers' 6 (P_BAR order),
 # then the touchdown sigma and lambda
-PEN_SIGMA = 4
-PEN_LAMBDA = 5
-PEN_COLS = 6
+PEN_SIGMA = 6
+PEN_LAMBDA = 7
+PEN_COLS = 8
 _C0 = L.P_C.start
 _XR0 = L.P_XR.start
 _UR0 = L.P_UR.start
 _WX0 = L.P_WX.start
 _BAR0 = L.P_BAR.start
 _F0 = FORCES.start
+_LIFT0 = L.P_LIFT.start
+_LIFT_ON0 = L.P_LIFT_ON.start
+_TD0 = L.P_TD.start
 _CP0 = L.R_CPREV.start
 _CN0 = L.R_CNEXT.start
 _SIG0 = L.R_SIGMA.start
@@ -109,6 +112,71 @@ def fill_horizon(t, dt, ref, weights, weight, out):
 
 
 @njit(cache=True)
+def _swing_bounds(end, pcontacts, leg, t):
+    """(lift-off, touchdown) times, s, of the swing of ``leg`` holding time ``t`` in the
+    phases ``end`` (P,) / ``pcontacts`` (P, 4); lift-off -inf for a swing from the
+    schedule's start."""
+    ph = _phase(end, t)
+    p0 = ph
+    while p0 > 0 and not pcontacts[p0 - 1, leg]:
+        p0 -= 1
+    p1 = ph
+    while p1 < end.shape[0] - 1 and not pcontacts[p1 + 1, leg]:
+        p1 += 1
+    lo = end[p0 - 1] if p0 > 0 else -np.inf
+    return lo, end[p1]
+
+
+@njit(cache=True)
+def fill_leg_gap(t, dt, end, pcontacts, cflags, x0, feet, xr, share, par):
+    """The legs' distance constraint's node parameters (``par``'s touchdown, lift,
+    lift_on; see :mod:`quadretarget.hkd.symbolic`) of a solve at ``t`` (node step ``dt``).
+
+    Running node k (its state at t + k dt, flags ``cflags[k]`` (N+1, 4)): ``touchdown``
+    marks the legs that land there (swing at node k - 1, stance at k; 0 < k < N); a leg
+    swinging there counts with its last foothold while it is in the first ``share`` of
+    its swing (the reference schedule's phases ``end``, ``pcontacts``): the real foot
+    leaves its foothold along the low level's curve, not where the model's reset puts it.
+    That foothold: the leg's measured foot ``feet`` (4, 3) world if it lifted off by
+    ``t``; its foothold in ``x0`` (24,) if it stands from node 0 to its lift-off; else the
+    reference foothold of the node before its lift-off (``xr`` (N+1, 24))."""
+    n = par.shape[0] - 1
+    for k in range(n + 1):
+        tk = t + dt * k
+        kk = k if k < n else n - 1
+        for leg in range(4):
+            par[k, _TD0 + leg] = 1.0 if 0 < k < n and not cflags[k - 1, leg] and cflags[k, leg] \
+                else 0.0
+            par[k, _LIFT_ON0 + leg] = 0.0
+            par[k, _LIFT0 + 2 * leg] = 0.0
+            par[k, _LIFT0 + 2 * leg + 1] = 0.0
+            if cflags[kk, leg]:
+                continue
+            lo, td = _swing_bounds(end, pcontacts, leg, tk + 0.5 * dt)  # the node's flags
+            if not np.isfinite(lo) or (tk - lo) >= share * max(td - lo, dt):
+                continue
+            c0 = LEGS_0 + 3 * leg
+            if lo <= t + 1e-9:
+                px, py = feet[leg, 0], feet[leg, 1]
+            else:
+                k_lo = int(np.floor((lo - t) / dt + 0.5))
+                if k_lo < 1:
+                    k_lo = 1
+                if k_lo > n:
+                    k_lo = n
+                standing = True
+                for j in range(k_lo):
+                    if not cflags[j, leg]:
+                        standing = False
+                        break
+                src = x0 if standing else xr[k_lo - 1]
+                px, py = src[c0], src[c0 + 1]
+            par[k, _LIFT_ON0 + leg] = 1.0
+            par[k, _LIFT0 + 2 * leg] = px
+            par[k, _LIFT0 + 2 * leg + 1] = py
+
+
+@njit(cache=True)
 def _same_flags(a, b):
     for leg in range(4):
         if a[leg] != b[leg]:
@@ -123,8 +191,9 @@ def _shift_penalties(shift, keep, par, rpar, pen0):
     sig0 = pen0[PEN_SIGMA]
     lam0 = pen0[PEN_LAMBDA]
     for k in range(par.shape[0]):
-        for i in range(4):
+        for i in range(PEN_SIGMA):
             par[k, _BAR0 + i] = pen0[i]
+        for i in range(4):
             rpar[k, _SIG0 + i] = rpar[k + shift, _SIG0 + i] if k < keep else sig0
             rpar[k, _LAM0 + i] = lam0
 

@@ -46,6 +46,7 @@ from quadretarget.mpc._horizon import (
     W_FOOT0,
     W_JOINT0,
     fill_horizon,
+    fill_leg_gap,
     plan_footholds,
     plan_forces_gains,
     shift_warm_start,
@@ -60,6 +61,7 @@ from quadretarget.mpc.settings import MPCSettings, load_mpc_settings
 from quadretarget.reference import Reference
 from quadretarget.robots import get_robot
 from quadretarget.robots.inertia import articulated_inertia
+from quadretarget.robots.kinematics import centred_footprint
 from quadretarget.robots.model import Robot
 from quadretarget.solver import DDPData, SolveResult, SolveStatus, feedback_gains, solve
 from quadretarget.spatial import rot_zyx, wrap_to_pi
@@ -74,6 +76,13 @@ def _rigid_body_robot(robot: Robot, body_inertia: str) -> Robot:
     if body_inertia == "composite":
         return robot
     return dataclasses.replace(robot, lumped_inertia=articulated_inertia(robot))
+
+
+def leg_gaps(robot: Robot, ratio: float) -> tuple[float, float]:
+    """m: the smallest lateral gap of the front legs (FR, FL) and of the hind legs (HR,
+    HL), ``ratio`` times their nominal lateral foot spacing (the centred footprint)."""
+    feet = centred_footprint(robot)
+    return (float(ratio * (feet[1, 1] - feet[0, 1])), float(ratio * (feet[3, 1] - feet[2, 1])))
 
 
 def _frozen(a) -> np.ndarray:
@@ -91,7 +100,10 @@ class MPCModel:
     (3), standing leg's foot (3)] (:mod:`quadretarget.mpc._horizon`); wu, ws (24,) control
     and smoothness weights; q_default (12,) swing joints after lift-off for all legs;
     penalties (PEN_COLS,) the preset's initial barrier (eps/delta friction, eps/delta
-    clearance), touchdown sigma and lambda; weight = m g, N.
+    clearance, eps/delta legs' gap), touchdown sigma and lambda; weight = m g, N;
+    leg_gap (4,): the smallest lateral gap of the front and the hind legs, m
+    (:func:`leg_gaps`), the relief's slope and rounding length, m (read by the model with
+    the legs' distance constraint only).
     """
 
     robot: Robot
@@ -104,6 +116,7 @@ class MPCModel:
     q_default: np.ndarray
     penalties: np.ndarray
     weight: float
+    leg_gap: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
     @classmethod
     def build(cls, robot: Robot, settings: MPCSettings) -> MPCModel:
@@ -123,18 +136,20 @@ class MPCModel:
         cs = s.constraints
         pen = np.zeros(PEN_COLS)
         pen[:PEN_SIGMA] = (cs.friction_eps, cs.friction_delta, cs.clearance_eps,
-                           cs.clearance_delta)
+                           cs.clearance_delta, cs.leg_gap.eps, cs.leg_gap.delta)
         pen[PEN_SIGMA] = float(cs.touchdown_sigma)
         pen[PEN_LAMBDA] = float(cs.touchdown_lambda)
         return cls(
             robot=robot, settings=s, model_robot=model_robot,
-            hkd=HKDModel(load_library(model_robot), s.nodes, cs.rules),
+            hkd=HKDModel(load_library(model_robot, leg_gap=cs.leg_gap.enabled), s.nodes,
+                         cs.rules),
             weights=_frozen(weights),
             wu=_frozen(np.concatenate([np.full(12, w.force), np.full(12, w.joint_velocity)])),
             ws=_frozen(np.concatenate([np.full(12, w.smooth_force),
                                        np.full(12, w.smooth_joint_velocity)])),
             q_default=_frozen(np.tile(np.asarray(s.q_default, float), 4)),
             penalties=_frozen(pen), weight=float(robot.total_mass * GRAVITY),
+            leg_gap=(*leg_gaps(robot, cs.leg_gap.ratio), cs.leg_gap.slope, cs.leg_gap.soft),
         )
 
     @property
@@ -161,7 +176,7 @@ class MPCData:
         self.ddp = DDPData.for_problem(self.problem)
         self.problem.data.set_constants(model.wu, model.ws, model.dt,
                                         model.settings.constraints.friction_mu,
-                                        model.q_default)
+                                        model.q_default, model.leg_gap)
         self.xbar = np.zeros((n + 1, NX))
         self.ubar = np.zeros((n, NU))
         self.up = np.zeros((n + 1, NU))
@@ -173,6 +188,8 @@ class MPCData:
         self.velocity_bias = np.zeros(2)
         # rad, (pitch, roll): added to every node's reference attitude (set_attitude_bias)
         self.attitude_bias = np.zeros(2)
+        # (4, 3) world m, the measured feet (set_measured_feet; None: not told)
+        self.measured_feet: np.ndarray | None = None
 
 
 class HKDMPC:
@@ -284,6 +301,10 @@ class HKDMPC:
                           z((self.N, 4, 3)), z((self.N, 12, 12)))
         acceleration_forces(z((n1, 3)), self.dt, cflags, 1.0)
         equal_vertical_forces(cflags, 1.0)
+        if self.model.hkd.library.leg_gap:
+            _t0, _dt, _table, end, pcontacts = self._ref_args
+            fill_leg_gap(float(self._reference.time[0]), self.dt, end, pcontacts, cflags,
+                         z(NX), z((4, 3)), z((n1, NX)), 0.5, hkd.par.copy())
 
     def _fill_parameters(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """Set the nodes' reference (flags, states, force reference, state weights) and
@@ -315,6 +336,31 @@ class HKDMPC:
             xr[:, EUL_0 + ROLL] += a[1]
             hkd.shift_reference_attitude(a)
         return cflags, xr
+
+    def _set_leg_gap_nodes(self, t: float, x0: np.ndarray, cflags: np.ndarray,
+                           xr: np.ndarray) -> None:
+        """The landing and lifting legs of the legs' distance constraint
+        (:func:`quadretarget.mpc._horizon.fill_leg_gap`), the lifting ones from the feet of
+        :meth:`set_measured_feet` (else the model's own: ``x0``'s footholds and forward
+        kinematics)."""
+        feet = self.data.measured_feet
+        if feet is None:
+            feet = np.where(cflags[0][:, None], x0[LEGS].reshape(4, 3),
+                            self._feet_from_joints(x0))
+        _t0, _dt, _table, end, pcontacts = self._ref_args
+        fill_leg_gap(float(t), self.dt, end, pcontacts, cflags, x0, feet, xr,
+                     self.settings.constraints.leg_gap.lifting, self.problem.data.par)
+
+    def set_measured_feet(self, feet: np.ndarray | None) -> None:
+        """The measured feet (4, 3) world m for the next solves (None: none): where the
+        legs' distance constraint counts a leg that lifted off before the solve's time."""
+        if feet is None:
+            self.data.measured_feet = None
+            return
+        f = np.array(feet, dtype=float).reshape(4, 3)
+        if not np.all(np.isfinite(f)):
+            raise QuadretargetError("measured feet must be finite")
+        self.data.measured_feet = f
 
     def set_velocity_bias(self, bias: np.ndarray) -> None:
         """Track the reference velocity plus ``bias`` (2,) m/s, (forward, left) in the
@@ -396,6 +442,8 @@ class HKDMPC:
         if not np.all(np.isfinite(x0)):  # a failed measurement: a flagged plan, no solve
             return self._plan(t, self._rejected(xr), cflags, 1e3 * (time.perf_counter() - t0))
         x0[0] = xr[0, 0] + wrap_to_pi(x0[0] - xr[0, 0])  # yaw onto the reference's branch
+        if self.model.hkd.library.leg_gap:
+            self._set_leg_gap_nodes(t, x0, cflags, xr)
         self._set_force_reference(x0, xr)
         prob = self.problem
         ur = prob.data.reference_controls()

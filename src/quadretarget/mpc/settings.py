@@ -52,8 +52,39 @@ class Terminal:
 
 
 @dataclasses.dataclass(frozen=True)
+class LegGap:
+    """The legs' distance constraint (:mod:`quadretarget.hkd.symbolic`): the front legs and
+    the hind legs keep a lateral gap (feet, footholds, swing knees; the body's heading
+    frame) of at least ``ratio`` times the pair's nominal lateral distance between its
+    feet (the robot's centred footprint), less ``slope (sqrt(dx^2 + soft^2) - soft)`` for
+    feet ``dx`` apart fore and aft (shanks pass each other closer when the feet are not
+    side by side), a relaxed barrier of weight ``eps`` and
+    relaxation ``delta`` (m); a leg that lifted off counts with its last foothold for
+    the first ``lifting`` share of its swing (:func:`quadretarget.mpc._horizon.fill_leg_gap`).
+    ``enabled`` false: the model without it (its own generated code, the one the MPC had
+    before)."""
+
+    enabled: bool
+    ratio: float
+    slope: float  # the gap's relief per m of the feet's fore-aft distance
+    soft: float  # m, the relief's rounding length
+    eps: float
+    delta: float  # m
+    lifting: float
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.ratio < 1.0:
+            raise ValueError(f"leg_gap.ratio must be in (0, 1), got {self.ratio}")
+        if not 0.0 <= self.lifting <= 1.0:
+            raise ValueError(f"leg_gap.lifting must be in [0, 1], got {self.lifting}")
+        if self.eps < 0 or self.delta <= 0 or self.slope < 0 or self.soft <= 0:
+            raise ValueError("leg_gap: eps >= 0, delta > 0, slope >= 0 and soft > 0")
+
+
+@dataclasses.dataclass(frozen=True)
 class Constraints:
-    """Friction pyramid and swing clearance (relaxed barrier), touchdown (AL)."""
+    """Friction pyramid, swing clearance and the legs' gap (relaxed barriers), touchdown
+    (AL)."""
 
     friction_mu: float
     friction_eps: float
@@ -62,6 +93,7 @@ class Constraints:
     clearance_delta: float  # m
     touchdown_sigma: float
     touchdown_lambda: float
+    leg_gap: LegGap
     rules: PenaltyRules
 
 

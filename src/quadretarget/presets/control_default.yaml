@@ -34,6 +34,14 @@ state: estimated
 # (leg_contact_ticks, per pair) and are not falls. false (`--self-collision off`): the
 # paper's simulation, where the legs pass through each other.
 self_collision: true
+# The controller keeps the legs apart (false: as the paper's controller, which did not):
+# the MPC's legs' distance constraint (mpc preset constraints.leg_gap: front and hind legs'
+# footholds keep a lateral gap in the heading frame) and the swing curve that keeps the
+# swing shank clearance x the pair's nominal foot spacing (Mini Cheetah 0.222 m: 4.4 cm)
+# from the other leg of its pair's shank (control.swing).
+leg_avoidance:
+  enabled: true
+  clearance: 0.2      # x the pair's foot spacing, between the shanks' centre lines
 # Load estimation: an unknown payload makes the body sag and roll (+30 % of the Mini
 # Cheetah's mass felled the A1 trot roll-out in its blend-in at 0.93 s). Over each window
 # the mass the stance legs carry is estimated from the vertical momentum balance

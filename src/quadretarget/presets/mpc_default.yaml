@@ -65,6 +65,20 @@ constraints:
   clearance_delta: 0.01   # m
   touchdown_sigma: 100.0
   touchdown_lambda: 0.0
+  # The legs' distance constraint (hkd.symbolic): front legs and hind legs keep a lateral
+  # gap, in the body's heading frame, between their footholds, swing feet and swing
+  # knees of at least ratio x the pair's nominal foot spacing (Mini Cheetah: 0.222 m);
+  # a relaxed barrier (its own generated code; enabled false: the model without it). A
+  # leg that lifted off counts with its last foothold over the first `lifting` share of
+  # its swing (the model's joints jump to q_default at lift-off; the real foot does not).
+  leg_gap:
+    enabled: true
+    ratio: 0.25
+    slope: 0.9            # gap relief per m of the feet's fore-aft distance
+    soft: 0.02            # m, its rounding
+    eps: 0.01
+    delta: 0.01           # m
+    lifting: 0.5
   rules:
     touchdown_tol: 0.002  # m (facts: 0.01; tighter for the < 3 mm requirement)
     sigma_factor: 6.0

@@ -25,6 +25,21 @@ max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in st
 max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
 blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in place (reference.leadout)
 end_stand_time: 1.0        # s, lead-out: the final four-leg stand held (0: no lead-out)
+# The legs kept apart (reference.apart): footholds and swing feet of the front legs and
+# of the hind legs at least leg_gap x the pair's nominal lateral foot spacing apart, in the
+# heading frame (the MPC's legs' distance constraint keeps the same); null: as the source
+# did them (a source simulated without self-collision may cross its legs).
+leg_gap: 0.35
+# Stance-foot slip in the roll-out (reference.slip): a stance foot faster than this, m/s
+# (horizontal, the roll-out's toe centre between policy steps, inside the raw contact), is
+# reported per leg and interval and the reference is built to track through it; null: not
+# looked for.
+slip_speed: 0.4
+# Where a stance foot slips the reference's yaw rate is held to this, rad/s, the yaw the
+# source turned beyond it made up after the slip (reference.slip: a target on fixed feet
+# turning as fast as the source did on sliding ones sweeps a front foot under the body into
+# the other front leg); null: the source's yaw as it is.
+slip_yaw_rate: 1.2
 # Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
 # sway or bounce; one CoM height). Not used by any shipped experiment.
 level_body: false

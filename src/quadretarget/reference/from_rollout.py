@@ -81,9 +81,11 @@ from quadretarget.core.reference import Reference
 from quadretarget.core.rollout import Rollout
 from quadretarget.core.schedule import ContactSchedule, node_timing, true_runs
 from quadretarget.errors import QuadretargetError
+from quadretarget.reference.apart import ApartStats, keep_apart
 from quadretarget.reference.checks import leg_extension
 from quadretarget.reference.leadout import add_lead_out, smoothstep
 from quadretarget.reference.scaling import adapt_size, leg_length, motion_stats
+from quadretarget.reference.slip import Slip, detect_slips, limit_slip_yaw, slipping, turn_velocity
 from quadretarget.robots import Robot, get_robot
 from quadretarget.robots.kinematics import (
     centred_footprint,
@@ -140,6 +142,9 @@ class RolloutReferenceOptions:
     blend_out_time: float
     end_stand_time: float
     level_body: bool
+    leg_gap: float | None
+    slip_speed: float | None
+    slip_yaw_rate: float | None
 
     def __post_init__(self) -> None:
         if self.dt is None or self.min_phase is None:
@@ -168,6 +173,17 @@ class RolloutReferenceOptions:
             raise QuadretargetError(f"min support must be 0..4 stance legs, got {self.min_support}")
         if not (np.isfinite(self.max_leg_extension) and 0 < self.max_leg_extension <= 1):
             raise QuadretargetError(f"max leg extension must be in (0, 1], got {self.max_leg_extension}")
+        self._check_legs()
+
+    def _check_legs(self) -> None:
+        """The legs' gap (a share in (0, 1)) and the slip's speed and yaw rate (positive),
+        each or none."""
+        if self.leg_gap is not None and not (np.isfinite(self.leg_gap) and 0 < self.leg_gap < 1):
+            raise QuadretargetError(f"leg gap must be in (0, 1) or none, got {self.leg_gap}")
+        for name in ("slip_speed", "slip_yaw_rate"):
+            v = getattr(self, name)
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise QuadretargetError(f"{name.replace('_', ' ')} must be positive or none, got {v}")
 
 
 def _auto_or_positive(v: object) -> bool:
@@ -218,6 +234,8 @@ class RolloutReferenceInfo:
     height_scale: float = 1.0
     max_height: float | None = None
     size_adaptation: str = ""
+    apart: ApartStats = field(default_factory=ApartStats)
+    slips: tuple[Slip, ...] = ()
 
 
 
@@ -533,6 +551,31 @@ def _body(s: _Source, k: _Clock, w: np.ndarray, dw: np.ndarray, tgt: Robot, src:
     return pos, vel, eul, omega, eul_src, hs
 
 
+def _slip_yaw(slips: list[Slip], k: _Clock, opts: RolloutReferenceOptions, pos: np.ndarray,
+              vel: np.ndarray, eul: np.ndarray, omega: np.ndarray) -> None:
+    """In place: the yaw of the reference limited where the source's stance feet slip
+    (:func:`quadretarget.reference.slip.limit_slip_yaw`), its rate in ``omega``, the
+    horizontal velocity and displacement turned with it."""
+    on = slipping(slips, k.tau)
+    on[: k.n_lead] = False
+    if not on.any():
+        return
+    dt = opts.dt
+    yaw = eul[:, 0].copy()
+    assert opts.slip_yaw_rate is not None
+    new = limit_slip_yaw(yaw, on, dt, float(opts.slip_yaw_rate))
+    d = new - yaw
+    rate = np.gradient(new, dt) - np.gradient(yaw, dt)
+    step = np.diff(pos[:, :2], axis=0)
+    mid = 0.5 * (d[1:] + d[:-1])
+    c, sn = np.cos(mid), np.sin(mid)
+    turned = np.stack([c * step[:, 0] - sn * step[:, 1], sn * step[:, 0] + c * step[:, 1]], axis=1)
+    pos[1:, :2] = pos[0, :2] + np.cumsum(turned, axis=0)
+    vel[:] = turn_velocity(vel, yaw, new)
+    eul[:, 0] = new
+    omega[:, 2] += rate
+
+
 def _joints(s: _Source, k: _Clock, w: np.ndarray, tgt: Robot) -> np.ndarray:
     """Step 4: the swing joint angles [n,12], blended from the stand, within the limits."""
     joint = (1 - w)[:, None] * tgt.nominal_q + w[:, None] * _interp(k.tau_c, s.t_src,
@@ -566,9 +609,7 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
     checks = [k0, km, k1 - 1]
 
     def fits(xy):
-        p = np.array([xy[0], xy[1], tgt.foot_radius])
-        return all(_reach_ok(tgt, leg, rot[kk].T @ (p - pos[kk]) + tgt.com_offset,
-                             opts.max_leg_extension) for kk in checks)
+        return _fits(tgt, opts, rot, pos, leg, xy, checks)
 
     if fits(want):
         foothold[:2] = want
@@ -582,6 +623,15 @@ def _foothold(s: _Source, k: _Clock, tgt: Robot, opts: RolloutReferenceOptions, 
             b = mid
     foothold[:2] = anchor[:2] + a * (want - anchor[:2])
     return foothold, 1, 1
+
+
+def _fits(tgt: Robot, opts: RolloutReferenceOptions, rot: np.ndarray, pos: np.ndarray,
+          leg: int, xy: np.ndarray, nodes: list[int]) -> bool:
+    """Whether ``leg``'s foothold at ``xy`` (2,) world, on the ground, is within reach at
+    the reference's ``nodes`` (CoM ``pos``, body rotations ``rot``)."""
+    p = np.array([xy[0], xy[1], tgt.foot_radius])
+    return all(_reach_ok(tgt, leg, rot[kk].T @ (p - pos[kk]) + tgt.com_offset,
+                         opts.max_leg_extension) for kk in nodes)
 
 
 def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceOptions,
@@ -653,8 +703,18 @@ def from_rollout_info(
     contact, before = _contacts(s, k, opts, where)
     w, dw = _blend(k, opts.blend_time)
     pos, vel, eul, omega, eul_src, hs = _body(s, k, w, dw, tgt, src, opts)
+    slips: list[Slip] = []
+    if opts.slip_speed is not None:
+        slips = detect_slips(s.t_src, s.ro.toe_pos[s.idx], s.ro.contact[s.idx], opts.slip_speed)
+        if opts.slip_yaw_rate is not None:
+            _slip_yaw(slips, k, opts, pos, vel, eul, omega)
     joint = _joints(s, k, w, tgt)
     feet, n_hold, n_clip = _feet(s, k, tgt, src, opts, contact, joint, pos, eul, eul_src, w)
+    apart = ApartStats()
+    if opts.leg_gap is not None:
+        rot = rot_zyx(eul)
+        apart = keep_apart(tgt, opts.leg_gap, contact, joint, pos, eul, feet,
+                           lambda leg, xy, nodes: _fits(tgt, opts, rot, pos, leg, xy, nodes))
 
     schedule = ContactSchedule.from_samples(k.time, contact)
     desc = (
@@ -676,6 +736,6 @@ def from_rollout_info(
         footholds_clipped=n_clip, velocity_scale=float(opts.velocity_scale),
         time_scale=float(opts.time_scale), height_scale=hs,
         max_height=None if opts.max_height is None else float(opts.max_height),
-        size_adaptation=size_note,
+        size_adaptation=size_note, apart=apart, slips=tuple(slips),
     )
     return ref, info

@@ -104,6 +104,11 @@ def leg_ik(
     )
 
 
+def knee_position(robot: Robot, leg: int, q3: np.ndarray) -> np.ndarray:
+    """The knee joint's origin [3] in the base frame, m, for canonical leg angles ``q3``."""
+    return _chain(robot, leg, q3)[0][2]
+
+
 def casadi_foot_position(robot: Robot, leg: int, q3):
     """Symbolic foot-sphere centre (CasADi SX/MX [3,1]) in the base frame for canonical q3."""
     import casadi as ca

@@ -13,9 +13,24 @@ if TYPE_CHECKING:  # pragma: no cover
     from quadretarget.control.settings import ControlSettings
     from quadretarget.core.log import ClosedLoopLog
     from quadretarget.core.perturb import Perturbations
+    from quadretarget.mpc.settings import MPCSettings
     from quadretarget.reference import Reference
     from quadretarget.robots import Robot
     from quadretarget.runtime.observers import Observer
+
+
+def mpc_settings(settings: ControlSettings) -> MPCSettings:
+    """The MPC settings of a closed loop: the preset ``settings.mpc_preset``, without the
+    legs' distance constraint where ``settings.leg_avoidance`` is off."""
+    import dataclasses
+
+    from quadretarget.mpc import load_mpc_settings
+
+    mpc = load_mpc_settings(settings.mpc_preset)
+    if settings.leg_avoidance.enabled or not mpc.constraints.leg_gap.enabled:
+        return mpc
+    off = dataclasses.replace(mpc.constraints.leg_gap, enabled=False)
+    return dataclasses.replace(mpc, constraints=dataclasses.replace(mpc.constraints, leg_gap=off))
 
 
 def run(
@@ -40,7 +55,7 @@ def run(
     given, replace ``payload`` and ``friction``). See
     :func:`~quadretarget.runtime.loop.run_closed_loop` and
     :func:`~quadretarget.sim.factory.make_simulator`."""
-    from quadretarget.mpc import HKDMPC, load_mpc_settings
+    from quadretarget.mpc import HKDMPC
     from quadretarget.sim import make_simulator
     from quadretarget.sim.params import check_friction, check_payload
 
@@ -50,7 +65,7 @@ def run(
         friction = friction if perturbations.friction is None else perturbations.friction
     payload = check_payload(payload, robot.total_mass)
     friction = check_friction(friction)
-    mpc = HKDMPC(robot, reference, load_mpc_settings(settings.mpc_preset))
+    mpc = HKDMPC(robot, reference, mpc_settings(settings))
     sim = make_simulator(sim_kind, robot, control_dt=settings.control_dt, payload=payload,
                          friction=friction, perturbations=perturbations,
                          self_collision=settings.self_collision)

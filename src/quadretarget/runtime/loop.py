@@ -153,6 +153,8 @@ class Runner:
             self.controller.set_velocity_bias(self.vbias)
         if self.settings.attitude_integral.enabled:
             self.controller.set_attitude_bias(self.abias)
+        if self.settings.leg_avoidance.enabled:
+            self.controller.set_measured_feet(state.foot_pos)
         x = controller_state(self.controller, self.low.body, state, ts, self.plan, com_vel)
         if ts > t and self.plan is not None:
             x = predicted_state(x, self.plan, t, ts)
