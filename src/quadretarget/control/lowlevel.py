@@ -88,6 +88,9 @@ def swing_intervals(schedule: ContactSchedule) -> list[np.ndarray]:
     return out
 
 
+LOOKAHEAD = 0.05  # s, how far along its curve a swing foot looks for the other leg
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -261,6 +264,7 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
     rot, trans, axis, sign, zero = chain
     points = np.empty((2, 3))  # the other leg's foot and knee, world
     own = np.empty((2, 3))  # this leg's (its knee used)
+    ahead = np.empty((3, 3))  # the curve LOOKAHEAD s on
     out = np.zeros(3)  # outward, horizontal
     left = np.empty(2)
     n = np.sqrt(R[0, 0] * R[0, 0] + R[1, 0] * R[1, 0])
@@ -280,8 +284,17 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
             _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, leg, own)
             side = 1.0 if leg % 2 else -1.0
             out[0], out[1] = side * left[0], side * left[1]
-            keep_clear(out, own[1], points[1], points[0], gaps[leg // 2],
-                       (t - t0[leg]) / duration, des[leg, 0], des[leg, 1], des[leg, 2])
+            # the push the curve will need LOOKAHEAD s on, taken now if larger: the foot
+            # moves out before it reaches the other leg, not when it is there
+            swing_curve(p0[leg], target[leg], height, duration,
+                        min(t - t0[leg] + LOOKAHEAD, duration), ahead[0], ahead[1], ahead[2])
+            early = keep_clear(out, own[1], points[1], points[0], gaps[leg // 2],
+                               (t - t0[leg]) / duration, ahead[0], ahead[1], ahead[2])
+            now = keep_clear(out, own[1], points[1], points[0], gaps[leg // 2],
+                             (t - t0[leg]) / duration, des[leg, 0], des[leg, 1], des[leg, 2])
+            if early > now:
+                for i in range(2):
+                    des[leg, 0, i] += (early - now) * out[i]
 
 
 @numba.njit(cache=True, fastmath=False)

@@ -27,19 +27,23 @@ blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in 
 end_stand_time: 1.0        # s, lead-out: the final four-leg stand held (0: no lead-out)
 # The legs kept apart (reference.apart): footholds and swing feet of the front legs and
 # of the hind legs at least leg_gap x the pair's nominal lateral foot spacing apart, in the
-# heading frame (the MPC's legs' distance constraint keeps the same); null: as the source
-# did them (a source simulated without self-collision may cross its legs).
-leg_gap: 0.35
+# heading frame (the MPC's legs' distance constraint's ratio); null: as the source did them
+# (a source simulated without self-collision crosses its legs: the A1 left turn's swing
+# feet come within 7.8 cm of the other front foot at 46 % of its nodes, 6.7 cm across).
+leg_gap: 0.25
 # Stance-foot slip in the roll-out (reference.slip): a stance foot faster than this, m/s
 # (horizontal, the roll-out's toe centre between policy steps, inside the raw contact), is
 # reported per leg and interval and the reference is built to track through it; null: not
 # looked for.
 slip_speed: 0.4
-# Where a stance foot slips the reference's yaw rate is held to this, rad/s, the yaw the
-# source turned beyond it made up after the slip (reference.slip: a target on fixed feet
-# turning as fast as the source did on sliding ones sweeps a front foot under the body into
-# the other front leg); null: the source's yaw as it is.
-slip_yaw_rate: 1.2
+# Where a stance foot slips, the reference's yaw rate may be held to slip_yaw_rate, rad/s,
+# the yaw the source turned beyond it made up after the slip (reference.slip: a target on
+# fixed feet turning as fast as the source did on sliding ones sweeps a front foot under
+# the body into the other front leg). Off (null): measured on the A1 left turn (MuJoCo,
+# self-collision on, 3 ms lag), held to 1.2 / 1.6 / 2.0 rad/s the target fell at 2.1 / 8.2
+# / 12.0 s (its body behind the turn the footholds were made for), with the source's yaw
+# it holds the whole reference; the legs kept apart (leg_gap) are what the slides need.
+slip_yaw_rate: null
 # Experimental, off: the authors' post-processing of their A1 trot (no roll/pitch, lateral
 # sway or bounce; one CoM height). Not used by any shipped experiment.
 level_body: false

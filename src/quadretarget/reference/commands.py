@@ -3,10 +3,13 @@
 ``quadretarget reference --rollout DIR --target mini_cheetah [--velocity-scale S]
 [--max-height H] [--height-scale auto|K] [--dt DT] [--start-time T] [--stand-time S]
 [--blend-time S] [--blend-out-time S] [--end-stand-time S] [--min-phase S]
-[--max-single-stance S] [--max-leg-extension F]
+[--max-single-stance S] [--max-leg-extension F] [--leg-gap SHARE|none]
+[--slip-speed MPS|none] [--slip-yaw-rate RAD_S|none]
 [--policy-rate-timing] --out FILE`` writes the :class:`quadretarget.reference.Reference`
 as ``.npz`` (atomically; with ``--csv DIR`` also in the original CSV format) and prints a
-JSON summary with the contact-schedule statistics before and after the clean-up. The
+JSON summary with the contact-schedule statistics before and after the clean-up, the
+legs kept apart (``legs_apart``) and the roll-out's stance-foot slips (``slips``: leg,
+start_s, end_s, peak_speed_mps, distance_m per slide; also printed on stderr, per leg). The
 paper's Laikago pace: ``--velocity-scale 0.5 --height-scale 1 --max-height 0.28``.
 Every default comes from the preset ``presets/reference_default.yaml``; ``--level-body``
 is experimental (off).
@@ -15,6 +18,7 @@ is experimental (off).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 
@@ -36,6 +40,14 @@ def _height_scale(text: str) -> float | None:
 def _max_height(text: str) -> float | str | None:
     v = auto_or(number(0, 10, lo_open=True, unit="m"), "auto", "none")(text)
     return None if v == "none" else v
+
+
+def _or_none(check):
+    """A number checked by ``check``, or ``none`` (None)."""
+    def parse(text: str) -> float | None:
+        return None if str(text).strip().lower() == "none" else check(text)
+    parse.__name__ = getattr(check, "__name__", "number")
+    return parse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -108,6 +120,21 @@ def add_reference_options(parser: argparse.ArgumentParser | argparse._ArgumentGr
                         help="experimental, off by default: level the body, no roll, pitch,"
                              " lateral sway or bounce (as the authors' post-processing of their"
                              " trot did)")
+    parser.add_argument("--leg-gap", type=_or_none(number(0, 1, lo_open=True, hi_open=True)),
+                        default=d.leg_gap, metavar="SHARE",
+                        help="the front legs' and the hind legs' footholds and swing feet kept"
+                        " this share of the pair's nominal foot spacing apart, or 'none': as"
+                        " the source did them (default: %(default)s; reference.apart)")
+    parser.add_argument("--slip-speed", type=_or_none(number(0, 100, lo_open=True, unit="m/s")),
+                        default=d.slip_speed, metavar="MPS",
+                        help="a stance foot faster than this slips (reported), m/s, or"
+                        " 'none': not looked for (default: %(default)s; reference.slip)")
+    parser.add_argument("--slip-yaw-rate",
+                        type=_or_none(number(0, 100, lo_open=True, unit="rad/s")),
+                        default=d.slip_yaw_rate, metavar="RAD_S",
+                        help="where the source's stance feet slip, the reference's yaw rate is"
+                        " held to this, the rest made up after the slip, rad/s; 'none': the"
+                        " source's yaw (default: %(default)s)")
     parser.add_argument("--debounce-window", type=number(1, 1000, integer=True),
                         default=d.debounce_window, help="policy steps (default: %(default)s)")
     parser.add_argument("--debounce-threshold", type=number(0, 1), default=d.debounce_threshold,
@@ -138,7 +165,29 @@ def options_from_args(args: argparse.Namespace):
         max_leg_extension=args.max_leg_extension,
         substep_timing=preset.substep_timing and not args.policy_rate_timing,
         level_body=preset.level_body or args.level_body,
+        leg_gap=args.leg_gap,
+        slip_speed=args.slip_speed,
+        slip_yaw_rate=args.slip_yaw_rate,
     )
+
+
+def slip_lines(slips, speed: float | None) -> list[str]:
+    """The report's lines on the roll-out's stance-foot slips
+    (:class:`~quadretarget.reference.slip.Slip`, threshold ``speed`` m/s)."""
+    from quadretarget.robots.model import LEG_NAMES
+
+    if speed is None:
+        return ["stance-foot slip: not looked for (--slip-speed none)"]
+    if not slips:
+        return [f"stance-foot slip: none (no stance foot faster than {speed:g} m/s)"]
+    out = [f"stance-foot slip (faster than {speed:g} m/s): {len(slips)} slides"]
+    for leg in range(4):
+        mine = [s for s in slips if s.leg == leg]
+        if mine:
+            out.append(f"  {LEG_NAMES[leg]}: " + ", ".join(
+                f"{s.start:.2f}-{s.end:.2f} s ({s.peak_speed:.2f} m/s, {100 * s.distance:.1f} cm)"
+                for s in mine))
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -170,8 +219,16 @@ def run(args: argparse.Namespace) -> int:
         "schedule_after": meta.schedule_after,
         "footholds": meta.footholds,
         "footholds_clipped": meta.footholds_clipped,
+        "legs_apart": dataclasses.asdict(meta.apart) if opts.leg_gap is not None else None,
+        "slip_speed": opts.slip_speed,
+        "slip_yaw_rate": opts.slip_yaw_rate,
+        "slips": [s.to_json() for s in meta.slips],
         "checks": check_reference(ref, target, opts.min_phase).as_dict(),
     }
+    for line in slip_lines(meta.slips, opts.slip_speed):
+        print(line, file=sys.stderr)
+    if opts.leg_gap is not None:
+        print(meta.apart.line(), file=sys.stderr)
     print(json.dumps(info))
     print(f"wrote {args.out}", file=sys.stderr)
     return 0

@@ -8,8 +8,18 @@ inside of a stance, so touchdown and lift-off are not taken for slips; a rolling
 sphere moves its centre about 0.1 m/s, well under the threshold). Consecutive slipping
 samples of a leg form one :class:`Slip`: when (roll-out time), how fast, how far.
 
-What the target does instead (:func:`limit_slip_yaw`). The HKD-MPC holds every stance foot
-where it landed; it has no sliding contact. The A1 left turn's fast yaw change (1.8 rad/s
+What the reference does with them. Every slide is reported (``reference`` prints them per
+leg and writes them into its JSON as ``slips``). The HKD-MPC holds every stance foot where
+it landed; it has no sliding contact: the target makes a slide's body motion on a foot
+that stays put, its legs turning under the body instead of the foot turning with it. What
+that asks of the legs is the reference's footholds and swing feet of a pair kept apart
+(:mod:`quadretarget.reference.apart`), which the slides of a fast turn need most: a
+standing front foot swept under the body, into the other front leg's way. The reference
+preset's ``slip_yaw_rate`` can also hold the yaw rate where a foot slips
+(:func:`limit_slip_yaw`, off by default: measured on the A1 left turn it did worse, see the
+preset).
+
+The yaw held (:func:`limit_slip_yaw`). The A1 left turn's fast yaw change (1.8 rad/s
 near 1 s) is made by the source's front feet sliding (up to 1.3 m/s): the body turns with
 its feet. A target that turns its body that fast over feet that stay put sweeps a standing
 front foot under the body into the other front leg (the turn that could not be retargeted
