@@ -41,6 +41,7 @@ def _spec(tmp_path: Path, data: dict) -> Path:
     ({"axes": {"perturbation": [{"friction": -1}]}}, "friction"),
     ({"axes": {"perturbation": [{"terrain_rms": 0.01}]}, "extra": 1}, "unknown key"),
     ({"axes": {"state": ["maybe"]}}, "state"),
+    ({"axes": {"self_collision": ["sometimes"]}}, "self_collision"),
     ({"mode": "list"}, "cases"),
 ])
 def test_bad_specs_are_one_line_errors(tmp_path, capsys, change, word) -> None:
@@ -63,6 +64,20 @@ def test_product_list_and_expansion(tmp_path) -> None:
         ("pace:0.3", "none"), ("trot", "motor_strength=0.9")]
     stress = load_spec("stress")
     assert len(stress.cases) >= 50 and {c.state for c in stress.cases} == {"estimated"}
+
+
+def test_self_collision_axis(tmp_path) -> None:
+    """on/off (YAML's booleans too) run the closed loop with and without the legs'
+    self-collision; a spec without the axis keeps the case ids it had."""
+    plain = parse_spec(TINY, "tiny", tmp_path)
+    assert {c.self_collision for c in plain.cases} == {""}
+    assert plain.cases[0].case_id == "b799f6b6b090"  # as before the axis existed
+    both = parse_spec({**TINY, "axes": {**TINY["axes"], "self_collision": [True, "off"]}},
+                      "tiny", tmp_path)
+    assert len(both.cases) == 2 * len(plain.cases)
+    assert {c.self_collision for c in both.cases} == {"on", "off"}
+    assert not {c.case_id for c in both.cases} & {c.case_id for c in plain.cases}
+    assert both.cases[0].axes()["self_collision"] in ("on", "off")
 
 
 def test_ray_gets_the_costliest_cases_first(tmp_path) -> None:

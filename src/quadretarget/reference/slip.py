@@ -26,8 +26,8 @@ front foot under the body into the other front leg (the turn that could not be r
 on the Mini Cheetah's hardware). So where any stance foot of the source slips, the
 reference's yaw rate is limited to ``slip_yaw_rate`` (rad/s, the magnitude, as the target
 turns on fixed feet), and the yaw the source turned beyond it (the deficit) is made up
-afterwards: the rate is then the source's plus the deficit over ``SLIP_CATCH_UP`` s, within
-the same limit, until the deficit is gone. The yaw rate ``omega`` (body z) follows, and
+afterwards: the rate is then the source's plus the deficit over ``SLIP_CATCH_UP`` s (at
+least ``SLIP_CATCH_UP_MIN``), within the same limit, until the deficit is gone. The yaw rate ``omega`` (body z) follows, and
 the horizontal velocity keeps its heading-frame components (it turns with the yaw: the
 path bends later by the deficit, with the source's forward and lateral speeds), the
 position integrated again from it. Footholds are made from this body motion as for any
@@ -44,6 +44,7 @@ from quadretarget.core.schedule import true_runs
 from quadretarget.robots.model import LEG_NAMES
 
 SLIP_CATCH_UP = 0.5  # s, the yaw deficit of a slip made up over this (within the rate limit)
+SLIP_CATCH_UP_MIN = 0.1  # rad/s, the slowest it is made up at (so that it ends)
 
 
 @dataclass(frozen=True)
@@ -108,13 +109,11 @@ def limit_slip_yaw(yaw: np.ndarray, slip: np.ndarray, dt: float, rate: float
     for k in range(len(src_rate)):
         deficit = yaw[k] - out[k]
         r = src_rate[k]
-        if not (slip[k] or slip[k + 1]):
-            r = r + deficit / SLIP_CATCH_UP
-            # never beyond the deficit: the source's yaw is reached, not overshot
-            if deficit > 0:
-                r = min(r, src_rate[k] + deficit / dt)
-            else:
-                r = max(r, src_rate[k] + deficit / dt)
+        if not (slip[k] or slip[k + 1]) and deficit != 0.0:
+            # made up over SLIP_CATCH_UP s, at least SLIP_CATCH_UP_MIN rad/s, never beyond
+            # the deficit: the source's yaw is reached, not overshot
+            extra = max(abs(deficit) / SLIP_CATCH_UP, SLIP_CATCH_UP_MIN)
+            r = r + np.sign(deficit) * min(extra, abs(deficit) / dt)
         out[k + 1] = out[k] + dt * min(max(r, -rate), rate)
         if abs(yaw[k + 1] - out[k + 1]) < 1e-12:
             out[k + 1] = yaw[k + 1]
