@@ -27,7 +27,8 @@ on the Mini Cheetah's hardware). So where any stance foot of the source slips, t
 reference's yaw rate is limited to ``slip_yaw_rate`` (rad/s, the magnitude, as the target
 turns on fixed feet), and the yaw the source turned beyond it (the deficit) is made up
 afterwards: the rate is then the source's plus the deficit over ``SLIP_CATCH_UP`` s (at
-least ``SLIP_CATCH_UP_MIN``), within the same limit, until the deficit is gone. The yaw rate ``omega`` (body z) follows, and
+least ``SLIP_CATCH_UP_MIN``), within the same limit, until the deficit is gone. The yaw
+rate ``omega`` (body z) follows, and
 the horizontal velocity keeps its heading-frame components (it turns with the yaw: the
 path bends later by the deficit, with the source's forward and lateral speeds), the
 position integrated again from it. Footholds are made from this body motion as for any
