@@ -88,7 +88,7 @@ def test_mujoco_model_without_self_collision_is_the_papers():
     from quadretarget.sim.params import sim_params
 
     robot = get_robot("mini_cheetah")
-    params = sim_params(robot.name)
+    params = sim_params(robot)
     off, info_off = build_mujoco_model(robot, 0.001, params)
     on, info_on = build_mujoco_model(robot, 0.001, params, self_collision=True)
     floor = info_off.floor_geom
