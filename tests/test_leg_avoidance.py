@@ -178,3 +178,26 @@ def test_limit_slip_yaw_holds_the_rate_and_makes_it_up():
     turned = turn_velocity(v, yaw, out)
     np.testing.assert_allclose(np.linalg.norm(turned[:, :2], axis=1), 1.0)
     np.testing.assert_allclose(turned[:, 2], 0.2)
+
+
+def test_pace_sways_over_its_support_line():
+    """The built-in pace's CoM swings toward the side whose feet stand, back to the middle
+    at each switch (an inverted pendulum on that support line); the trot has no sway; with
+    sway=False the pace goes straight (--self-collision off)."""
+    from quadretarget.reference.gait import make_gait
+    from quadretarget.robots import get_robot
+
+    robot = get_robot("mini_cheetah")
+    pace = make_gait(robot, "pace", speed=0.5, duration=4.0)
+    straight = make_gait(robot, "pace", speed=0.5, duration=4.0, sway=False)
+    trot = make_gait(robot, "trot", speed=0.5, duration=4.0)
+    assert np.abs(straight.vel[:, 1]).max() < 1e-12 and np.abs(trot.vel[:, 1]).max() < 1e-12
+    late = pace.time > 2.0  # after the speed ramp
+    dy = pace.pos[late, 1] - straight.pos[late, 1]
+    right = pace.contact[late, 0] & pace.contact[late, 2] & ~pace.contact[late, 1]
+    left = pace.contact[late, 1] & pace.contact[late, 3] & ~pace.contact[late, 0]
+    assert dy[right].max() <= 1e-12 < -dy[right].min()  # towards the right feet
+    assert dy[left].min() >= -1e-12 and dy[left].max() > 0.01
+    assert np.abs(dy).max() < 0.03  # centimetres: the feet stay where they stand
+    np.testing.assert_allclose(np.gradient(pace.pos[:, 1], pace.dt)[late],
+                               pace.vel[late, 1], atol=0.05)

@@ -110,12 +110,13 @@ def run(args: argparse.Namespace) -> int:
     return run_policy(args, demo, settings)
 
 
-def gait_reference(robot, name: str, gait: GaitDemo, duration: float):
+def gait_reference(robot, name: str, gait: GaitDemo, duration: float, sway: bool = True):
     """The built-in gait ``name`` at ``gait.speed`` for ``duration`` s tracked (made
-    ``gait.tail`` s longer, see the preset)."""
+    ``gait.tail`` s longer, see the preset); ``sway``: a pace's CoM sway
+    (:func:`~quadretarget.reference.gait.make_gait`)."""
     from quadretarget.reference.gait import make_gait
 
-    return make_gait(robot, name, speed=gait.speed, duration=duration + gait.tail)
+    return make_gait(robot, name, speed=gait.speed, duration=duration + gait.tail, sway=sway)
 
 
 def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
@@ -124,7 +125,8 @@ def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
     from quadretarget.robots import get_robot
 
     robot = get_robot(gait.robot)
-    reference = gait_reference(robot, args.gait, gait, gait.duration)
+    reference = gait_reference(robot, args.gait, gait, gait.duration,
+                               sway=settings.leg_avoidance.enabled)
     validate_reference(reference, robot, settings, f"built-in {args.gait}")
     duration = gait.duration if args.duration is None else min(args.duration, gait.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,

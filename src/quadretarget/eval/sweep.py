@@ -78,7 +78,8 @@ def _reference(case: Case, robot: Any, settings: Any) -> Any:
     if gait is not None:
         # one tail of gait past the tracked end, as the demo's (presets/demo.yaml)
         tail = load_demo_settings().gait.tail
-        ref = make_gait(robot, gait[0], speed=gait[1], duration=case.duration + tail)
+        ref = make_gait(robot, gait[0], speed=gait[1], duration=case.duration + tail,
+                        sway=settings.leg_avoidance.enabled)
         validate_reference(ref, robot, settings, f"built-in {case.reference}")
         return ref
     return load_reference(Path(case.base_dir) / case.reference, robot, settings)

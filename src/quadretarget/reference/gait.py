@@ -4,7 +4,9 @@ The embedded default that needs no files: a stand phase, then alternating pairs 
 legs at a fixed period; forward speed (and yaw rate) ramp up after the stand; stance
 footholds at the nominal footprint centred on the CoM (so that every support line passes
 under the CoM, even for a robot whose CoM is off its base's centre), shifted by half a
-stance length along the velocity.
+stance length along the velocity. A pace's CoM sways towards each side's support line as
+an inverted pendulum on it (:func:`_pace_sway`): a pace on feet that stay apart, as legs
+that collide need.
 """
 
 from __future__ import annotations
@@ -28,6 +30,41 @@ PATTERNS: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {
 DEFAULT_TURN_RATE = 0.5  # rad/s, the "turn" gait when no yaw rate is given
 
 
+def _pace_sway(schedule: ContactSchedule, time: np.ndarray, dt: float, ramp: np.ndarray,
+               yaw: np.ndarray, side: float, height: float, pos: np.ndarray,
+               vel: np.ndarray) -> None:
+    """In place: a pace's lateral sway added to ``pos`` and ``vel`` (n, 3) world. On one
+    side's two feet (``side`` m from the CoM, laterally) the CoM is an inverted pendulum
+    (``omega^2 = g / height``) on that side's support line: over each phase of ``h`` s it
+    leaves the middle towards the support and comes back, ``y = -+ side (1 - cosh(omega
+    (tau - h/2)) / cosh(omega h / 2))``, the periodic motion that needs no foot under the
+    body (without it, the MPC could only balance a pace by putting the feet under the
+    centre line, across each other). Scaled by the speed ramp ``ramp`` (n,), along the
+    heading's left axis (``yaw`` (n,))."""
+    from quadretarget.constants import GRAVITY
+
+    w = float(np.sqrt(GRAVITY / height))
+    y = np.zeros(len(time))
+    vy = np.zeros(len(time))
+    for i in range(schedule.n_phases):
+        c = schedule.contacts[i]
+        if c.sum() != 2 or c[0] != c[2] or c[0] == c[1]:
+            continue  # not one side's pair
+        sign = -1.0 if c[0] else 1.0  # FR, HR: the right side
+        t0, t1 = float(schedule.start[i]), float(schedule.end[i])
+        h = t1 - t0
+        last = i == schedule.n_phases - 1
+        sel = (time >= t0) & ((time < t1) | (last & (time <= t1 + 1e-9)))
+        tau = time[sel] - t0 - 0.5 * h
+        y[sel] = sign * side * (1.0 - np.cosh(w * tau) / np.cosh(0.5 * w * h))
+        vy[sel] = -sign * side * w * np.sinh(w * tau) / np.cosh(0.5 * w * h)
+    y *= ramp
+    vy *= ramp
+    left = np.stack([-np.sin(yaw), np.cos(yaw)], axis=1)
+    pos[:, :2] += y[:, None] * left
+    vel[:, :2] += vy[:, None] * left
+
+
 def make_gait(
     robot: Robot,
     gait: str = "trot",
@@ -40,13 +77,16 @@ def make_gait(
     stand_time: float = 0.5,
     ramp_time: float = 1.0,
     dt: float | None = None,
+    sway: bool = True,
 ) -> Reference:
     """A gait reference for ``robot``.
 
     speed, lateral_speed: m/s in the heading frame; height: CoM height, m (default: the
     robot's nominal stance); yaw_rate rad/s (``gait="turn"`` defaults to 0.5); half_period:
     duration of each stance pair, s; all times are rounded to multiples of ``dt`` (default:
-    the MPC preset's node step, :func:`quadretarget.core.schedule.node_timing`).
+    the MPC preset's node step, :func:`quadretarget.core.schedule.node_timing`); ``sway``:
+    a pace sways its CoM over each support line (:func:`_pace_sway`; False: the pace's
+    CoM goes straight, as before the legs collided, ``--self-collision off``).
     """
     if dt is None:
         dt = node_timing().dt
@@ -93,6 +133,8 @@ def make_gait(
     pos = np.zeros((n, 3))
     pos[1:, :2] = np.cumsum(0.5 * (vel[1:, :2] + vel[:-1, :2]) * dt, axis=0)
     pos[:, 2] = z_com
+    if gait == "pace" and sway:
+        _pace_sway(schedule, time, dt, ramp, yaw, float(-feet_base[0, 1]), z_com, pos, vel)
     eul = np.stack([yaw, np.zeros(n), np.zeros(n)], axis=1)
     omega = np.stack([np.zeros(n), np.zeros(n), wz], axis=1)
 
