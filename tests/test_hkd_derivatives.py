@@ -16,6 +16,7 @@ from quadretarget.hkd import HKDModel, HKDProblem, load_library
 from quadretarget.hkd import layout as L
 from quadretarget.hkd.symbolic import (
     BIG,
+    GAP_FLOOR,
     HKDSymbolic,
     relaxed_barrier,
     relaxed_barrier_d1,
@@ -222,7 +223,14 @@ def test_leg_gap_needs_a_landing_leg(sym_gap):
     plain = HKDSymbolic(sym_gap.robot).node_val(x, u, par)
     assert float(sym_gap.node_val(x, u, par)[1]) == pytest.approx(float(plain[1]), abs=1e-12)
     par[L.P_TD][1] = 1.0  # FL lands beside the standing FR: the barrier's relaxed side
-    assert float(sym_gap.node_val(x, u, par)[1]) > float(plain[1]) + 1.0
+    (g, active), _hind = _gaps_numpy(sym_gap.robot, x, par)
+    assert active and g < -0.1  # so far short that the barrier stops growing (GAP_FLOOR)
+    eps, delta = par[L.P_BAR][4], par[L.P_BAR][5]
+    for short, want in ((g, max(g, -GAP_FLOOR)), (-0.05, -0.05)):
+        par[L.P_GAP][0] += g - short if short != g else 0.0
+        extra = float(sym_gap.node_val(x, u, par)[1]) - float(plain[1])
+        assert extra == pytest.approx(0.011 * eps * float(relaxed_barrier(want, delta)), rel=1e-9)
+        par[L.P_GAP][0] = 1.0
 
 
 def test_relaxed_barrier_derivatives():

@@ -27,8 +27,8 @@ from quadretarget.robots.model import Robot
 
 # 6: heading-frame horizontal tracking; 7: hkd_derivs returns the cost, hkd_sparsity;
 # 8: the legs' distance constraint (a model with it, ``leg_gap``), the parameter layout's
-# bar [6] and gap [2], hkd_ngmin
-CODE_VERSION = "hkd-8"
+# bar [6] and gap [2], hkd_ngmin; 9: its landing footholds, lifting legs, relief and floor
+CODE_VERSION = "hkd-9"
 
 
 def model_key(robot: Robot, leg_gap: bool = False) -> str:

@@ -70,6 +70,7 @@ def relaxed_barrier_d2(g, delta):
 
 # the lateral pairs of the legs' distance constraint: (right, left) legs, front then hind
 GAP_PAIRS = ((0, 1), (2, 3))
+GAP_FLOOR = 0.1  # m, the largest shortfall of a gap the barrier grows with
 
 
 class HKDSymbolic:
@@ -272,6 +273,9 @@ class HKDSymbolic:
         hess = ca.SX.zeros(L.NX, L.NX)
         gmin = ca.SX(BIG)
         for g, active in self.leg_gaps(x, par):
+            # a shortfall beyond GAP_FLOOR is a state far off (a diverging roll-out), not a
+            # foothold to move: the barrier's quadratic side stops growing there
+            g = ca.fmax(g, -GAP_FLOOR)
             gx = ca.jacobian(g, x)
             cost += active * relaxed_barrier(g, delta)
             grad += active * relaxed_barrier_d1(g, delta) * gx.T
