@@ -452,11 +452,12 @@ def test_reproduce_margins(tmp_path: Path, shared_dir: Path, capsys) -> None:
     want = {"latency_40ms": (0.04, None, None), "payload_30pct": (0.003, 0.3 * mass, None),
             "friction_0_5": (0.003, None, 0.5)}
     for name, run in e["margins"].items():
-        assert set(run) == {"fell", "survived_s"} and isinstance(run["fell"], bool)
+        assert set(run) == {"fell", "survived_s", "leg_contact_ticks"} and isinstance(run["fell"], bool)
         assert 0.0 < run["survived_s"] <= e["duration_s"] + 1e-9
         folder = out / "a1_trot" / "margins" / name
         m = json.loads((folder / "metrics.json").read_text())
         assert (m["fell"], m["survived_s"]) == (run["fell"], run["survived_s"])
+        assert run["leg_contact_ticks"] == m["leg_contact_ticks"]
         assert m["duration_s"] == e["duration_s"]  # the same whole reference
         lag, payload, friction = want[name]
         assert m["latency_s"] == lag and m["friction"] == friction
