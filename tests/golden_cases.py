@@ -35,7 +35,8 @@ def _reference(name: str, shared: Path):
     # came later): unscaled velocities, the nominal-height ratio, no cap
     # (and the legs kept apart and the slips' yaw came later too)
     opts = reference_options(velocity_scale=1.0, height_scale=None, max_height=None,
-                             time_scale=1.0, leg_gap=None, slip_yaw_rate=None)
+                             time_scale=1.0, balance_time=0.0, restore_stances=False,
+                             leg_gap=None, slip_yaw_rate=None)
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)
@@ -59,7 +60,9 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
         base, latency_compensation=False, plan_feedback=False, state="true",
         load=dataclasses.replace(base.load, enabled=False),
         velocity_integral=dataclasses.replace(base.velocity_integral, enabled=False),
-        attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False))
+        attitude_integral=dataclasses.replace(base.attitude_integral, enabled=False),
+        swing=dataclasses.replace(base.swing, rough_gain=0.0),  # later: rough ground,
+        recovery=dataclasses.replace(base.recovery, enabled=False))  # the recovery
     # the force reference as then: no horizontal part (force_reference came later); the
     # lateral velocity weight and the friction cone as then
     mpc_settings = load_mpc_settings(settings.mpc_preset)
@@ -86,9 +89,10 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 
 
 # --------------------------------------------------------------------------- defaults
-# Two more golden runs with every default of the closed loop as it was before the
-# simulators' leg self-collision and the controller's leg avoidance existed (recorded by
-# golden/record.py --defaults): the built-in trot and the A1 left turn roll-out (its fast
+# Two more golden runs with every default of the closed loop as it is without the
+# simulators' leg self-collision and the controller's leg avoidance (recorded by
+# golden/record.py --defaults with the code of main at 62885dc, which has neither; recorded
+# again whenever main's defaults move): the built-in trot and the A1 left turn roll-out (its fast
 # yaw change near 1 s of roll-out time is in the 4 s), default control, MPC and reference
 # presets, MuJoCo, fixed 3 ms lag. ``adjust`` (settings -> settings) is applied to the
 # control settings (the paper's setting, ``--self-collision off``, in test_golden.py).

@@ -56,6 +56,32 @@ def test_defaults_are_no_perturbation() -> None:
     assert q.pushes == (Push(1.0, 0.5, 90.0),) and q.label() == "pushes=0.5m/s@90deg,t=1"
 
 
+def test_a_push_at_a_stride_phase_comes_after_the_next_touchdown() -> None:
+    """``phase`` times a push within the stride after ``time``: from the first stepping
+    leg's next touchdown, in shares of the time to its touchdown after that."""
+    from quadretarget.core.perturb import stride_after
+    from quadretarget.reference.gait import make_gait
+
+    ref = make_gait(get_robot(ROBOT), "trot", speed=0.5, duration=4.0)
+    first, second = stride_after(ref.schedule, 3.0)
+    c, start = ref.schedule.contacts, ref.schedule.start
+    downs = start[1:][c[1:, 0] & ~c[:-1, 0]]  # FR's touchdowns
+    later = downs[downs >= 3.0]
+    assert (first, second) == (later[0], later[1])
+    assert abs((second - first) - 2 * 0.176) < 0.012  # the trot's stride, two half periods
+    times = [Push(3.0, 0.5, 90.0, phase=ph).at(ref.schedule) for ph in (0.0, 0.25, 0.5, 0.75)]
+    np.testing.assert_allclose(np.diff(times), 0.25 * (second - first))
+    assert times[0] == first and Push(3.0, 0.5).at(ref.schedule) == 3.0
+    assert Push(3.0, 0.5, phase=0.5).at(None) == 3.0  # no schedule: at its time
+    stand = make_gait(get_robot(ROBOT), "trot", duration=1.0, stand_time=0.5)
+    assert stride_after(stand.schedule, 0.9) is None
+    q = perturbations_from_dict({"push": {"time": 3, "dv": 0.5, "direction": 90, "phase": 0.25}})
+    assert q.pushes[0].phase == 0.25 and q.label() == "pushes=0.5m/s@90deg,t=3,phase=0.25"
+    for bad in (1.0, -0.1, "x"):
+        with pytest.raises(QuadretargetError, match="phase"):
+            perturbations_from_dict({"push": {"time": 3, "dv": 0.5, "phase": bad}})
+
+
 @pytest.mark.parametrize("kind", ["mujoco", "pybullet"])
 def test_push_motor_strength_and_damping_in_the_simulator(kind) -> None:
     robot = get_robot(ROBOT)
@@ -176,3 +202,34 @@ def test_retarget_refuses_bad_perturbation_flags(tmp_path, capsys, trot_npz) -> 
         err = capsys.readouterr().err
         assert rc == 2 and word in err and len(err.strip().splitlines()) == 1, err
         assert not out.exists()
+
+
+@pytest.mark.slow
+def test_a_pushed_run_with_flights_recovers_on_support(shared_dir) -> None:
+    """The authors' A1 trot (66 ms flights between its pairs) pushed 0.5 m/s left in mid
+    stance: with the recovery on the MPC switches to the reference without flights for a
+    while and the run holds; with it off, it falls in the next flight."""
+    import dataclasses
+
+    from quadretarget.control.settings import load_control_settings
+    from quadretarget.mpc import HKDMPC, load_mpc_settings
+    from quadretarget.reference import load_reference
+    from quadretarget.runtime.loop import Runner
+
+    robot = get_robot(ROBOT)
+    ref = load_reference(shared_dir / "data/references/hkd_csv/trot_a1", robot)
+    p = Perturbations(pushes=(Push(time=3.0, dv=0.5, direction=90.0, phase=0.25),))
+    settings = load_control_settings()
+    out = {}
+    for on in (True, False):
+        s = dataclasses.replace(settings, recovery=dataclasses.replace(settings.recovery, enabled=on))
+        sim = make_simulator("mujoco", robot, control_dt=s.control_dt, perturbations=p)
+        try:
+            runner = Runner(robot, ref, sim, HKDMPC(robot, ref, load_mpc_settings(s.mpc_preset)),
+                            s, latency=0.003, perturbations=p)
+            log = runner.run(4.5)
+        finally:
+            sim.close()
+        out[on] = (log.fell, runner.recoveries)
+    assert out[True][0] is False and out[True][1] >= 1
+    assert out[False] == (True, 0)

@@ -3,8 +3,10 @@
     .venv/bin/python tests/golden/record.py ../shared
     .venv/bin/python tests/golden/record.py ../shared --defaults
 
-The defaults' two runs (``golden_cases.DEFAULT_CASES``) were recorded with every default
-of the closed loop as it was before the simulators' leg self-collision existed.
+The defaults' two runs (``golden_cases.DEFAULT_CASES``) are recorded with every default of
+the closed loop of the code without the simulators' leg self-collision (main's, on the
+path first: ``PYTHONPATH=<a checkout of main>/src .venv/bin/python tests/golden/record.py
+../shared --defaults``); ``--self-collision off`` must reproduce them bit for bit.
 
 Two 4 s runs on the Mini Cheetah in MuJoCo with a fixed 3 ms policy lag: the built-in
 trot (0.5 m/s) and the A1 trot policy's roll-out turned into a reference. Every field of

@@ -39,7 +39,6 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Protocol
 
-import numba
 import numpy as np
 
 from quadretarget.control.legkin import LegKinematics, fk_jac_kernel
@@ -47,6 +46,8 @@ from quadretarget.control.settings import ControlSettings
 from quadretarget.control.small3 import leg_chain
 from quadretarget.control.swing import keep_clear, swing_curve
 from quadretarget.control.wholebody import WholeBody, leg_terms_kernel
+from quadretarget.core.jit import njit
+from quadretarget.core.state import LEGS_0
 from quadretarget.robots.kinematics import centred_footprint
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -97,7 +98,7 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correction,
                   corrected, foot_contact, force_scale, swing, des, swing_kp, swing_kd,
                   stance_kd, swing_damping, stance_damping, feedforward, mass, gravity,
@@ -116,6 +117,7 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     rdot = np.empty(3)
     still = np.empty(3)
     f = np.empty(3)
+    fw = np.empty(3)
     v_body = np.empty(3)
     _rt_mul(R, base_vel, v_body)
     for leg in range(4):
@@ -128,10 +130,12 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
         still[1] = -v_body[1] - (w[2] * p[0] - w[0] * p[2])
         still[2] = -v_body[2] - (w[0] * p[1] - w[1] * p[0])
         if not swing[leg]:
-            fw = plan_forces[leg].copy()
+            # element by element, not array arithmetic: numba's array expressions cost
+            # seconds to compile, the operations are the same
+            add = corrected and foot_contact[leg]
+            for i in range(3):
+                fw[i] = plan_forces[leg, i] + correction[leg, i] if add else plan_forces[leg, i]
             if corrected:  # only feet on the ground, and the ground only pushes
-                if foot_contact[leg]:
-                    fw += correction[leg]
                 fw[2] = max(fw[2], 0.0)
             _rt_mul(R, fw, f)
             for i in range(3):
@@ -139,7 +143,9 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
             applied_fz += force_scale * fw[2]
             damping = stance_damping
         else:
-            _rt_mul(R, des[leg, 0] - base_pos, f)  # r_des
+            for i in range(3):
+                fw[i] = des[leg, 0, i] - base_pos[i]
+            _rt_mul(R, fw, f)  # r_des
             rdot_des = np.empty(3)
             _rt_mul(R, des[leg, 1], rdot_des)
             for i in range(3):
@@ -157,46 +163,86 @@ def _track_kernel(R, base_pos, base_vel, w, qd, pos, jac, plan_forces, correctio
     return applied_fz
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _rt_mul(R, v, out):  # pragma: no cover
     """``out = R^T v`` (3,)."""
     for i in range(3):
         out[i] = R[0, i] * v[0] + R[1, i] * v[1] + R[2, i] * v[2]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _feedforward(R, J, M, a_world, tau_leg):  # pragma: no cover
     """``tau_leg += M J^-1 R^T a_world``: a swing foot's acceleration through the leg's mass
     block (nothing where ``J`` is singular)."""
     acc = np.empty(3)
     _rt_mul(R, a_world, acc)
-    try:
-        qdd = np.linalg.solve(J, acc)
-    except Exception:
+    qdd = np.empty(3)
+    if not _solve3(J, acc, qdd):
         return
     for i in range(3):
         tau_leg[i] += M[i, 0] * qdd[0] + M[i, 1] * qdd[1] + M[i, 2] * qdd[2]
 
 
-@numba.njit(cache=True, fastmath=False)
-def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: no cover
+@njit(fastmath=False)
+def _solve3(A, b, x):  # pragma: no cover
+    """``x = A^-1 b`` for a 3x3 ``A`` by Gaussian elimination with partial pivoting (what
+    ``np.linalg.solve`` does, without its LAPACK call, which took 2.5 s to compile); False,
+    ``x`` unset, where ``A`` or ``b`` is not finite or ``A`` is singular."""
+    a = np.empty((3, 4))
+    for i in range(3):
+        for j in range(3):
+            a[i, j] = A[i, j]
+        a[i, 3] = b[i]
+        for j in range(4):
+            if not np.isfinite(a[i, j]):
+                return False
+    for c in range(3):
+        p = c
+        for r in range(c + 1, 3):
+            if abs(a[r, c]) > abs(a[p, c]):
+                p = r
+        if a[p, c] == 0.0:
+            return False
+        if p != c:
+            for j in range(4):
+                a[c, j], a[p, j] = a[p, j], a[c, j]
+        for r in range(c + 1, 3):
+            f = a[r, c] / a[c, c]
+            for j in range(c, 4):
+                a[r, j] -= f * a[c, j]
+    for i in range(2, -1, -1):
+        v = a[i, 3]
+        for j in range(i + 1, 3):
+            v -= a[i, j] * x[j]
+        x[i] = v / a[i, i]
+    return True
+
+
+@njit(fastmath=False)
+def _swing_target(foothold, p0, touchdown_z, buf, n, restart, capture, out):  # pragma: no cover
     """A swing's target ``out`` (3,) world m: the moving average of the leg's MPC
-    footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,), its
-    lift-off point ``p0`` where not finite; height ``touchdown_z``); ``n`` written so far
-    this swing, ``restart``: the buffer then holds this one only. Returns the new count."""
+    footholds in ``buf`` (n_average, 3) with this one added (``foothold`` (3,) plus the
+    horizontal ``capture`` offset (3,), its lift-off point ``p0`` where not finite; height
+    ``touchdown_z``); ``n`` written so far this swing, ``restart``: the buffer then holds
+    this one only. Returns the new count."""
     target = np.empty(3)
     finite = True
     for i in range(3):
         finite = finite and np.isfinite(foothold[i])
     for i in range(3):
         target[i] = foothold[i] if finite else p0[i]
+    if finite:  # the horizontal offset (its third entry is the curve's extra height)
+        target[0] += capture[0]
+        target[1] += capture[1]
     target[2] = touchdown_z
     if restart or n == 0:
         for k in range(buf.shape[0]):
-            buf[k] = target
+            for i in range(3):
+                buf[k, i] = target[i]
         n = 1
     else:
-        buf[n % buf.shape[0]] = target
+        for i in range(3):
+            buf[n % buf.shape[0], i] = target[i]
         n += 1
     for i in range(3):
         acc = 0.0
@@ -206,7 +252,7 @@ def _swing_target(foothold, p0, touchdown_z, buf, n, restart, out):  # pragma: n
     return n
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma: no cover
     """Per leg: whether it swings at ``t`` s (``swing`` (4,)), ``stance`` (4,) the scheduled
     stance, in its swing windows ``iv[leg, :iv_n[leg]]`` ([lift-off, touchdown] s, in
@@ -235,7 +281,7 @@ def _swing_windows(t, stance, iv, iv_n, swinging, t0, t1, swing, new):  # pragma
         swing[leg] = on
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, leg,
                    out):  # pragma: no cover
     """``out`` (2, 3) world m: the foot (``pos[leg]``, base frame) and the knee joint's
@@ -251,12 +297,15 @@ def _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, leg,
             + R[i, 2] * orig[2, 2]
 
 
-@numba.njit(cache=True, fastmath=False)
-def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                  control_dt, target, des, avoid, gaps, chain, q, R, base_pos,
-                  pos):  # pragma: no cover
+@njit(fastmath=False)
+def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, held, held_pos,
+                  base_vel, touchdown_z, height, control_dt, target, des, avoid, gaps, chain,
+                  q, R, base_pos, pos):  # pragma: no cover
     """Per swinging leg (``swing`` (4,)): its target ``target[leg]`` (the averaged
-    foothold, :func:`_swing_target` of ``footholds[leg]``) and its curve's position,
+    foothold, :func:`_swing_target` of ``footholds[leg]`` and ``capture``, whose third
+    entry adds to the curve's ``height``) and its curve's position (a ``held`` leg, one
+    that swings longer than ``LONG_SWING``: at ``held_pos[leg]``, moving with the base at
+    ``base_vel``),
     velocity and acceleration ``des[leg]`` (3, 3) at ``t`` (:func:`swing_curve` from the
     lift-off point ``p0[leg]`` at ``t0[leg]``, touchdown ``t1[leg]``); with ``avoid``
     its shank kept ``gaps[leg // 2]`` m from the other leg of its pair's
@@ -273,12 +322,19 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
     for leg in range(4):
         if not swing[leg]:
             continue
+        if held[leg]:
+            for i in range(3):
+                target[leg, i] = held_pos[leg, i]
+                des[leg, 0, i] = held_pos[leg, i]
+                des[leg, 1, i] = base_vel[i]
+                des[leg, 2, i] = 0.0
+            continue
         restart = fh_n[leg] == 0 or t <= t0[leg] + 1e-12
         fh_n[leg] = _swing_target(footholds[leg], p0[leg], touchdown_z, fh_buf[leg],
-                                  fh_n[leg], restart, target[leg])
+                                  fh_n[leg], restart, capture, target[leg])
         duration = max(t1[leg] - t0[leg], control_dt)
-        swing_curve(p0[leg], target[leg], height, duration, t - t0[leg], des[leg, 0],
-                    des[leg, 1], des[leg, 2])
+        swing_curve(p0[leg], target[leg], height + capture[2], duration, t - t0[leg],
+                    des[leg, 0], des[leg, 1], des[leg, 2])
         if avoid:
             other = leg ^ 1  # FR <-> FL, HR <-> HL
             _foot_and_knee(rot, trans, axis, sign, zero, q, R, base_pos, pos, other, points)
@@ -287,7 +343,7 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
             out[0], out[1] = side * left[0], side * left[1]
             # the push the curve will need LOOKAHEAD s on, taken now if larger: the foot
             # moves out before it reaches the other leg, not when it is there
-            swing_curve(p0[leg], target[leg], height, duration,
+            swing_curve(p0[leg], target[leg], height + capture[2], duration,
                         min(t - t0[leg] + LOOKAHEAD, duration), ahead[0], ahead[1], ahead[2])
             early = keep_clear(out, own[1], points[1], points[0], gaps[leg // 2],
                                (t - t0[leg]) / duration, ahead[0], ahead[1], ahead[2])
@@ -298,7 +354,7 @@ def _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, he
                     des[leg, 0, i] += (early - now) * out[i]
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swinging, t0, t1,
                 pos, jac, swing, new):  # pragma: no cover
     """A walking tick's first part: the feet ``pos`` (4, 3) and Jacobians ``jac`` (body
@@ -312,12 +368,13 @@ def _legs_begin(rot, trans, axis, foot, sign, zero, q, t, stance, iv, iv_n, swin
     return began
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature, gvec,
                  gravity_on, feedforward, touchdown_z, height, control_dt, swing_kp, swing_kd,
                  stance_kd, swing_damping, stance_damping, friction, viscous,
                  friction_velocity, avoid, gaps,
-                 p0, t0, t1, fh_buf, fh_n, target, des, swing, mass, grav, no_mass, no_grav,
+                 p0, t0, t1, fh_buf, fh_n, capture, held, held_pos, target, des, swing, mass,
+                 grav, no_mass, no_grav,
                  t, footholds, R, base_pos, base_vel, w, qd, q, pos, jac, plan_forces,
                  correction, corrected, foot_contact, force_scale, tau):  # pragma: no cover
     """A walking tick's second part: :func:`_swing_points` for the swinging legs (kept
@@ -332,9 +389,9 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
     for leg in range(4):
         any_swing = any_swing or swing[leg]
     if any_swing:
-        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, touchdown_z, height,
-                      control_dt, target, des, avoid, gaps, (rot, trans, axis, sign, zero), q,
-                      R, base_pos, pos)
+        _swing_points(t, swing, footholds, p0, t0, t1, fh_buf, fh_n, capture, held, held_pos,
+                      base_vel, touchdown_z, height, control_dt, target, des, avoid, gaps,
+                      (rot, trans, axis, sign, zero), q, R, base_pos, pos)
     ff = feedforward and any_swing
     if gravity_on or ff:
         leg_terms_kernel(rot, trans, axis, sign, zero, lever, link_mass, inertia, armature,
@@ -346,7 +403,7 @@ def _legs_torque(rot, trans, axis, sign, zero, lever, link_mass, inertia, armatu
                          viscous, friction_velocity, tau)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def _safe_torque(tau, limits, qd, damping, out):  # pragma: no cover
     """:func:`safe_torque` into ``out``."""
     for j in range(tau.shape[0]):
@@ -434,6 +491,25 @@ class LowLevelModel:
     def __delattr__(self, name: str) -> None:
         raise AttributeError(f"LowLevelModel is immutable (tried to delete {name!r})")
 
+    def _hold_long_swings(self, data: LowLevelData, state: SimState, plan: PlanLike, idx: int,
+                          q: np.ndarray) -> None:
+        """``data.held``: the legs swinging now in a window longer than ``LONG_SWING`` s
+        (their Bezier curve would run from a lift-off point long left behind); ``held_pos``
+        their feet by FK of the plan's joints at node ``idx`` (world m). Without the plan's
+        states: none held."""
+        held = data.held
+        np.logical_and(data.swing_now, (data.t1 - data.t0) > LONG_SWING, out=held)
+        states = getattr(plan, "states", None)
+        if not held.any() or states is None:
+            held[:] = False
+            return
+        q12 = q.copy()
+        for leg in np.flatnonzero(held):
+            j = LEGS_0 + 3 * leg  # the swing leg's joints in the plan's state
+            q12[3 * leg : 3 * leg + 3] = states[min(idx, len(states) - 1), j : j + 3]
+        pos, _jac = self.kin.fk_jac(q12)
+        data.held_pos[held] = state.base_pos + pos[held] @ state.R.T
+
     def create_data(self) -> LowLevelData:
         """A fresh per-run state."""
         return LowLevelData(self.n_average)
@@ -474,6 +550,7 @@ class LowLevelModel:
             for leg in np.flatnonzero(data.new_swing):  # the lift-off points, world
                 data.p0[leg] = base_pos + R @ pos[leg]
         idx = min(max(int(plan.at(t)), 0), len(plan.forces) - 1)
+        self._hold_long_swings(data, state, plan, idx, q)
         corr = data.force_correction
         tau = np.empty(12)
         tick: tuple[Any, ...] = (
@@ -484,6 +561,9 @@ class LowLevelModel:
             tau)
         data.applied_fz = _legs_torque(*(self.torque_args + data.torque_args + tick))
         return tau
+
+
+LONG_SWING = 1.0  # s, a swing window longer than this is a leg held up, not a step
 
 
 class LowLevelData:
@@ -528,9 +608,19 @@ class LowLevelData:
         self.no_gravity = np.zeros(12)
         self.no_correction = np.zeros((4, 3))
         # _legs_torque's arguments after the model's: these arrays, changed in place
+        # (3,) m: added to every swing target (world x, y; runtime: the capture-point
+        # step adjustment) and to the swing curve's height (runtime: the rough-ground
+        # adjustment); zeros: none
+        self.capture_offset = np.zeros(3)
+        # legs held up (a swing longer than LONG_SWING: a leg that does not land, as the A1
+        # pace_03's right hind) and where, world m: the plan's joints by FK (track_torque)
+        self.held = np.zeros(4, dtype=bool)
+        self.held_pos = np.zeros((4, 3))
         self.torque_args: tuple[Any, ...] = (self.p0, self.t0, self.t1, self.fh_buf, self.fh_n,
-                            self.last_swing_target, self.swing_des, self.swing_now, self.mass,
-                            self.gravity, self.no_mass, self.no_gravity)
+                            self.capture_offset, self.held, self.held_pos,
+                            self.last_swing_target, self.swing_des,
+                            self.swing_now, self.mass, self.gravity, self.no_mass,
+                            self.no_gravity)
 
     def padded_intervals(self, schedule: ContactSchedule) -> tuple[np.ndarray, np.ndarray]:
         """``schedule``'s swing windows for the kernels: (4, K, 2) [lift-off, touchdown] s,

@@ -21,11 +21,12 @@ with no push: the shanks are apart fore and aft (or, parallel, above each other)
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
+from quadretarget.core.jit import njit
 
-@numba.njit(cache=True, fastmath=False)
+
+@njit(fastmath=False)
 def _bezier(s: float) -> tuple[float, float, float]:  # pragma: no cover
     """b(s) = 3 s^2 - 2 s^3, db/ds and d2b/ds2, s clipped to [0, 1] (derivatives 0 outside)."""
     if s <= 0.0:
@@ -35,7 +36,7 @@ def _bezier(s: float) -> tuple[float, float, float]:  # pragma: no cover
     return 3.0 * s * s - 2.0 * s * s * s, 6.0 * s * (1.0 - s), 6.0 - 12.0 * s
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def swing_curve(p0, p1, height, duration, t, pos, vel, acc):  # pragma: no cover
     """:func:`swing_state` into ``pos``, ``vel``, ``acc`` (3,) (numba; ``duration`` > 0)."""
     s = t / duration
@@ -85,7 +86,7 @@ def swing_point(
 RAMP = 0.1  # share of the swing over which the push out of the other leg's way comes in
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def segment_distance(p1, q1, p2, q2):  # pragma: no cover
     """Closest distance, m, of the segments p1-q1 and p2-q2 (3,) (Ericson, Real-Time
     Collision Detection, 5.1.9)."""
@@ -117,7 +118,7 @@ def segment_distance(p1, q1, p2, q2):  # pragma: no cover
     return np.sqrt(d @ d)
 
 
-@numba.njit(cache=True, fastmath=False)
+@njit(fastmath=False)
 def keep_clear(out, knee, other_knee, other_foot, clearance, s, pos, vel,
                acc):  # pragma: no cover
     """In place, the swing point ``pos``, ``vel``, ``acc`` (3,) world moved along ``out``

@@ -1,10 +1,12 @@
 """``quadretarget retarget``: run HKD-MPC on a target robot along a reference.
 
 ``--reference FILE_OR_DIR`` tracks a reference made before; ``--policy ZIP --motion CLIP
---source ROBOT`` instead rolls the policy out on its own robot, makes the reference for
-``--target`` and tracks it, in one command (what ``rollout``, ``reference`` and
-``retarget --reference`` do, by the same functions), and also writes ``DIR/rollout/``
-(``rollout.npz``, ``summary.json``) and ``DIR/reference.npz``.
+--source ROBOT`` (a motion-imitation policy) or ``--policy FILE --policy-config FILE.yaml
+[--commands SPEC] [--source ROBOT]`` (a velocity-command policy, TorchScript or ONNX)
+instead rolls the policy out on its own robot, makes the reference for ``--target`` and
+tracks it, in one command (what ``rollout``, ``reference`` and ``retarget --reference``
+do, by the same functions), and also writes ``DIR/rollout/`` (``rollout.npz``,
+``summary.json``) and ``DIR/reference.npz``.
 
 ``--payload KG`` and ``--friction MU`` perturb the simulated target only (a mass on the
 trunk, the ground's friction); ``metrics.json`` records them as ``payload_kg`` and
@@ -41,6 +43,7 @@ from quadretarget.eval.checks import (
     check_run_length,
     json_safe,
 )
+from quadretarget.extras import require
 from quadretarget.fileio import staged_dir
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -73,7 +76,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="output directory")
     policy = parser.add_argument_group(
         "one command from a policy (instead of --reference)",
-        "--policy ZIP --motion CLIP --source ROBOT: roll the policy out on its own robot"
+        "--policy ZIP --motion CLIP --source ROBOT, or --policy FILE --policy-config YAML"
+        " [--commands SPEC]: roll the policy out on its own robot"
         " (as `quadretarget rollout`), make the reference for --target (as `quadretarget"
         " reference`, with its options below) and run it; DIR/rollout/ and"
         " DIR/reference.npz are written as well")
@@ -280,6 +284,7 @@ def execute(
     from quadretarget.control.settings import load_control_settings
     from quadretarget.eval.video import VideoObserver
     from quadretarget.eval.view import ViewerObserver, check_view
+    from quadretarget.runtime import warmup
     from quadretarget.runtime.experiment import run
     from quadretarget.runtime.observers import ProgressBar
 
@@ -289,6 +294,8 @@ def execute(
     latency = check_latency(latency)
     payload, friction = check_perturbations(robot, payload, friction)
     check_view(view, sim_kind)
+    if video:
+        require("video", "--video")
     if duration is not None:
         duration = min(float(duration), float(reference.duration))
     recorder = None
@@ -298,6 +305,7 @@ def execute(
         with staged_dir(out) as tmp:  # renamed onto out at the end, removed on failure
             if video:
                 recorder = VideoObserver(tmp / "video.mp4", settings.control_dt)
+            warmup.wait()  # its lines before the bar's
             bar = ProgressBar(f"{robot.name} {sim_kind}", every=50, leave=True,
                               disable=not progress)
             observers = [o for o in (recorder, bar, viewer) if o is not None]
@@ -341,15 +349,20 @@ def run(args: argparse.Namespace) -> int:
     settings = settings_with_self_collision(
         settings_with_state(load_control_settings(args.preset), args.state), args.self_collision)
     check_view(args.view, args.sim)
+    if args.video:
+        require("video", "--video")
+    check_out_dir(args.out)
     run_opts = dict(sim_kind=args.sim, duration=args.duration, settings=settings,
                     latency=args.latency, video=args.video, payload=payload,
                     friction=friction, view=args.view, perturbations=perturbations)
     if args.policy is not None:
+        start_warmup((args.sim,), str(args.target))  # while the policy rolls out
         metrics = retarget_policy(args, robot, settings, run_opts)
     else:
         _refuse_policy_options(args)
         reference = load_reference(args.reference, robot, settings)
         check_run_length(reference.duration, args.duration, args.allow_long, str(args.reference))
+        start_warmup((args.sim,), str(args.target))  # the input is good: two processes compile
         metrics = execute(robot, reference, args.out, **run_opts)
     print_summary(metrics, args.out)
     return 0
@@ -361,7 +374,9 @@ def _refuse_policy_options(args: argparse.Namespace) -> None:
     from quadretarget.reference.from_rollout import reference_options
     from quadretarget.source.commands import ROLLOUT_STEPS
 
-    given = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is not None]
+    given = [o for o, v in (("--motion", args.motion), ("--source", args.source),
+                            ("--policy-config", args.policy_config), ("--commands", args.commands))
+             if v is not None]
     if args.steps != ROLLOUT_STEPS:
         given.append("--steps")
     if options_from_args(args) != reference_options():
@@ -379,15 +394,13 @@ def retarget_policy(
     summary.json) and ``reference.npz``, and gets nothing unless every stage succeeds."""
     from quadretarget.reference.commands import options_from_args
     from quadretarget.reference.from_rollout import from_rollout_info
-    from quadretarget.source.commands import roll_out
+    from quadretarget.source.commands import policy_mode, roll_out_from_args
     from quadretarget.source.rollout import write_rollout_dir
 
-    missing = [o for o, v in (("--motion", args.motion), ("--source", args.source)) if v is None]
-    if missing:
-        raise QuadretargetError(f"--policy needs {' and '.join(missing)}")
+    policy_mode(args, "--source")  # the options of one kind of policy
     opts = reference_options_for(settings, options_from_args(args))
     check_out_dir(args.out)
-    ro = roll_out(args.policy, args.motion, args.source, args.steps)  # inputs checked first
+    ro, tracking = roll_out_from_args(args, "--source")  # inputs checked first
     if ro.fell:
         print(f"note: the policy fell on its own robot at step {ro.fell_step} ({ro.fell_reason})",
               file=sys.stderr)
@@ -396,10 +409,21 @@ def retarget_policy(
     check_run_length(reference.duration, args.duration, args.allow_long,
                      f"the reference from {args.policy}")
     with staged_dir(args.out) as stage:  # renamed onto --out at the end, removed on failure
-        write_rollout_dir(ro, stage / "rollout")
+        write_rollout_dir(ro, stage / "rollout",
+                          extra=None if tracking is None else {"command_tracking": tracking})
         ref.save_npz(stage / "reference.npz")
         metrics = execute(robot, reference, stage, **run_opts)
     return metrics
+
+
+def start_warmup(sims: tuple[str, ...], robot: str, say=None) -> None:
+    """Begin compiling the closed loop's kernels ahead (:mod:`quadretarget.runtime.warmup`:
+    nothing where they are compiled already); ``say``: its progress lines (default: on
+    stderr, ``quadretarget: ...``)."""
+    from quadretarget.runtime import warmup
+
+    warmup.start(sims, robot, say or (lambda m: print(f"quadretarget: {m}", file=sys.stderr,
+                                                      flush=True)))
 
 
 def settings_with_state(settings: ControlSettings, state: str | None) -> ControlSettings:

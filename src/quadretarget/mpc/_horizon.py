@@ -10,8 +10,8 @@ the reference interpolation and phase lookup of :mod:`quadretarget.core.reftable
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
+from quadretarget.core.jit import njit
 from quadretarget.core.reftable import TABLE_FOOT0, TABLE_JOINT0
 from quadretarget.core.reftable import interp_row as _interp_row
 from quadretarget.core.reftable import phase as _phase
@@ -45,7 +45,7 @@ _SIG0 = L.R_SIGMA.start
 _LAM0 = L.R_LAM.start
 
 
-@njit(cache=True)
+@njit
 def _node_row(r, flags, w, weight, xrk, row):
     """Reference state xrk (24,) in the meaning of flags (4,), and par's C/XR/UR/WX;
     w (W_COLS,) the node's weight row."""
@@ -75,7 +75,7 @@ def _node_row(r, flags, w, weight, xrk, row):
             row[_WX0 + LEGS_0 + 3 * leg + a] = w[W_FOOT0 + a] if st else w[W_JOINT0 + a]
 
 
-@njit(cache=True)
+@njit
 def fill_horizon(t, dt, ref, weights, weight, out):
     """Fill par/rpar/jump of an N-node solve requested at t (s, node step dt s).
 
@@ -111,7 +111,7 @@ def fill_horizon(t, dt, ref, weights, weight, out):
             rpar[k, _CN0 + leg] = 1.0 if cflags[k, leg] else 0.0
 
 
-@njit(cache=True)
+@njit
 def _swing_bounds(end, pcontacts, leg, t):
     """(lift-off, touchdown) times, s, of the swing of ``leg`` holding time ``t`` in the
     phases ``end`` (P,) / ``pcontacts`` (P, 4); lift-off -inf for a swing from the
@@ -127,7 +127,7 @@ def _swing_bounds(end, pcontacts, leg, t):
     return lo, end[p1]
 
 
-@njit(cache=True)
+@njit
 def fill_leg_gap(t, dt, end, pcontacts, cflags, x0, feet, xr, share, par):
     """The legs' distance constraint's node parameters (``par``'s touchdown, lift,
     lift_on; see :mod:`quadretarget.hkd.symbolic`) of a solve at ``t`` (node step ``dt``).
@@ -176,7 +176,7 @@ def fill_leg_gap(t, dt, end, pcontacts, cflags, x0, feet, xr, share, par):
             par[k, _LIFT0 + 2 * leg + 1] = py
 
 
-@njit(cache=True)
+@njit
 def _same_flags(a, b):
     for leg in range(4):
         if a[leg] != b[leg]:
@@ -184,7 +184,7 @@ def _same_flags(a, b):
     return True
 
 
-@njit(cache=True)
+@njit
 def _shift_penalties(shift, keep, par, rpar, pen0):
     """Barrier eps/delta and touchdown lambda from the preset at every node; the touchdown
     sigma of node k from node k+shift (new tail nodes: the preset's)."""
@@ -198,7 +198,7 @@ def _shift_penalties(shift, keep, par, rpar, pen0):
             rpar[k, _LAM0 + i] = lam0
 
 
-@njit(cache=True)
+@njit
 def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     """Warm start of a solve ``shift`` nodes after the previous one (0 <= shift < N).
 
@@ -220,24 +220,23 @@ def shift_warm_start(shift, pflags, cflags, prev, ur, pen0, params, out):
     xbar, ubar, Kw, up = out
     n = us.shape[0]
     keep = n - shift
+    nu, nx = K.shape[1], K.shape[2]
+    # element loops, not row assignments: numba's broadcasting setitem costs 4 s to compile
     for k in range(n):
-        if k < keep and _same_flags(pflags[k + shift], cflags[k]):
-            ubar[k] = us[k + shift]
-            Kw[k] = K[k + shift]
-        else:
-            ubar[k] = ur[k]
-            Kw[k] = 0.0
+        same = k < keep and _same_flags(pflags[k + shift], cflags[k])
+        for i in range(nu):
+            ubar[k, i] = us[k + shift, i] if same else ur[k, i]
+            for j in range(nx):
+                Kw[k, i, j] = K[k + shift, i, j] if same else 0.0
     for k in range(n + 1):
-        if k < keep:
-            xbar[k] = xs_plus[k + shift]
-            up[k] = us[k + shift]
-        else:
-            xbar[k] = 0.0
-            up[k] = ur[k]
+        for j in range(nx):
+            xbar[k, j] = xs_plus[k + shift, j] if k < keep else 0.0
+        for i in range(nu):
+            up[k, i] = us[k + shift, i] if k < keep else ur[k, i]
     _shift_penalties(shift, keep, par, rpar, pen0)
 
 
-@njit(cache=True)
+@njit
 def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
     """The footholds of a plan (HKDMPC._footholds) that need no kinematics, into out (4, 3).
 
@@ -277,7 +276,7 @@ def plan_footholds(cflags, xs_plus, xs, rad, out, from_fk):
             from_fk[i] = True
 
 
-@njit(cache=True)
+@njit
 def plan_forces_gains(us, K, cflags, forces, gains):
     """A plan's stance forces and their feedback (HKDMPC._plan): forces (N, 4, 3) the
     solution's forces (controls FORCES of us (N, nu)) of the legs in stance at each node,

@@ -19,12 +19,19 @@ stand_time: 0.5            # s, lead-in standing still on four feet (0: none)
 blend_time: 0.75           # s, source motion blended in after the stand (0: a step)
 min_support: 2             # stance legs in the first phase taken from the source
 substep_timing: true       # contact changes timed by the 1 kHz raw contacts (false: 30 Hz steps)
+restore_stances: true      # 1 kHz contacts >= min_phase the debounce dropped where fewer than two
+                           # legs stand are stances again (A1 pace_03: 0.36 s "flights" of the
+                           # debounce, 73 ms at most in the 1 kHz contacts)
 min_phase: null            # s, shorter contact phases are merged (0: no clean-up); null: the
                            # MPC preset's min_phase_nodes node steps
 max_leg_extension: 0.95    # hip-to-foot distance / (thigh + calf) allowed in stance
 max_single_stance: 0.1     # s, one-leg phases up to this long join the neighbour with more legs
 blend_out_time: 0.75       # s, lead-out: the motion blended out to stepping in place (reference.leadout)
 end_stand_time: 1.0        # s, lead-out: the final four-leg stand held (0: no lead-out)
+balance_time: 0.3          # s after the blend-in: over the stand, the blend and this long the
+                           # horizontal CoM is made balanceable (its zero-moment point on each
+                           # phase's support: a pace's sway, reference.balance) and joins the
+                           # reference's (0: as blended)
 # The legs kept apart (reference.apart): footholds and swing feet of the front legs and
 # of the hind legs at least leg_gap x the pair's nominal lateral foot spacing apart, in the
 # heading frame (the MPC's legs' distance constraint's ratio); null: as the source did them
