@@ -49,7 +49,7 @@ def test_a_pace_lead_in_gets_the_sway_its_supports_need(robot) -> None:
     ZMP leaves the one-side support lines by the half track; balanced, the body shifts its
     weight on four feet first and its ZMP stays on them, and the reference after the
     window is the reference's own."""
-    gait = make_gait(robot, "pace", speed=0.5, duration=4.0, stand_time=0.0)
+    gait = make_gait(robot, "pace", speed=0.5, duration=4.0, stand_time=0.0, sway=False)
     out = add_lead_in(gait, robot, stand_time=0.5, blend_time=0.75, balance_time=0.3)
     # the same lead-in unbalanced: a still stand as long as the stand and the shift
     plain = add_lead_in(gait, robot, stand_time=0.5 + WEIGHT_SHIFT, blend_time=0.75)

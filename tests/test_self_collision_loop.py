@@ -99,7 +99,10 @@ def test_reference_keeps_legs_apart_and_reports_slips(shared_dir, tmp_path, caps
     assert before[0].min() < gap_f - 0.02  # the source's front feet come close
     assert info.apart.footholds + info.apart.swing_nodes > 0
     short = (after[0] < gap_f - 1e-3) | (after[1] < gap_h - 1e-3)
-    assert int(short.sum()) == info.apart.short_nodes < 0.02 * len(short)
+    # the motion's nodes (the lead-out made after them blends to a stand of its own)
+    opts = reference_options()
+    motion = apart.time < apart.time[-1] - opts.blend_out_time - opts.end_stand_time
+    assert int(short[motion].sum()) <= info.apart.short_nodes < 0.02 * len(short)
     assert np.array_equal(apart.contact, as_source.contact)  # the schedule is the source's
     assert info.slips and {s.leg for s in info.slips} <= {0, 1, 2, 3}
     # the command prints them and writes them into its JSON

@@ -709,6 +709,22 @@ def _feet(s: _Source, k: _Clock, tgt: Robot, src: Robot, opts: RolloutReferenceO
     return feet, n_hold, n_clip
 
 
+def _legs_apart(ref: Reference, tgt: Robot, opts: RolloutReferenceOptions
+                ) -> tuple[Reference, ApartStats]:
+    """``ref`` with its pairs' footholds and swing feet kept apart
+    (:func:`quadretarget.reference.apart.keep_apart`, within the reach of every foothold)."""
+    import dataclasses
+
+    assert opts.leg_gap is not None
+    joint = np.array(ref.joint, dtype=float)
+    feet = np.array(ref.foot_rel, dtype=float)
+    pos, eul = np.asarray(ref.pos, dtype=float), np.asarray(ref.eul, dtype=float)
+    rot = rot_zyx(eul)
+    stats = keep_apart(tgt, opts.leg_gap, np.asarray(ref.contact, dtype=bool), joint, pos, eul,
+                       feet, lambda leg, xy, nodes: _fits(tgt, opts, rot, pos, leg, xy, nodes))
+    return dataclasses.replace(ref, joint=joint, foot_rel=feet), stats
+
+
 def _resolve_auto(s: _Source, src: Robot, tgt: Robot, opts: RolloutReferenceOptions
                   ) -> tuple[RolloutReferenceOptions, str]:
     """``opts`` with ``velocity_scale`` and ``max_height`` "auto" replaced by the automatic
@@ -762,11 +778,6 @@ def from_rollout_info(
             _slip_yaw(slips, k, opts, pos, vel, eul, omega)
     joint = _joints(s, k, w, tgt)
     feet, n_hold, n_clip = _feet(s, k, tgt, src, opts, contact, joint, pos, eul, eul_src, w)
-    apart = ApartStats()
-    if opts.leg_gap is not None:
-        rot = rot_zyx(eul)
-        apart = keep_apart(tgt, opts.leg_gap, contact, joint, pos, eul, feet,
-                           lambda leg, xy, nodes: _fits(tgt, opts, rot, pos, leg, xy, nodes))
 
     schedule = ContactSchedule.from_samples(k.time, contact)
     desc = (
@@ -784,6 +795,9 @@ def from_rollout_info(
     if opts.balance_time > 0 and k.n_lead > 0:
         ref = balance_lead_in(ref, tgt, opts.stand_time, k.t_lead + opts.blend_time,
                               opts.balance_time)
+    apart = ApartStats()
+    if opts.leg_gap is not None:  # on the body as it moves once balanced
+        ref, apart = _legs_apart(ref, tgt, opts)
     ref = add_lead_out(ref, tgt, opts.blend_out_time, opts.end_stand_time)
     info = RolloutReferenceInfo(
         lead_time=k.t_lead, source_start=k.tau0, rollout_time_offset=k.tau0 - k.t_lead,
