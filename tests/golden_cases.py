@@ -36,7 +36,7 @@ def _reference(name: str, shared: Path):
     # (and the legs kept apart and the slips' yaw came later too)
     opts = reference_options(velocity_scale=1.0, height_scale=None, max_height=None,
                              time_scale=1.0, balance_time=0.0, restore_stances=False,
-                             leg_gap=None, slip_yaw_rate=None)
+                             leg_gap=None, slip_yaw_rate=None, stance_width="target")
     steps = int(np.ceil((opts.start_time + DURATION + 2.0) / (1.0 / 30.0)))
     ro = run_rollout(data / "policies/A1/trot02.zip", data / "motions/A1/trot.txt", "a1",
                      steps, progress=False)
