@@ -91,7 +91,7 @@ def run_case(name: str, shared: Path) -> dict[str, np.ndarray]:
 # --------------------------------------------------------------------------- defaults
 # Two more golden runs with every default of the closed loop as it is without the
 # simulators' leg self-collision and the controller's leg avoidance (recorded by
-# golden/record.py --defaults with the code of main at 62885dc, which has neither; recorded
+# golden/record.py --defaults with the code of main at 3dde69e, which has neither; recorded
 # again whenever main's defaults move): the built-in trot and the A1 left turn roll-out (its fast
 # yaw change near 1 s of roll-out time is in the 4 s), default control, MPC and reference
 # presets, MuJoCo, fixed 3 ms lag. ``adjust`` (settings -> settings) is applied to the

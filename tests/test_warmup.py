@@ -64,7 +64,6 @@ def test_the_workers_build_the_libraries_the_mpc_loads(monkeypatch, tmp_path):
     from quadretarget.mpc import load_mpc_settings
     from quadretarget.mpc.controller import MPCModel
     from quadretarget.robots import get_robot
-
     from quadretarget.solver._backward import _kernel
 
     monkeypatch.setenv("QUADRETARGET_CACHE", str(tmp_path))
