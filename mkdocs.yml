@@ -19,6 +19,8 @@ nav:
       - Commands, presets, limits: reference.md
       - Robot description files: robots.md
       - Command policies: command-policies.md
+      - Self-collision: self-collision.md
+      - Robustness: robustness.md
   - API: api.md
   - Results:
       - The paper's cases: reproduction/report.md
