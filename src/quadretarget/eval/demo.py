@@ -33,6 +33,7 @@ from quadretarget.checks import out_dir
 from quadretarget.eval.commands import (
     add_run_arguments,
     print_summary,
+    settings_with_self_collision,
     settings_with_state,
     start_warmup,
 )
@@ -99,7 +100,8 @@ def run(args: argparse.Namespace) -> int:
     from quadretarget.eval.view import check_view
 
     demo = load_demo_settings()
-    settings = settings_with_state(load_control_settings(args.preset), args.state)
+    settings = settings_with_self_collision(
+        settings_with_state(load_control_settings(args.preset), args.state), args.self_collision)
     check_out_dir(args.out)
     check_duration(args.duration, max_s=DEMO_MAX_S)
     check_latency(args.latency)
@@ -113,12 +115,13 @@ def run(args: argparse.Namespace) -> int:
     return run_policy(args, demo, settings)
 
 
-def gait_reference(robot, name: str, gait: GaitDemo, duration: float):
+def gait_reference(robot, name: str, gait: GaitDemo, duration: float, sway: bool = True):
     """The built-in gait ``name`` at ``gait.speed`` for ``duration`` s tracked (made
-    ``gait.tail`` s longer, see the preset)."""
+    ``gait.tail`` s longer, see the preset); ``sway``: a pace's CoM sway
+    (:func:`~quadretarget.reference.gait.make_gait`)."""
     from quadretarget.reference.gait import make_gait
 
-    return make_gait(robot, name, speed=gait.speed, duration=duration + gait.tail)
+    return make_gait(robot, name, speed=gait.speed, duration=duration + gait.tail, sway=sway)
 
 
 def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
@@ -128,7 +131,8 @@ def run_gait(args: argparse.Namespace, gait: GaitDemo, settings) -> int:
 
     robot = get_robot(gait.robot)
     start_warmup((args.sim,), robot.name, None if not args.quiet else (lambda _m: None))
-    reference = gait_reference(robot, args.gait, gait, gait.duration)
+    reference = gait_reference(robot, args.gait, gait, gait.duration,
+                               sway=settings.leg_avoidance.enabled)
     validate_reference(reference, robot, settings, f"built-in {args.gait}")
     duration = gait.duration if args.duration is None else min(args.duration, gait.duration)
     metrics = execute(robot, reference, args.out, sim_kind=args.sim, duration=duration,

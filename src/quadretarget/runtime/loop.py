@@ -175,6 +175,8 @@ class Runner:
             self.controller.set_velocity_bias(self.vbias)
         if self.settings.attitude_integral.enabled:
             self.controller.set_attitude_bias(self.abias)
+        if self.settings.leg_avoidance.enabled:
+            self.controller.set_measured_feet(state.foot_pos)
         x = controller_state(self.controller, self.low.body, state, ts, self.plan, com_vel)
         if ts > t and self.plan is not None:
             x = predicted_state(x, self.plan, t, ts)
@@ -332,7 +334,8 @@ class Runner:
             com, vel = com_state(self.low.body, state)
         c0 = _time.perf_counter() if timer is not None else 0.0
         rec.add_row(t, com, vel, state.eul, state.omega, state.base_pos, state.q, state.qd,
-                    tau, state.foot_contact, stance, ref_x, t - self.plan_t)  # TICK_FIELDS' order
+                    tau, state.foot_contact, stance, ref_x, t - self.plan_t,
+                    state.leg_contact)  # TICK_FIELDS' order
         if timer is not None:
             timer.add(TickTimer.LOG, _time.perf_counter() - c0)
         return tau, detect_fall(state, self.robot.nominal_height, self.settings.fall) or ""

@@ -227,7 +227,8 @@ def compile_kernels(names: Sequence[str]) -> int:
 
 def build_libraries(robot_name: str) -> None:
     """The C libraries of the default MPC for the robot: its HKD model's (the rigid body the
-    MPC preset makes of the robot) and the backward pass's for the model's size."""
+    MPC preset makes of the robot, with the legs' distance constraint where the preset has
+    it) and the backward pass's for the model's size."""
     from quadretarget.core.state import NU, NX
     from quadretarget.hkd.codegen import build_library
     from quadretarget.mpc import load_mpc_settings
@@ -236,7 +237,9 @@ def build_libraries(robot_name: str) -> None:
     from quadretarget.solver._backward import _kernel
 
     robot = get_robot(robot_name)
-    build_library(_rigid_body_robot(robot, load_mpc_settings().body_inertia))
+    mpc = load_mpc_settings()
+    build_library(_rigid_body_robot(robot, mpc.body_inertia),
+                  leg_gap=mpc.constraints.leg_gap.enabled)
     _kernel(NX, NU)
 
 
