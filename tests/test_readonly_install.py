@@ -53,6 +53,13 @@ def _run(args: list[str], pkg: Path, home: Path) -> subprocess.CompletedProcess[
 @pytest.mark.skipif(os.geteuid() != 0 or shutil.which("setpriv") is None,
                     reason="switching to an unprivileged user needs root and setpriv")
 def test_reference_and_retarget_run_from_a_read_only_install():
+    # the user runs this interpreter: its environment must be readable by others (a checkout
+    # inside a private folder, such as one `mktemp -d` made, is not)
+    probe = subprocess.run([*DROP, sys.executable, "-c", "import numpy"], cwd="/",
+                           capture_output=True, text=True, timeout=120)
+    assert probe.returncode == 0, (
+        f"uid {NOBODY} cannot import numpy with {sys.executable}: its virtual environment is"
+        " not readable by other users (check out into a world-readable folder)")
     # not pytest's tmp_path: its root is private to root, the user could not reach it
     tmp_path = Path(tempfile.mkdtemp(prefix="quadretarget-readonly-"))
     os.chmod(tmp_path, 0o755)
