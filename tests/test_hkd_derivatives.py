@@ -62,6 +62,18 @@ def _sample(rng, robot, c):
     return x, u, par
 
 
+def _check_cost_gradient(sym, x, u, par):
+    """Asserts the running cost's gradient (lx, lu) of ``sym`` at ``x``, ``u``, ``par``
+    against finite differences of its value; returns its second-order blocks (lxx, luu,
+    lux)."""
+    o = sym.node_full(x, u, par)
+    lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
+    cost = lambda xx, uu: float(sym.node_val(xx, uu, par)[1])  # noqa: E731
+    assert_jacobian(lambda z: cost(z, u), lx, x, what="lx")
+    assert_jacobian(lambda z: cost(x, z), lu, u, what="lu")
+    return np.array(o[6]), np.array(o[7]), np.array(o[8]).T
+
+
 @pytest.mark.parametrize("c", CONTACTS)
 def test_dynamics_jacobians(sym, c):
     rng = np.random.default_rng(1)
@@ -77,12 +89,7 @@ def test_running_cost_derivatives(sym, c, clearance):
     rng = np.random.default_rng(2)
     x, u, par = _sample(rng, sym.robot, c)
     par[L.P_BAR][:4] = (0.1, 30.0, clearance, 0.02)  # delta 30 N: both barrier branches visited
-    o = sym.node_full(x, u, par)
-    lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
-    lxx, luu, lux = np.array(o[6]), np.array(o[7]), np.array(o[8]).T
-    cost = lambda xx, uu: float(sym.node_val(xx, uu, par)[1])  # noqa: E731
-    assert_jacobian(lambda z: cost(z, u), lx, x, what="lx")
-    assert_jacobian(lambda z: cost(x, z), lu, u, what="lu")
+    lxx, luu, lux = _check_cost_gradient(sym, x, u, par)
     grad_x = lambda xx, uu: np.array(sym.node_full(xx, uu, par)[4]).ravel()  # noqa: E731
     grad_u = lambda xx, uu: np.array(sym.node_full(xx, uu, par)[5]).ravel()  # noqa: E731
     assert_jacobian(lambda z: grad_u(x, z), luu, u, what="luu")
@@ -183,12 +190,7 @@ def test_leg_gap_derivatives(sym_gap, c):
     eps, delta = 0.05, 0.01
     par[L.P_BAR][2] = 0.0  # no clearance barrier (Gauss-Newton too: its own test)
     par[L.P_BAR][4:6] = (eps, delta)
-    o = sym_gap.node_full(x, u, par)
-    lx, lu = np.array(o[4]).ravel(), np.array(o[5]).ravel()
-    lxx, luu, lux = np.array(o[6]), np.array(o[7]), np.array(o[8]).T
-    cost = lambda xx, uu: float(sym_gap.node_val(xx, uu, par)[1])  # noqa: E731
-    assert_jacobian(lambda zz: cost(zz, u), lx, x, what="lx")
-    assert_jacobian(lambda zz: cost(x, zz), lu, u, what="lu")
+    lxx, luu, lux = _check_cost_gradient(sym_gap, x, u, par)
     p0 = par.copy()
     p0[L.P_BAR][4] = 0.0
     rest = fd_jacobian(lambda z: np.array(sym_gap.node_full(z, u, p0)[4]).ravel(), x)

@@ -310,25 +310,30 @@ def test_level_body_is_the_authors_post_processing(trot):
     assert np.ptp(ref.pos[after, 2]) < 1e-12 and np.all(ref.vel[after, 2] == 0)
 
 
+def _mid_stance_shifts(a, b):
+    """Per stance of reference ``a`` (its contact runs), at its middle node: (leg, forward,
+    lateral), ``b``'s foothold minus ``a``'s relative to the CoM, in ``a``'s heading frame."""
+    from quadretarget.core.schedule import true_runs
+
+    for leg in range(4):
+        for k0, k1 in true_runs(a.contact[:, leg]):
+            km = (k0 + k1 - 1) // 2
+            c, s = np.cos(a.eul[km, 0]), np.sin(a.eul[km, 0])
+            d = b.foot_rel[km, leg] - a.foot_rel[km, leg]
+            yield leg, c * d[0] + s * d[1], -s * d[0] + c * d[1]
+
+
 def test_velocity_scale_shortens_strides_not_the_stance_width(trot):
     """At mid-stance a foothold's lateral offset (heading frame) from the CoM is the same at
     half speed (the stance width is kept), while the fore-aft ones differ (shorter
     strides). Footholds pulled in for reach may move in both: 90 % must agree."""
-    from quadretarget.core.schedule import true_runs
-
     full = from_rollout(trot, "mini_cheetah", **RAW)
     half = from_rollout(trot, "mini_cheetah", **{**RAW, "velocity_scale": 0.5})
     same_width, forward_differs, total = 0, 0, 0
-    for leg in range(4):
-        for k0, k1 in true_runs(full.contact[:, leg]):
-            km = (k0 + k1 - 1) // 2
-            c, s = np.cos(full.eul[km, 0]), np.sin(full.eul[km, 0])
-            a, b = full.foot_rel[km, leg], half.foot_rel[km, leg]
-            lateral = (-s * a[0] + c * a[1]) - (-s * b[0] + c * b[1])
-            forward = (c * a[0] + s * a[1]) - (c * b[0] + s * b[1])
-            same_width += abs(lateral) < 1e-9
-            forward_differs += abs(forward) > 1e-6
-            total += 1
+    for _leg, forward, lateral in _mid_stance_shifts(full, half):
+        same_width += abs(lateral) < 1e-9
+        forward_differs += abs(forward) > 1e-6
+        total += 1
     assert total > 10
     assert same_width >= 0.9 * total and forward_differs >= 0.5 * total
 
@@ -338,7 +343,6 @@ def test_stance_width_source_is_the_source_s_spread(trot):
     (heading frame, mid-stance) is the source's spread (x the height scale, here 1); with
     target, the target's nominal spread plus the source's deviation from its own: the two
     differ per leg by the source's nominal half-width minus the target's."""
-    from quadretarget.core.schedule import true_runs
     from quadretarget.robots.kinematics import centred_footprint
 
     tgt, src = get_robot("go2"), get_robot("a1")
@@ -347,14 +351,9 @@ def test_stance_width_source_is_the_source_s_spread(trot):
     wide = from_rollout(trot, tgt, **{**opts, "stance_width": "source"})
     want = centred_footprint(src)[:, 1] - centred_footprint(tgt)[:, 1]
     agree, total = 0, 0
-    for leg in range(4):
-        for k0, k1 in true_runs(own.contact[:, leg]):
-            km = (k0 + k1 - 1) // 2
-            c, s = np.cos(own.eul[km, 0]), np.sin(own.eul[km, 0])
-            a, b = own.foot_rel[km, leg], wide.foot_rel[km, leg]
-            shift = (-s * b[0] + c * b[1]) - (-s * a[0] + c * a[1])
-            agree += abs(shift - want[leg]) < 1e-3
-            total += 1
+    for leg, _forward, shift in _mid_stance_shifts(own, wide):
+        agree += abs(shift - want[leg]) < 1e-3
+        total += 1
     assert total > 10 and agree >= 0.8 * total
     assert np.all(np.abs(want) > 0.005)  # the two robots' spreads differ
     with pytest.raises(QuadretargetError, match="stance width"):
